@@ -1,0 +1,41 @@
+# Sourced by scripts/run and scripts/test: create or reuse .venv at the repository root and
+# install the pinned dependencies and the four packages into it. Reinstalls only when
+# requirements.txt or a package's setup.py/package.xml changed.
+set -euo pipefail
+REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="${PENDUBOT_VENV:-$REPO_ROOT/.venv}"
+PYTHON_BIN="${PYTHON:-python3}"
+PACKAGES=(pendubot_msgs_py pendubot_sim pendubot_observer pendubot_controller)
+
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "[setup] creating virtual environment $VENV" >&2
+  "$PYTHON_BIN" -m venv "$VENV"
+fi
+
+stamp_input() {
+  cat "$REPO_ROOT/requirements.txt"
+  for pkg in "${PACKAGES[@]}"; do
+    cat "$REPO_ROOT/src/$pkg/setup.py" "$REPO_ROOT/src/$pkg/package.xml"
+  done
+}
+STAMP="$VENV/.pendubot-install-stamp"
+WANT="$(stamp_input | sha256sum | cut -d' ' -f1) $REPO_ROOT"
+if [ "$(cat "$STAMP" 2>/dev/null || true)" != "$WANT" ]; then
+  echo "[setup] installing pinned dependencies and packages into $VENV" >&2
+  LOG="$VENV/pip-install.log"
+  args=()
+  for pkg in "${PACKAGES[@]}"; do args+=(-e "$REPO_ROOT/src/$pkg"); done
+  if ! { "$VENV/bin/python" -m pip install --disable-pip-version-check --upgrade pip &&
+         "$VENV/bin/python" -m pip install --disable-pip-version-check \
+           -r "$REPO_ROOT/requirements.txt" &&
+         "$VENV/bin/python" -m pip install --disable-pip-version-check --no-deps "${args[@]}"
+       } >"$LOG" 2>&1; then
+    tail -n 40 "$LOG" >&2
+    echo "[setup] installation failed; the full log is $LOG" >&2
+    exit 1
+  fi
+  echo "$WANT" > "$STAMP"
+fi
+export PATH="$VENV/bin:$PATH"
+# Graph processes discover only on this machine unless the caller says otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"

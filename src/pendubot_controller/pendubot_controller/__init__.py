@@ -1,0 +1,1 @@
+"""Pendubot swing-up and balance supervisor: linear, integral, conditional integrator."""

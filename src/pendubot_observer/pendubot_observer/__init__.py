@@ -1,0 +1,1 @@
+"""High-gain observer of the Pendubot joint velocities."""

@@ -1,0 +1,1 @@
+"""Pendubot plant model and simulator node: dynamics, encoders, amplifier."""
