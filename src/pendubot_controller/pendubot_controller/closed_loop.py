@@ -1,0 +1,116 @@
+"""In-process closed loop: plant, encoders, observer and supervisor, with the graph's timing.
+
+Sample k at t_k = k dt (integer nanoseconds, as the ROS stamps carry it):
+1. the plant's angles are read by the encoders -> y_k; the voltage applied over
+   [t_{k-1}, t_k] goes with them (0 V before the first command);
+2. the observer advances to t_k with y_k and that voltage -> estimate xhat_k;
+3. the supervisor turns (t_k, xhat_k) into the command V_k;
+4. the amplifier applies sat(V_k) over [t_k, t_{k+1}] (zero-order hold).
+
+This is exactly what the lockstep graph does, message for message, so the two give the
+same trajectory; it is deterministic and many times faster than real time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from pendubot_controller.supervisor import PHASES, Supervisor, SupervisorSettings
+from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
+from pendubot_sim.encoders import Encoders
+from pendubot_sim.model import HANGING, NOMINAL, PendubotParams
+from pendubot_sim.plant import Plant
+
+
+def sample_period_ns(rate_hz: float) -> int:
+    """The sample period [ns] the whole lab uses for a rate [Hz]."""
+    if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= 10000.0):
+        raise ValueError(f'rate must be between 1 Hz and 10 kHz, got {rate_hz!r}')
+    return round(1e9 / rate_hz)
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """One closed-loop run.
+
+    duration [s], rate_hz [Hz]; plant: the true arm (nominal unless changed);
+    x0: (4,) initial state [rad, rad/s]; counts_per_rev: encoder resolution, or None for
+    exact angles; epsilon: observer time scale [s], or None for ideal velocities (the true
+    state); hidden_torque: plant-side disturbance [V] unknown to everything else.
+    """
+
+    duration: float = 10.0
+    rate_hz: float = 500.0
+    supervisor: SupervisorSettings = field(default_factory=SupervisorSettings)
+    plant: PendubotParams = NOMINAL
+    x0: tuple[float, float, float, float] = (HANGING[0], 0.0, HANGING[1], 0.0)
+    counts_per_rev: int | None = 1250
+    epsilon: float | None = DEFAULT_EPSILON
+    hidden_torque: float = 0.0
+
+
+@dataclass
+class Trajectory:
+    """Recorded run, one row per sample k (N samples).
+
+    t: (N,) [s]; x: (N, 4) true state; y: (N, 2) measured angles; xhat: (N, 4) estimate;
+    voltage: (N,) command V_k [V]; applied: (N,) amplifier output over [t_k, t_k+1] [V];
+    u_law: (N,) law output before the disturbance [V]; phase: (N,) index into PHASES;
+    sigma, zeta: (N,) integrator states (nan outside balance or the mode).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    xhat: np.ndarray
+    voltage: np.ndarray
+    applied: np.ndarray
+    u_law: np.ndarray
+    phase: np.ndarray
+    sigma: np.ndarray
+    zeta: np.ndarray
+
+    def catch_time(self) -> float | None:
+        """Time [s] of the first balance sample, or None if the arm was never caught."""
+        idx = np.flatnonzero(self.phase == PHASES.index('balance'))
+        return float(self.t[idx[0]]) if idx.size else None
+
+
+def simulate(config: LoopConfig = LoopConfig(),
+             on_sample: Callable[[int, Supervisor], None] | None = None,
+             progress: Callable[[int, int], None] | None = None) -> Trajectory:
+    """Run the closed loop for config.duration and return the trajectory.
+
+    on_sample(k, supervisor) is called before sample k is processed (e.g. to change a
+    setting mid-run, as a parameter change would); progress(k, n) now and then.
+    """
+    dt_ns = sample_period_ns(config.rate_hz)
+    dt = dt_ns * 1e-9
+    n = int(round(config.duration / dt)) + 1
+    plant = Plant(config.plant, config.x0, config.hidden_torque)
+    encoders = (Encoders(config.counts_per_rev, (config.x0[0], config.x0[2]))
+                if config.counts_per_rev else None)
+    observer = HighGainObserver(NOMINAL, config.epsilon) if config.epsilon else None
+    supervisor = Supervisor(config.supervisor, NOMINAL)
+    rows = np.empty((n, 17))
+    applied_prev = 0.0
+    for k in range(n):
+        if on_sample is not None:
+            on_sample(k, supervisor)
+        t = k * dt_ns * 1e-9
+        x = plant.x
+        y = encoders.read(x[0], x[2]) if encoders else (x[0], x[2])
+        xhat = observer.update(t, y, applied_prev) if observer else np.array(
+            (y[0], x[1], y[1], x[3]))
+        cmd = supervisor.update(t, xhat)
+        applied_prev = plant.step(cmd.voltage, dt)
+        rows[k] = (t, *x, *y, *xhat, cmd.voltage, applied_prev, cmd.u_law,
+                   PHASES.index(cmd.phase), cmd.sigma, cmd.zeta)
+        if progress is not None and k % 5000 == 0:
+            progress(k, n)
+    return Trajectory(rows[:, 0], rows[:, 1:5], rows[:, 5:7], rows[:, 7:11], rows[:, 11],
+                      rows[:, 12], rows[:, 13], rows[:, 14].astype(int), rows[:, 15], rows[:, 16])

@@ -1,0 +1,195 @@
+"""Swing-up/balance supervisor: the lab's state machine, free of ROS.
+
+Phases:
+- ``swing_up``: partial feedback linearisation drives link 1 to the target; when the
+  state enters the catch window (|q1 - q1_ref| and |q1 + q2 - pi/2| both below
+  ``catch_window``, wrapped) the selected balance law takes over.
+- ``balance``: the balance law; the disturbance is added to its output
+  (``V = u_law + d``). Link 2 leaving upright by more than ``fall_angle`` is a fall.
+- ``settle``: after a fall or a loss of estimates, a PD loop on link 1 holds it hanging
+  and damps the arm; once both links have been near hanging and nearly still for
+  ``settle_time`` the supervisor swings up again.
+
+Time t [s] and estimate x: (4,) [q1, q1dot, q2, q2dot] in rad, rad/s come in once a sample;
+a `Command` goes out. Settings change through `configure`, which validates everything
+first and changes nothing if a value is refused; a change while balancing keeps the
+voltage continuous (the new law's state is matched to the last output).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+import math
+
+import numpy as np
+
+from pendubot_controller.gains import GAIN_SOURCES, BalanceGains, gains_for
+from pendubot_controller.laws import MODES, BalanceLaw, ConditionalLaw, check_mu, make_law
+from pendubot_controller.swing_up import SwingUpGains, pfl_voltage
+from pendubot_sim.model import NOMINAL, THESIS_TARGET_Q1, PendubotParams, wrap_angle
+
+SWING_UP, BALANCE, SETTLE = 'swing_up', 'balance', 'settle'
+PHASES = (SWING_UP, BALANCE, SETTLE)
+
+
+@dataclass(frozen=True)
+class SupervisorSettings:
+    """Run-time settings of the supervisor (angles rad, voltages V, times s)."""
+
+    integrator_mode: str = 'conditional'
+    mu: float = 0.25
+    disturbance_voltage: float = 0.0
+    disturbance_in_swing_up: bool = False
+    target_q1: float = THESIS_TARGET_Q1
+    gain_source: str = 'thesis'
+    swing_up_kp: float = 60.0
+    swing_up_kd: float = 9.0
+    catch_window: float = 0.3
+    fall_angle: float = 0.8
+    settle_kp: float = 4.0
+    settle_kd: float = 0.6
+    settle_time: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.integrator_mode not in MODES:
+            raise ValueError(
+                f'unknown integrator mode {self.integrator_mode!r}; expected one of {MODES}')
+        if self.gain_source not in GAIN_SOURCES:
+            raise ValueError(
+                f'unknown gain source {self.gain_source!r}; expected one of {GAIN_SOURCES}')
+        check_mu(self.mu)
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f'{f.name} must be finite, got {value!r}')
+        SwingUpGains(self.swing_up_kp, self.swing_up_kd)
+        for name in ('catch_window', 'fall_angle', 'settle_kp', 'settle_kd', 'settle_time'):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}')
+
+
+@dataclass(frozen=True)
+class Command:
+    """One sample's output: voltage = u_law + disturbance (when it applies) [V]."""
+
+    voltage: float
+    u_law: float
+    disturbance: float
+    phase: str
+    mode: str
+    sigma: float
+    zeta: float
+
+
+class Supervisor:
+    """Swing-up, catch, balance, fall detection and recovery for the nominal model."""
+
+    def __init__(self, settings: SupervisorSettings | None = None,
+                 params: PendubotParams = NOMINAL) -> None:
+        self.params = params
+        self.settings = settings or SupervisorSettings()
+        self.gains: BalanceGains = gains_for(self.settings.gain_source, self.settings.target_q1,
+                                             params)
+        self.law: BalanceLaw = make_law(self.settings.integrator_mode, self.gains,
+                                        self.settings.mu)
+        self.phase = SWING_UP
+        self.last_u_law = 0.0
+        self._settled_since: float | None = None
+        self._last_t: float | None = None
+        self.catches = 0
+        self.falls = 0
+
+    # ----------------------------------------------------------------------- settings
+    def configure(self, **changes: object) -> None:
+        """Change settings by name; raises ValueError (changing nothing) on a bad value."""
+        unknown = set(changes) - {f.name for f in fields(SupervisorSettings)}
+        if unknown:
+            raise ValueError(f'unknown supervisor setting(s): {sorted(unknown)}')
+        new = replace(self.settings, **changes)
+        gains = self.gains
+        if (new.gain_source, new.target_q1) != (self.settings.gain_source,
+                                                self.settings.target_q1):
+            gains = gains_for(new.gain_source, new.target_q1, self.params)
+        rebuild = gains is not self.gains or new.integrator_mode != self.law.mode
+        # Everything is validated; now commit.
+        old_mu = self.settings.mu
+        self.settings, self.gains = new, gains
+        if rebuild:
+            self._replace_law()
+        elif new.mu != old_mu and isinstance(self.law, ConditionalLaw):
+            self.law.set_mu(new.mu)
+
+    def _replace_law(self) -> None:
+        law = make_law(self.settings.integrator_mode, self.gains, self.settings.mu)
+        if self.phase == BALANCE and self._last_e is not None:
+            law.match_output(self.last_u_law, self._last_e)
+        self.law = law
+
+    _last_e: np.ndarray | None = None
+
+    def balance_error(self, x: np.ndarray) -> np.ndarray:
+        """e: (4,) = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot), angles wrapped [rad, rad/s]."""
+        q1_ref, q2_ref = self.gains.q_ref
+        return np.array([wrap_angle(x[0] - q1_ref), x[1], wrap_angle(x[2] - q2_ref), x[3]])
+
+    # ------------------------------------------------------------------------- phases
+    def notify_estimates_lost(self) -> None:
+        """Estimates stopped: drop the balance and recover from hanging when they return."""
+        self._enter_settle()
+
+    def _enter_settle(self) -> None:
+        self.phase = SETTLE
+        self._settled_since = None
+
+    def _in_catch_window(self, x: np.ndarray) -> bool:
+        w = self.settings.catch_window
+        return (abs(wrap_angle(x[0] - self.gains.q_ref[0])) < w
+                and abs(wrap_angle(x[0] + x[2] - math.pi / 2)) < w)
+
+    def _fallen(self, x: np.ndarray) -> bool:
+        return abs(wrap_angle(x[0] + x[2] - math.pi / 2)) > self.settings.fall_angle
+
+    def _settled(self, t: float, x: np.ndarray) -> bool:
+        still = (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(wrap_angle(x[2])) < 0.1
+                 and abs(x[1]) < 0.3 and abs(x[3]) < 0.3)
+        if not still:
+            self._settled_since = None
+            return False
+        if self._settled_since is None:
+            self._settled_since = t
+        return t - self._settled_since >= self.settings.settle_time
+
+    def update(self, t: float, x: np.ndarray) -> Command:
+        """Command for the sample at time t [s] from the estimate x: (4,)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (4,) or not np.all(np.isfinite(x)) or not math.isfinite(t):
+            raise ValueError(f'supervisor input must be a finite time and (4,) state: {x!r}')
+        s = self.settings
+        dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
+        self._last_t = t
+        if self.phase == BALANCE and self._fallen(x):
+            self.falls += 1
+            self._enter_settle()
+        if self.phase == SETTLE and self._settled(t, x):
+            self.phase = SWING_UP
+        if self.phase == SWING_UP and self._in_catch_window(x):
+            self.phase = BALANCE
+            self.catches += 1
+            self.law = make_law(s.integrator_mode, self.gains, s.mu)
+        if self.phase == BALANCE:
+            e = self.balance_error(x)
+            u = self.law.output(e)
+            self.law.advance(e, dt if dt > 0.0 else 0.0)
+            self._last_e = e
+            d = s.disturbance_voltage
+        elif self.phase == SWING_UP:
+            u = pfl_voltage(x, self.gains.q_ref[0], SwingUpGains(s.swing_up_kp, s.swing_up_kd),
+                            self.params)
+            d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
+        else:
+            u = s.settle_kp * wrap_angle(-math.pi / 2 - x[0]) - s.settle_kd * x[1]
+            d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
+        self.last_u_law = u
+        sigma, zeta = self.law.integrator_state() if self.phase == BALANCE else (math.nan,
+                                                                               math.nan)
+        return Command(u + d, u, d, self.phase, s.integrator_mode, sigma, zeta)
