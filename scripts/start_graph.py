@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""Start the Pendubot lab graph (sim, observer, controller) as three processes.
+
+Prints a live status line (phase, q1, q2, voltage, sigma) a few times a second, stops
+every node on Ctrl-C or SIGTERM within 5 s, and exits non-zero if a node died.
+Anything after ``--`` is passed to every node as ROS arguments, e.g.
+``-- -p pendubot_sim:hidden_torque:=0.3`` or ``-- --log-level warn``.
+
+    scripts/start_graph.py --clock lockstep --mode conditional --mu 0.15 \\
+        --disturbance -1.6 --duration 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+
+from pendubot_msgs_py.controller_state import parse_controller_state
+from pendubot_msgs_py.conversions import parse_true_state
+from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
+from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, TRUE_STATE_TOPIC
+
+MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+class StatusMonitor(Node):
+    """Keeps the newest controller state and true state for the status line."""
+
+    def __init__(self) -> None:
+        super().__init__('pendubot_status_monitor')
+        self.state: dict | None = None
+        self.x: tuple[float, ...] | None = None
+        self.first_stamp_ns: int | None = None
+        self.stamp_ns = 0
+        self.create_subscription(DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_state,
+                                 MONITOR_QOS)
+        self.create_subscription(JointState, TRUE_STATE_TOPIC, self._on_true_state,
+                                 MONITOR_QOS)
+
+    def _on_state(self, msg: DiagnosticStatus) -> None:
+        try:
+            self.state = parse_controller_state(msg)
+        except ValueError:
+            pass
+
+    def _on_true_state(self, msg: JointState) -> None:
+        try:
+            stamp_ns, x = parse_true_state(msg)
+        except ValueError:
+            return
+        if self.first_stamp_ns is None:
+            self.first_stamp_ns = stamp_ns
+        self.stamp_ns = stamp_ns
+        self.x = tuple(x)
+
+    def elapsed(self) -> float:
+        """Simulated seconds since the first sample seen."""
+        return 0.0 if self.first_stamp_ns is None else (self.stamp_ns - self.first_stamp_ns) * 1e-9
+
+    def status_line(self) -> str:
+        if self.x is None:
+            return 'waiting for the graph...'
+        s = self.state or {}
+        sigma = s.get('sigma', math.nan)
+        return (f"t={self.elapsed():7.2f} s  phase={s.get('phase', '?'):9s} "
+                f"mode={s.get('mode', '?'):11s} q1={math.degrees(self.x[0]):7.2f} deg  "
+                f"q2={math.degrees(self.x[2]):7.2f} deg  V={s.get('voltage', math.nan):6.3f} V  "
+                f'sigma={sigma:7.4f}')
+
+
+def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
+    ros_args: list[str] = []
+    if '--' in argv:
+        i = argv.index('--')
+        argv, ros_args = argv[:i], argv[i + 1:]
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--clock', choices=('realtime', 'lockstep'), default='realtime')
+    parser.add_argument('--mode', choices=('none', 'integral', 'conditional'),
+                        default='conditional')
+    parser.add_argument('--mu', type=float, default=0.25, help='boundary layer (default 0.25)')
+    parser.add_argument('--disturbance', type=float, default=0.0,
+                        help='disturbance added to the balance law [V] (thesis: -1.6)')
+    parser.add_argument('--rate', type=float, default=500.0, help='sample rate [Hz]')
+    parser.add_argument('--duration', type=float, default=0.0,
+                        help='simulated seconds, then stop (0 = until stopped)')
+    parser.add_argument('--namespace', default='', help='namespace of the whole rig')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help="ROS_DOMAIN_ID (default: the environment's)")
+    parser.add_argument('--quiet', action='store_true', help='no live status line')
+    return parser.parse_args(argv), ros_args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
+    opts = GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
+                        disturbance=args.disturbance, rate=args.rate,
+                        namespace=args.namespace, domain_id=args.domain_id,
+                        ros_args=ros_args)
+    graph = GraphProcesses(opts)
+    stopping = {'why': None}
+
+    def request_stop(signum: int, _frame: object) -> None:
+        stopping['why'] = signal.Signals(signum).name
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    rclpy.init(args=['--ros-args', '-r', f'__ns:={args.namespace}'] if args.namespace
+               else None, domain_id=args.domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    monitor = StatusMonitor()
+    graph.start()
+    print(f"started {', '.join(f'{n} (pid {p})' for n, p in graph.pids().items())}",
+          flush=True)
+    exit_code = 0
+    last_print = 0.0
+    try:
+        while stopping['why'] is None:
+            rclpy.spin_once(monitor, timeout_sec=0.05)
+            dead = graph.dead()
+            if dead:
+                print(f'\nnode(s) died: {dead}', file=sys.stderr, flush=True)
+                exit_code = 1
+                break
+            if args.duration > 0 and monitor.elapsed() >= args.duration:
+                stopping['why'] = 'duration reached'
+            now = time.monotonic()
+            if not args.quiet and now - last_print > 0.25:
+                last_print = now
+                end = '\r' if sys.stdout.isatty() else '\n'
+                print(monitor.status_line(), end=end, flush=True)
+    finally:
+        codes = graph.stop()
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+    print(f"\nstopped ({stopping['why'] or 'a node died'}): "
+          f'exit codes {codes}', flush=True)
+    return exit_code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

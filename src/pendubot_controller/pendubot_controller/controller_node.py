@@ -1,0 +1,174 @@
+"""pendubot_controller: the swing-up/balance supervisor as a ROS 2 node.
+
+Answers every valid ``joint_states`` message with one ``motor_voltage`` command (the law's
+output plus the disturbance) and one ``controller_state`` message (phase, mode, u_law,
+sigma/zeta; see pendubot_msgs_py.controller_state). The supervisor's settings are ROS
+parameters of the same names, changeable while it runs; a refused value changes nothing.
+When estimates stop for ``estimate_timeout`` the controller commands 0 V and, once they
+return, recovers from hanging (settle, then a fresh swing-up).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import fields
+import math
+
+from diagnostic_msgs.msg import DiagnosticStatus
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from pendubot_controller.gains import GAIN_SOURCES, gains_for
+from pendubot_controller.laws import MODES
+from pendubot_controller.supervisor import Supervisor, SupervisorSettings
+from pendubot_msgs_py.controller_state import make_controller_state
+from pendubot_msgs_py.conversions import make_voltage, parse_joint_states
+from pendubot_msgs_py.names import (
+    CONTROLLER_NODE,
+    CONTROLLER_STATE_TOPIC,
+    JOINT_STATES_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
+)
+from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
+from pendubot_msgs_py.node_tools import WALL_CLOCK, Diagnostics, HeldPublisher, RejectCounter
+from pendubot_msgs_py.qos import LOOP_QOS, STATE_QOS
+from pendubot_msgs_py.validation import MessageError
+from pendubot_sim.model import NOMINAL
+
+_D = SupervisorSettings()
+SUPERVISOR_PARAMETERS = [
+    ParamSpec('integrator_mode', _D.integrator_mode, 'balance law: linear state feedback, '
+              'traditional integral action or the conditional integrator', choices=MODES),
+    ParamSpec('mu', _D.mu, 'conditional integrator boundary layer width (> 0)',
+              float_range=(1e-4, 100.0)),
+    ParamSpec('disturbance_voltage', _D.disturbance_voltage, 'constant disturbance d added '
+              'to the balance law output, V = u_law + d [V] (thesis experiment: -1.6)',
+              float_range=(-10.0, 10.0)),
+    ParamSpec('disturbance_in_swing_up', _D.disturbance_in_swing_up,
+              'also add the disturbance during swing-up and settling'),
+    ParamSpec('target_q1', _D.target_q1, 'balance target: link 1 angle [rad]; link 2 is '
+              'upright (q2 = pi/2 - q1)', float_range=(-math.pi, math.pi)),
+    ParamSpec('gain_source', _D.gain_source, 'balance gains: the thesis Appendix A values '
+              '(75 deg only) or designed from the model for the target', choices=GAIN_SOURCES),
+    ParamSpec('swing_up_kp', _D.swing_up_kp, 'swing-up link-1 stiffness kp [1/s^2]',
+              float_range=(1e-3, 1e4)),
+    ParamSpec('swing_up_kd', _D.swing_up_kd, 'swing-up link-1 damping kd [1/s]',
+              float_range=(1e-3, 1e3)),
+    ParamSpec('catch_window', _D.catch_window, 'switch to balance when |q1 - q1_ref| and '
+              '|q1 + q2 - pi/2| are both below this [rad]', float_range=(1e-3, math.pi)),
+    ParamSpec('fall_angle', _D.fall_angle, 'a fall: link 2 further than this from upright '
+              'while balancing [rad]', float_range=(1e-3, math.pi)),
+    ParamSpec('settle_kp', _D.settle_kp, 'settling PD on link 1 (hanging) [V/rad]',
+              float_range=(1e-3, 1e3)),
+    ParamSpec('settle_kd', _D.settle_kd, 'settling PD on link 1 [V s/rad]',
+              float_range=(1e-3, 1e3)),
+    ParamSpec('settle_time', _D.settle_time, 'the arm must be still and hanging this long '
+              'before a new swing-up [s]', float_range=(1e-3, 600.0)),
+]
+PARAMETERS = SUPERVISOR_PARAMETERS + [
+    ParamSpec('estimate_timeout', 0.05, 'no joint_states for this long [s, node clock]: '
+              'command 0 V and recover when estimates return', float_range=(1e-3, 60.0)),
+]
+SETTING_NAMES = {f.name for f in fields(SupervisorSettings)}
+
+
+def validate_settings(values: Mapping[str, ParamValue]) -> None:
+    """Raise ValueError if the candidate parameter values are not a valid supervisor."""
+    settings = SupervisorSettings(**{k: v for k, v in values.items() if k in SETTING_NAMES})
+    gains_for(settings.gain_source, settings.target_q1, NOMINAL)
+
+
+class PendubotController(Node):
+    """Swing-up, balance with the selected integrator mode, fall and loss recovery."""
+
+    def __init__(self) -> None:
+        super().__init__(CONTROLLER_NODE)
+        self.params = ParameterBank(self, PARAMETERS, validate_settings, self._apply)
+        self.supervisor = Supervisor(SupervisorSettings(
+            **{k: v for k, v in self.params.values.items() if k in SETTING_NAMES}), NOMINAL)
+        self.rejects = RejectCounter(self)
+        self.diagnostics = Diagnostics(self)
+        lockstep = self.get_parameter('use_sim_time').value
+        self.voltage_pub = HeldPublisher(
+            self.create_publisher(Float64, MOTOR_VOLTAGE_TOPIC, LOOP_QOS), hold=lockstep)
+        self.state_pub = self.create_publisher(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
+                                               STATE_QOS)
+        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_estimate, LOOP_QOS)
+        self.last_command = None
+        self.samples = 0
+        self.stale = False
+        self._last_stamp_ns = -1
+        self._last_receive_ns = None
+        if lockstep:
+            self.create_timer(0.02, self.voltage_pub.flush, clock=WALL_CLOCK)
+        self.create_timer(0.01, self._check_estimates)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _apply(self, changes: Mapping[str, ParamValue]) -> None:
+        settings = {k: v for k, v in changes.items() if k in SETTING_NAMES}
+        if settings:
+            self.supervisor.configure(**settings)
+            self.get_logger().info(f'settings changed: {settings}')
+
+    def _on_estimate(self, msg: JointState) -> None:
+        try:
+            stamp_ns, x = parse_joint_states(msg)
+            if stamp_ns <= self._last_stamp_ns:
+                raise MessageError(f'stamp {stamp_ns} ns is not after the previous '
+                                   f'{self._last_stamp_ns} ns')
+            cmd = self.supervisor.update(stamp_ns * 1e-9, x)
+        except (MessageError, ValueError) as err:
+            self.rejects.reject(JOINT_STATES_TOPIC, str(err))
+            return
+        self._last_stamp_ns = stamp_ns
+        self._last_receive_ns = self.get_clock().now().nanoseconds
+        self.stale = False
+        self.samples += 1
+        self.last_command = cmd
+        self.voltage_pub.publish(make_voltage(cmd.voltage))
+        self.state_pub.publish(make_controller_state(
+            stamp_ns, cmd.phase, cmd.mode, cmd.u_law, cmd.voltage, cmd.disturbance,
+            cmd.sigma, cmd.zeta))
+
+    def _check_estimates(self) -> None:
+        """Stop driving when estimates stop; recover from hanging when they return."""
+        if self._last_receive_ns is None or self.stale:
+            return
+        age = (self.get_clock().now().nanoseconds - self._last_receive_ns) * 1e-9
+        if age > self.params['estimate_timeout']:
+            self.stale = True
+            self.supervisor.notify_estimates_lost()
+            self.voltage_pub.publish(make_voltage(0.0))
+            self.get_logger().warning(
+                f'no joint_states for {age:.3f} s: commanding 0 V; will settle and swing '
+                'up again when estimates return')
+
+    def _publish_diagnostics(self) -> None:
+        cmd = self.last_command
+        self.diagnostics.publish(
+            cmd.phase if cmd else 'waiting for joint_states',
+            {'mode': self.supervisor.settings.integrator_mode, 'samples': self.samples,
+             'catches': self.supervisor.catches, 'falls': self.supervisor.falls,
+             'estimates_stale': self.stale, **self.rejects.as_values()},
+            DiagnosticStatus.WARN if self.stale else DiagnosticStatus.OK)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PendubotController()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,133 @@
+"""Starting the lab's three nodes as processes, without ROS launch.
+
+`GraphOptions` says how the graph runs; `node_commands` turns it into the three command
+lines (console scripts with ``--ros-args``); `GraphProcesses` starts, watches and stops
+them (SIGINT, then SIGTERM, then SIGKILL; never longer than ``stop_timeout`` in all).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+from .isolation import localhost_only_env
+from .names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+
+NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)
+
+
+@dataclass
+class GraphOptions:
+    """How to run the graph (angles rad, voltages V, rates Hz)."""
+
+    clock: str = 'realtime'
+    mode: str = 'conditional'
+    mu: float = 0.25
+    disturbance: float = 0.0
+    rate: float = 500.0
+    namespace: str = ''
+    domain_id: int | None = None
+    ros_args: list[str] = field(default_factory=list)
+    node_params: dict[str, dict[str, object]] = field(default_factory=dict)
+
+
+def _param(name: str, value: object) -> list[str]:
+    if isinstance(value, bool):
+        value = 'true' if value else 'false'
+    elif isinstance(value, float):
+        value = repr(value)
+    return ['-p', f'{name}:={value}']
+
+
+def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
+    """Command line of each node (its console script, found next to this Python)."""
+    lockstep = opts.clock == 'lockstep'
+    params: dict[str, dict[str, object]] = {
+        SIM_NODE: {'clock_mode': opts.clock, 'rate_hz': float(opts.rate)},
+        OBSERVER_NODE: {'use_sim_time': lockstep},
+        CONTROLLER_NODE: {'use_sim_time': lockstep, 'integrator_mode': opts.mode,
+                          'mu': float(opts.mu), 'disturbance_voltage': float(opts.disturbance)},
+    }
+    commands = {}
+    for node in NODES:
+        merged = {**params[node], **opts.node_params.get(node, {})}
+        args = [executable(node), '--ros-args']
+        for name, value in merged.items():
+            args += _param(name, value)
+        if opts.namespace:
+            args += ['-r', f'__ns:={opts.namespace}']
+        commands[node] = args + list(opts.ros_args)
+    return commands
+
+
+def executable(name: str) -> str:
+    """Path of a console script: beside the running interpreter, else on PATH."""
+    candidate = os.path.join(os.path.dirname(sys.executable), name)
+    if os.path.exists(candidate):
+        return candidate
+    found = shutil.which(name)
+    if found is None:
+        raise FileNotFoundError(f'console script {name!r} not found; is the package installed?')
+    return found
+
+
+class GraphProcesses:
+    """The three node processes of one graph."""
+
+    def __init__(self, opts: GraphOptions, order: tuple[str, ...] = NODES,
+                 stdout: int | None = None) -> None:
+        self.opts = opts
+        self.order = order
+        self.stdout = stdout
+        self.env = localhost_only_env(opts.domain_id)
+        self.commands = node_commands(opts)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.restarts: dict[str, int] = dict.fromkeys(NODES, 0)
+
+    def start(self, delay: float = 0.0) -> None:
+        """Start every node, in ``order``, ``delay`` seconds apart."""
+        for i, node in enumerate(self.order):
+            if i and delay:
+                time.sleep(delay)
+            self.start_node(node)
+
+    def start_node(self, node: str) -> None:
+        self.procs[node] = subprocess.Popen(
+            self.commands[node], env=self.env, stdout=self.stdout,
+            stderr=subprocess.STDOUT if self.stdout is not None else None,
+            start_new_session=True)
+
+    def dead(self) -> dict[str, int]:
+        """Nodes that have exited, with their exit codes."""
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def pids(self) -> dict[str, int]:
+        return {n: p.pid for n, p in self.procs.items()}
+
+    def stop(self, stop_timeout: float = 4.0) -> dict[str, int]:
+        """Stop every node: SIGINT, then SIGTERM, then SIGKILL; return the exit codes."""
+        deadline = time.monotonic() + stop_timeout
+        for sig, share in ((signal.SIGINT, 0.6), (signal.SIGTERM, 0.9), (signal.SIGKILL, 1.0)):
+            alive = [p for p in self.procs.values() if p.poll() is None]
+            if not alive:
+                break
+            for p in alive:
+                try:
+                    os.killpg(p.pid, sig)
+                except ProcessLookupError:
+                    pass
+            until = time.monotonic() + (deadline - time.monotonic()) * share
+            for p in alive:
+                try:
+                    p.wait(timeout=max(until - time.monotonic(), 0.01))
+                except subprocess.TimeoutExpired:
+                    pass
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.wait()
+        return {n: p.returncode for n, p in self.procs.items()}

@@ -1,0 +1,247 @@
+"""pendubot_sim: the simulated arm, its amplifier and encoders as a ROS 2 node.
+
+Publishes ``encoders`` (quantised angles, the voltage applied over the interval that ended
+at the sample, stamp = sample time), ``true_state`` and, in lockstep, ``/clock``;
+subscribes ``motor_voltage``.
+
+- ``realtime``: a timer at ``rate_hz`` steps the arm with the last command held (0 V once
+  no command came for ``command_timeout``), like the hardware's D/A card.
+- ``lockstep``: once ``encoders`` has a subscriber and ``motor_voltage`` a publisher, the
+  sim publishes sample 0; every ``motor_voltage`` message is applied over [t_k, t_k+1] and
+  answered with sample k+1. An answer missing for ``lockstep_timeout`` (wall clock) is
+  replaced by 0 V with a warning, so the loop never freezes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+import math
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from pendubot_msgs_py.conversions import make_encoders, make_true_state, parse_voltage
+from pendubot_msgs_py.names import (
+    CLOCK_TOPIC,
+    ENCODERS_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
+    SIM_NODE,
+    TRUE_STATE_TOPIC,
+)
+from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
+from pendubot_msgs_py.node_tools import Diagnostics, RejectCounter
+from pendubot_msgs_py.qos import LOOP_QOS
+from pendubot_msgs_py.stamps import ns_to_stamp
+from pendubot_msgs_py.validation import MessageError
+from pendubot_sim.encoders import Encoders
+from pendubot_sim.model import HANGING, NOMINAL
+from pendubot_sim.plant import Plant
+
+PARAMETERS = [
+    ParamSpec('clock_mode', 'realtime', 'realtime: wall-clock sampling with zero-order hold; '
+              'lockstep: one step per motor_voltage answer, /clock published',
+              choices=('realtime', 'lockstep'), read_only=True),
+    ParamSpec('rate_hz', 500.0, 'sample rate of encoders and amplifier [Hz]',
+              float_range=(50.0, 5000.0)),
+    ParamSpec('encoder_counts_per_rev', 1250, 'encoder resolution [counts/rev]',
+              int_range=(4, 1 << 24)),
+    ParamSpec('initial_q1', HANGING[0], 'link 1 angle at power-up [rad] (encoder zero)',
+              float_range=(-2 * math.pi, 2 * math.pi), read_only=True),
+    ParamSpec('initial_q2', HANGING[1], 'link 2 angle at power-up [rad] (encoder zero)',
+              float_range=(-2 * math.pi, 2 * math.pi), read_only=True),
+    ParamSpec('voltage_limit', NOMINAL.voltage_limit, 'amplifier saturation [V]',
+              float_range=(0.1, 100.0)),
+    ParamSpec('max_command', 1000.0, 'commands beyond +/- this [V] are refused as nonsense '
+              '(commands up to it are clipped by the amplifier)', float_range=(1.0, 1e6)),
+    ParamSpec('command_timeout', 0.05, 'realtime: apply 0 V when no command came for this '
+              'long [s]', float_range=(0.001, 60.0)),
+    ParamSpec('lockstep_timeout', 2.0, 'lockstep: wall-clock wait for an answer before '
+              'applying 0 V and going on [s]', float_range=(0.01, 3600.0)),
+    ParamSpec('hidden_torque', 0.0, 'plant-side torque disturbance at the motor, unknown to '
+              'the observer and controller [V]', float_range=(-20.0, 20.0)),
+    ParamSpec('wait_for_true_state_subscribers', 0, 'lockstep: also wait for this many '
+              'true_state subscribers (e.g. a recorder) before step 0', int_range=(0, 100),
+              read_only=True),
+]
+
+
+class PendubotSim(Node):
+    """The arm: integrates the model and samples it, in real time or in lockstep."""
+
+    def __init__(self) -> None:
+        super().__init__(SIM_NODE)
+        self.params = ParameterBank(self, PARAMETERS, apply=self._apply)
+        p = self.params
+        self.lockstep = p['clock_mode'] == 'lockstep'
+        x0 = (p['initial_q1'], 0.0, p['initial_q2'], 0.0)
+        self.plant = Plant(NOMINAL.with_changes(voltage_limit=p['voltage_limit']), x0,
+                           p['hidden_torque'])
+        self.encoders = Encoders(p['encoder_counts_per_rev'], (x0[0], x0[2]))
+        self.rejects = RejectCounter(self)
+        self.diagnostics = Diagnostics(self)
+        self.encoders_pub = self.create_publisher(JointState, ENCODERS_TOPIC, LOOP_QOS)
+        self.true_state_pub = self.create_publisher(JointState, TRUE_STATE_TOPIC, LOOP_QOS)
+        self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if self.lockstep \
+            else None
+        self.voltage_sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC,
+                                                    self._on_voltage, LOOP_QOS)
+        self.k = 0
+        self.t_ns = 0
+        self.applied = 0.0       # voltage applied over the interval ending at sample k
+        self.command = 0.0       # realtime: last command received
+        self.started = False
+        self.late_samples = 0
+        self.watchdog_events = 0
+        self.unexpected_commands = 0
+        self._commands_since_tick = 0
+        self._last_command_time = None
+        self._timed_out = False
+        self._sent_time = None
+        if self.lockstep:
+            self._start_timer = self.create_timer(0.02, self._try_start)
+            self._watchdog = self.create_timer(0.02, self._check_answer)
+        else:
+            self._sample_timer = self.create_timer(self._dt_ns() * 1e-9, self._tick)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(
+            f"{p['clock_mode']} at {p['rate_hz']:g} Hz, {p['encoder_counts_per_rev']} "
+            f'counts/rev, start at q = ({x0[0]:.4f}, {x0[2]:.4f}) rad')
+
+    def _dt_ns(self) -> int:
+        return round(1e9 / self.params['rate_hz'])
+
+    # ------------------------------------------------------------------ parameters
+    def _apply(self, changes: Mapping[str, ParamValue]) -> None:
+        p = self.params
+        if 'voltage_limit' in changes:
+            self.plant.params = self.plant.params.with_changes(voltage_limit=p['voltage_limit'])
+        if 'hidden_torque' in changes:
+            self.plant.set_hidden_torque(p['hidden_torque'])
+        if 'encoder_counts_per_rev' in changes:
+            self.encoders = Encoders(p['encoder_counts_per_rev'], self.encoders.initial)
+        if 'rate_hz' in changes and not self.lockstep:
+            self._sample_timer.cancel()
+            self.destroy_timer(self._sample_timer)
+            self._sample_timer = self.create_timer(self._dt_ns() * 1e-9, self._tick)
+
+    # ------------------------------------------------------------------ sampling
+    def _publish_sample(self) -> None:
+        stamp = ns_to_stamp(self.t_ns)
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=stamp))
+        x = self.plant.x
+        self.encoders_pub.publish(
+            make_encoders(self.t_ns, self.encoders.read(x[0], x[2]), self.applied))
+        self.true_state_pub.publish(make_true_state(self.t_ns, x))
+
+    def _advance(self, command: float) -> None:
+        dt_ns = self._dt_ns()
+        self.applied = self.plant.step(command, dt_ns * 1e-9)
+        self.k += 1
+        self.t_ns += dt_ns
+        self._publish_sample()
+
+    def _tick(self) -> None:
+        """Realtime: one sample period has passed on the node clock."""
+        now = self.get_clock().now().nanoseconds
+        if not self.started:
+            self.started = True
+            self.t_ns = now
+            self._publish_sample()
+            return
+        if self._last_command_time is not None:
+            if self._commands_since_tick == 0:
+                self.late_samples += 1
+            if now - self._last_command_time > self.params['command_timeout'] * 1e9:
+                if not self._timed_out:
+                    self._timed_out = True
+                    self.watchdog_events += 1
+                    self.get_logger().warning(
+                        f"no motor_voltage for {self.params['command_timeout']:g} s: "
+                        'applying 0 V until commands resume')
+                self.command = 0.0
+        self._commands_since_tick = 0
+        self._advance(self.command)
+
+    def _try_start(self) -> None:
+        """Lockstep: start once the loop can be closed."""
+        ready = (self.encoders_pub.get_subscription_count() > 0
+                 and self.voltage_sub.get_publisher_count() > 0
+                 and self.true_state_pub.get_subscription_count()
+                 >= self.params['wait_for_true_state_subscribers'])
+        if not ready:
+            return
+        self._start_timer.cancel()
+        self.started = True
+        self.get_logger().info('lockstep loop closed: publishing step 0')
+        self._sent_time = self.get_clock().now().nanoseconds
+        self._publish_sample()
+
+    def _check_answer(self) -> None:
+        """Lockstep watchdog: never wait for ever for an answer."""
+        if not self.started or self._sent_time is None:
+            return
+        waited = (self.get_clock().now().nanoseconds - self._sent_time) * 1e-9
+        if waited > self.params['lockstep_timeout']:
+            self.watchdog_events += 1
+            self.get_logger().warning(
+                f'no motor_voltage answer to step {self.k} within {waited:.2f} s: '
+                'applying 0 V and going on')
+            self._step_lockstep(0.0)
+
+    def _step_lockstep(self, command: float) -> None:
+        self._advance(command)
+        self._sent_time = self.get_clock().now().nanoseconds
+
+    def _on_voltage(self, msg: Float64) -> None:
+        try:
+            command = parse_voltage(msg)
+            if abs(command) > self.params['max_command']:
+                raise MessageError(f"|{command:g}| V exceeds max_command "
+                                   f"{self.params['max_command']:g} V")
+        except MessageError as err:
+            self.rejects.reject(MOTOR_VOLTAGE_TOPIC, str(err))
+            return
+        if self.lockstep:
+            if not self.started:
+                self.unexpected_commands += 1
+                return
+            self._step_lockstep(command)
+            return
+        self.command = command
+        self._commands_since_tick += 1
+        self._last_command_time = self.get_clock().now().nanoseconds
+        if self._timed_out:
+            self._timed_out = False
+            self.get_logger().info('motor_voltage resumed')
+
+    def _publish_diagnostics(self) -> None:
+        x = self.plant.x
+        self.diagnostics.publish(
+            'running' if self.started else 'waiting for the loop',
+            {'clock_mode': self.params['clock_mode'], 'step': self.k,
+             'sim_time_s': self.t_ns * 1e-9, 'q1': x[0], 'q2': x[2],
+             'applied_voltage': self.applied, 'late_samples': self.late_samples,
+             'watchdog_events': self.watchdog_events, **self.rejects.as_values()})
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PendubotSim()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
