@@ -1,0 +1,81 @@
+"""Shared helpers for the tests of the ROS-free core: cached closed-loop runs and analysis.
+
+The lab experiment (spec section 7) is run once per configuration and shared by every test
+module through `lab_run`, so the expensive 60 s runs are paid for once per session.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from pendubot_controller.closed_loop import LoopConfig, Trajectory, simulate
+from pendubot_controller.gains import BalanceGains
+from pendubot_controller.supervisor import PHASES, SupervisorSettings
+
+TARGET_Q1 = math.radians(75.0)
+THESIS_DISTURBANCE = -1.6
+RATE_HZ = 500.0
+BALANCE = PHASES.index('balance')
+SETTLE = PHASES.index('settle')
+SWING_UP = PHASES.index('swing_up')
+
+
+@cache
+def lab_run(mode: str, mu: float = 0.25, duration: float = 60.0,
+            ideal_sensing: bool = False) -> Trajectory:
+    """The thesis experiment: swing up from hanging, balance at 75 deg with d = -1.6 V.
+
+    500 Hz, 1250-count encoders and the eps = 8 ms observer, or (ideal_sensing) the exact
+    state. Cached: callers must not modify the returned arrays.
+    """
+    settings = SupervisorSettings(integrator_mode=mode, mu=mu,
+                                  disturbance_voltage=THESIS_DISTURBANCE)
+    if ideal_sensing:
+        config = LoopConfig(duration=duration, supervisor=settings, counts_per_rev=None,
+                            epsilon=None)
+    else:
+        config = LoopConfig(duration=duration, supervisor=settings)
+    trajectory = simulate(config)
+    for name in ('t', 'x', 'y', 'xhat', 'voltage', 'applied', 'u_law', 'phase', 'sigma',
+                 'zeta'):
+        getattr(trajectory, name).flags.writeable = False
+    return trajectory
+
+
+def moving_mean(t: np.ndarray, values: np.ndarray, window: float = 1.0
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Trailing moving mean of values: (N,) over `window` [s] -> (end times, means)."""
+    n = int(round(window / (t[1] - t[0])))
+    c = np.cumsum(np.insert(np.asarray(values, dtype=float), 0, 0.0))
+    return t[n - 1:], (c[n:] - c[:-n]) / n
+
+
+def decay_time_constant(t: np.ndarray, values: np.ndarray) -> float:
+    """Time constant [s] of a log-linear least-squares fit values ~ a exp(-t / tau)."""
+    slope = np.polyfit(t, np.log(values), 1)[0]
+    return -1.0 / slope
+
+
+def none_mode_offset(gains: BalanceGains, disturbance: float, g0: float, th4: float) -> float:
+    """Steady q1 error [rad] of u = -K e + u_e + d on the upright manifold.
+
+    At rest with link 2 upright (q1 + q2 = pi/2, so e3 = -e1) link 2's equation holds by
+    itself and link 1's reads -K1 e1 - K3 e3 + u_e + d = th4 g0 cos(q1).
+    """
+    K1, K3 = gains.K[0], gains.K[2]
+    q1_ref = gains.q_ref[0]
+
+    def residual(e1: float) -> float:
+        return -K1 * e1 + K3 * e1 + gains.u_e + disturbance - th4 * g0 * math.cos(q1_ref + e1)
+
+    return brentq(residual, -1.0, 1.5)
+
+
+def phase_changes(trajectory: Trajectory) -> list[tuple[float, str]]:
+    """[(time [s], phase entered)] for every phase change in the run, in order."""
+    idx = np.flatnonzero(np.diff(trajectory.phase)) + 1
+    return [(float(trajectory.t[i]), PHASES[trajectory.phase[i]]) for i in idx]
