@@ -34,7 +34,7 @@ from pendubot_msgs_py.names import (
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import WALL_CLOCK, Diagnostics, HeldPublisher, RejectCounter
-from pendubot_msgs_py.qos import LOOP_QOS, STATE_QOS
+from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.validation import MessageError
 from pendubot_sim.model import NOMINAL
 
@@ -95,7 +95,7 @@ class PendubotController(Node):
         self.voltage_pub = HeldPublisher(
             self.create_publisher(Float64, MOTOR_VOLTAGE_TOPIC, LOOP_QOS), hold=lockstep)
         self.state_pub = self.create_publisher(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
-                                               STATE_QOS)
+                                               RECORD_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_estimate, LOOP_QOS)
         self.last_command = None
         self.samples = 0

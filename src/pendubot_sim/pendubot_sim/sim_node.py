@@ -34,7 +34,7 @@ from pendubot_msgs_py.names import (
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import Diagnostics, RejectCounter
-from pendubot_msgs_py.qos import LOOP_QOS
+from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamps import ns_to_stamp
 from pendubot_msgs_py.validation import MessageError
 from pendubot_sim.encoders import Encoders
@@ -84,7 +84,7 @@ class PendubotSim(Node):
         self.rejects = RejectCounter(self)
         self.diagnostics = Diagnostics(self)
         self.encoders_pub = self.create_publisher(JointState, ENCODERS_TOPIC, LOOP_QOS)
-        self.true_state_pub = self.create_publisher(JointState, TRUE_STATE_TOPIC, LOOP_QOS)
+        self.true_state_pub = self.create_publisher(JointState, TRUE_STATE_TOPIC, RECORD_QOS)
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if self.lockstep \
             else None
         self.voltage_sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC,

@@ -1,0 +1,99 @@
+"""Bring the real graph up in separate processes and watch it from the test process."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from pendubot_msgs_py.controller_state import parse_controller_state
+from pendubot_msgs_py.conversions import parse_true_state
+from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, TRUE_STATE_TOPIC
+from pendubot_msgs_py.qos import RECORD_QOS
+
+
+class GraphRun:
+    """A running graph plus a probe node recording true_state and controller_state.
+
+    In lockstep the sim waits for the probe's true_state subscription, so the recording
+    starts at step 0.
+    """
+
+    def __init__(self, opts: GraphOptions, order: tuple[str, ...] = NODES,
+                 start_delay: float = 0.0) -> None:
+        if opts.clock == 'lockstep':
+            sim = opts.node_params.setdefault('pendubot_sim', {})
+            sim.setdefault('wait_for_true_state_subscribers', 1)
+        self.graph = GraphProcesses(opts, order)
+        self.start_delay = start_delay
+        self.states: list[tuple[int, np.ndarray]] = []
+        self.controller: list[dict] = []
+
+    def __enter__(self) -> GraphRun:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node('graph_test_probe', context=self.context,
+                         namespace=self.graph.opts.namespace or None)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.node.create_subscription(JointState, TRUE_STATE_TOPIC, self._on_true_state,
+                                      RECORD_QOS)
+        self.node.create_subscription(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
+                                      self._on_controller, RECORD_QOS)
+        self.graph.start(self.start_delay)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.codes = self.graph.stop()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+    def _on_true_state(self, msg: JointState) -> None:
+        self.states.append(parse_true_state(msg))
+
+    def _on_controller(self, msg: DiagnosticStatus) -> None:
+        self.controller.append(parse_controller_state(msg))
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        """Spin the probe until done() or fail after timeout wall seconds (or a node died)."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            dead = self.graph.dead()
+            if dead:
+                raise AssertionError(f'node(s) died while waiting for {what}: {dead}')
+            if time.monotonic() > deadline:
+                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def sim_time(self) -> float:
+        """Simulated seconds from the first recorded sample to the newest."""
+        if not self.states:
+            return 0.0
+        return (self.states[-1][0] - self.states[0][0]) * 1e-9
+
+    def run_for(self, seconds: float, timeout: float) -> None:
+        self.spin_until(lambda: self.sim_time() >= seconds, timeout,
+                        f'{seconds} s of simulated time')
+
+    def phase(self) -> str | None:
+        return self.controller[-1]['phase'] if self.controller else None
+
+    def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """(t: (N,) [s] from the first sample, x: (N, 4)) of the recorded true state."""
+        stamps = np.array([s for s, _ in self.states], dtype=np.int64)
+        return (stamps - stamps[0]) * 1e-9, np.array([x for _, x in self.states])
+
+
+def upright_error(x: np.ndarray) -> float:
+    """|q1 + q2 - pi/2| wrapped [rad]: how far link 2 is from upright."""
+    return abs((x[0] + x[2] - math.pi / 2 + math.pi) % (2 * math.pi) - math.pi)

@@ -1,0 +1,77 @@
+"""The real graph, three processes: swing-up and balance, start order, determinism."""
+
+from __future__ import annotations
+
+import math
+
+from graph_harness import GraphRun, upright_error
+import numpy as np
+import pytest
+
+from pendubot_controller.closed_loop import LoopConfig, simulate
+from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_msgs_py.launcher import NODES, GraphOptions
+
+THESIS_Q1 = math.radians(75.0)
+
+
+def lockstep(mode: str = 'conditional', disturbance: float = -1.6, **kw: object) -> GraphOptions:
+    return GraphOptions(clock='lockstep', mode=mode, disturbance=disturbance, **kw)
+
+
+def in_process(duration: float, mode: str = 'conditional', disturbance: float = -1.6,
+               mu: float = 0.25):
+    return simulate(LoopConfig(duration=duration, supervisor=SupervisorSettings(
+        integrator_mode=mode, mu=mu, disturbance_voltage=disturbance)))
+
+
+@pytest.mark.parametrize('mode', ['none', 'integral', 'conditional'])
+def test_lockstep_graph_swings_up_and_balances_in_every_mode(mode: str) -> None:
+    with GraphRun(lockstep(mode)) as run:
+        run.run_for(6.0, timeout=90)
+        phases = [c['phase'] for c in run.controller]
+        assert 'balance' in phases, f'never caught: phases {set(phases)}'
+        catch = phases.index('balance')
+        assert catch * 0.002 < 5.0, 'catch later than 5 s of simulated time'
+        assert run.phase() == 'balance'
+        assert all(c['mode'] == mode for c in run.controller)
+        t, x = run.trajectory()
+        last = x[t > 5.0]
+        assert max(upright_error(s) for s in last) < 0.2, 'link 2 not held upright'
+
+
+def test_lockstep_graph_equals_in_process_loop_and_repeats_exactly() -> None:
+    runs = []
+    for _ in range(2):
+        with GraphRun(lockstep('conditional')) as run:
+            run.run_for(3.0, timeout=60)
+            runs.append(run.trajectory())
+    ref = in_process(3.0)
+    for t, x in runs:
+        n = len(ref.t)
+        assert len(t) >= n
+        np.testing.assert_array_equal(t[:n], ref.t)
+        assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
+    n = min(len(runs[0][0]), len(runs[1][0]))
+    np.testing.assert_array_equal(runs[0][1][:n], runs[1][1][:n])
+
+
+@pytest.mark.parametrize('order', [tuple(reversed(NODES)), (NODES[1], NODES[0], NODES[2])])
+def test_start_order_does_not_matter_in_lockstep(order: tuple[str, ...]) -> None:
+    with GraphRun(lockstep('integral'), order=order, start_delay=0.7) as run:
+        run.run_for(2.0, timeout=60)
+        t, x = run.trajectory()
+    ref = in_process(2.0, mode='integral')
+    n = len(ref.t)
+    assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
+
+
+def test_realtime_graph_swings_up_and_balances_started_in_any_order() -> None:
+    opts = GraphOptions(clock='realtime', mode='conditional', disturbance=-1.6)
+    with GraphRun(opts, order=tuple(reversed(NODES)), start_delay=0.3) as run:
+        run.spin_until(lambda: run.phase() == 'balance', timeout=60, what='the catch')
+        caught_at = run.sim_time()
+        run.spin_until(lambda: run.sim_time() > caught_at + 3.0, timeout=30,
+                       what='3 s of balance')
+        assert run.phase() == 'balance'
+        assert upright_error(run.states[-1][1]) < 0.2
