@@ -1,0 +1,88 @@
+"""scripts/start_graph.py as a user runs it: status, stopping, a dead node."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'start_graph.py'
+
+
+def start(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(SCRIPT), *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, bufsize=1)
+
+
+def read_until(proc: subprocess.Popen, pattern: str, timeout: float) -> list[str]:
+    """Lines of the starter's output up to the first one matching pattern."""
+    lines = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if re.search(pattern, line):
+            return lines
+    raise AssertionError(f'no line matching {pattern!r} within {timeout} s: {lines[-20:]}')
+
+
+def node_pids(lines: list[str]) -> dict[str, int]:
+    return {name: int(pid) for name, pid in re.findall(r'(pendubot_\w+) \(pid (\d+)\)',
+                                                       ''.join(lines))}
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie is gone for every purpose but the process table.
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().split(')')[-1].split()[0] != 'Z'
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_every_node_within_5_s(sig: signal.Signals) -> None:
+    proc = start('--clock', 'realtime')
+    lines = read_until(proc, r'started ', 30)
+    pids = node_pids(lines)
+    assert set(pids) == {'pendubot_sim', 'pendubot_observer', 'pendubot_controller'}
+    read_until(proc, r'phase=(swing_up|balance)', 60)  # the loop is closed
+    t0 = time.monotonic()
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=10)
+    assert time.monotonic() - t0 < 5.0
+    assert proc.returncode == 0, out
+    assert not [n for n, pid in pids.items() if alive(pid)], 'a node outlived the starter'
+
+
+def test_status_line_and_duration_in_lockstep() -> None:
+    proc = start('--clock', 'lockstep', '--mode', 'integral', '--disturbance', '-1.6',
+                 '--duration', '3')
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0, out
+    status = [line for line in out.splitlines() if line.startswith('t=')]
+    assert any('phase=balance' in line and 'mode=integral' in line for line in status), out
+    assert 'stopped (duration reached)' in out
+
+
+def test_starter_exits_non_zero_when_a_node_dies() -> None:
+    proc = start('--clock', 'realtime', '--quiet')
+    pids = node_pids(read_until(proc, r'started ', 30))
+    time.sleep(2.0)
+    os.kill(pids['pendubot_observer'], signal.SIGKILL)
+    out, _ = proc.communicate(timeout=15)
+    assert proc.returncode != 0
+    assert 'pendubot_observer' in out and 'died' in out
+    assert not [n for n, pid in pids.items() if alive(pid)]
