@@ -149,9 +149,6 @@ def test_uncontrollable_target_at_0_degrees_is_refused():
         design_gains(0.0)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'gains._check_controllable: s_min / s_max < 1e-9 misses q1 = 180 deg, where central '
-    'differences leave a ratio of 6.5e-9, and design_gains returns K of about 8e10'))
 def test_uncontrollable_target_at_180_degrees_is_refused():
     # See UNCONTROLLABLE_NOTE, mirrored: link 1 points the other way along the horizontal.
     A, B = linearised_at(math.pi)

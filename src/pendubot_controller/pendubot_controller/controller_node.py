@@ -35,6 +35,7 @@ from pendubot_msgs_py.names import (
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import WALL_CLOCK, Diagnostics, HeldPublisher, RejectCounter
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
+from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MessageError
 from pendubot_sim.model import NOMINAL
 
@@ -90,6 +91,7 @@ class PendubotController(Node):
         self.supervisor = Supervisor(SupervisorSettings(
             **{k: v for k, v in self.params.values.items() if k in SETTING_NAMES}), NOMINAL)
         self.rejects = RejectCounter(self)
+        self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
         lockstep = self.get_parameter('use_sim_time').value
         self.voltage_pub = HeldPublisher(
@@ -100,7 +102,6 @@ class PendubotController(Node):
         self.last_command = None
         self.samples = 0
         self.stale = False
-        self._last_stamp_ns = -1
         self._last_receive_ns = None
         if lockstep:
             self.create_timer(0.02, self.voltage_pub.flush, clock=WALL_CLOCK)
@@ -116,14 +117,13 @@ class PendubotController(Node):
     def _on_estimate(self, msg: JointState) -> None:
         try:
             stamp_ns, x = parse_joint_states(msg)
-            if stamp_ns <= self._last_stamp_ns:
-                raise MessageError(f'stamp {stamp_ns} ns is not after the previous '
-                                   f'{self._last_stamp_ns} ns')
+            if self.stamps.check(stamp_ns, JOINT_STATES_TOPIC) is StampVerdict.RESTART:
+                self.get_logger().warning('estimate clock restarted: recovering from hanging')
+                self.supervisor.notify_estimates_lost()
             cmd = self.supervisor.update(stamp_ns * 1e-9, x)
         except (MessageError, ValueError) as err:
             self.rejects.reject(JOINT_STATES_TOPIC, str(err))
             return
-        self._last_stamp_ns = stamp_ns
         self._last_receive_ns = self.get_clock().now().nanoseconds
         self.stale = False
         self.samples += 1

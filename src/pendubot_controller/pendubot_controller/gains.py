@@ -70,7 +70,7 @@ def linearised_at(q1_ref: float, params: PendubotParams = NOMINAL
 def _check_controllable(A: np.ndarray, B: np.ndarray, q1_ref: float) -> None:
     ctrb = np.hstack([np.linalg.matrix_power(A, i) @ B for i in range(A.shape[0])])
     s = np.linalg.svd(ctrb, compute_uv=False)
-    if s[-1] / s[0] < 1e-9:
+    if s[-1] / s[0] < 1e-6:
         raise ValueError(
             f'the linearisation at q1 = {math.degrees(q1_ref):.1f} deg is not controllable;'
             ' choose another point of the equilibrium manifold')

@@ -10,6 +10,10 @@ Phases:
   and damps the arm; once both links have been near hanging and nearly still for
   ``settle_time`` the supervisor swings up again.
 
+The first sample decides where to begin: an arm hanging still (or already in the catch
+window) is swung up (caught) at once; any other state, e.g. a controller restarted while
+the arm moves, is settled first.
+
 Time t [s] and estimate x: (4,) [q1, q1dot, q2, q2dot] in rad, rad/s come in once a sample;
 a `Command` goes out. Settings change through `configure`, which validates everything
 first and changes nothing if a value is refused; a change while balancing keeps the
@@ -92,7 +96,7 @@ class Supervisor:
                                              params)
         self.law: BalanceLaw = make_law(self.settings.integrator_mode, self.gains,
                                         self.settings.mu)
-        self.phase = SWING_UP
+        self.phase: str | None = None
         self.last_u_law = 0.0
         self._settled_since: float | None = None
         self._last_t: float | None = None
@@ -149,10 +153,13 @@ class Supervisor:
     def _fallen(self, x: np.ndarray) -> bool:
         return abs(wrap_angle(x[0] + x[2] - math.pi / 2)) > self.settings.fall_angle
 
+    @staticmethod
+    def _hanging_still(x: np.ndarray) -> bool:
+        return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(wrap_angle(x[2])) < 0.1
+                and abs(x[1]) < 0.3 and abs(x[3]) < 0.3)
+
     def _settled(self, t: float, x: np.ndarray) -> bool:
-        still = (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(wrap_angle(x[2])) < 0.1
-                 and abs(x[1]) < 0.3 and abs(x[3]) < 0.3)
-        if not still:
+        if not self._hanging_still(x):
             self._settled_since = None
             return False
         if self._settled_since is None:
@@ -167,6 +174,9 @@ class Supervisor:
         s = self.settings
         dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
         self._last_t = t
+        if self.phase is None:
+            self.phase = (SWING_UP if self._hanging_still(x) or self._in_catch_window(x)
+                          else SETTLE)
         if self.phase == BALANCE and self._fallen(x):
             self.falls += 1
             self._enter_settle()

@@ -21,6 +21,7 @@ from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, OBSERVER_
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import WALL_CLOCK, Diagnostics, HeldPublisher, RejectCounter
 from pendubot_msgs_py.qos import LOOP_QOS
+from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MessageError
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
 from pendubot_sim.model import NOMINAL
@@ -42,6 +43,7 @@ class PendubotObserver(Node):
         self.observer = HighGainObserver(NOMINAL, self.params['epsilon'],
                                          max_gap=self.params['max_gap'])
         self.rejects = RejectCounter(self)
+        self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
         lockstep = self.get_parameter('use_sim_time').value
         self.estimates_pub = HeldPublisher(
@@ -61,6 +63,9 @@ class PendubotObserver(Node):
     def _on_encoders(self, msg: JointState) -> None:
         try:
             stamp_ns, y, voltage = parse_encoders(msg)
+            if self.stamps.check(stamp_ns, ENCODERS_TOPIC) is StampVerdict.RESTART:
+                self.get_logger().warning('encoder clock restarted: restarting the observer')
+                self.observer.estimate = None
             x = self.observer.update(stamp_ns * 1e-9, (y[0], y[1]), voltage)
         except (MessageError, ValueError) as err:
             self.rejects.reject(ENCODERS_TOPIC, str(err))
