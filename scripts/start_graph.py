@@ -97,6 +97,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument('--namespace', default='', help='namespace of the whole rig')
     parser.add_argument('--domain-id', type=int, default=None,
                         help="ROS_DOMAIN_ID (default: the environment's)")
+    parser.add_argument('--restart', action='store_true',
+                        help='restart a node that died instead of stopping the graph')
     parser.add_argument('--quiet', action='store_true', help='no live status line')
     return parser.parse_args(argv), ros_args
 
@@ -127,6 +129,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         while stopping['why'] is None:
             rclpy.spin_once(monitor, timeout_sec=0.05)
+            if args.restart:
+                for node, code in graph.restart_dead().items():
+                    print(f'\n{node} died (exit code {code}); restarted it '
+                          f'(pid {graph.pids()[node]}, restart {graph.restarts[node]})',
+                          file=sys.stderr, flush=True)
             dead = graph.dead()
             if dead:
                 print(f'\nnode(s) died: {dead}', file=sys.stderr, flush=True)

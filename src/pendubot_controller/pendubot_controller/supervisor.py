@@ -50,8 +50,8 @@ class SupervisorSettings:
     swing_up_kd: float = 9.0
     catch_window: float = 0.3
     fall_angle: float = 0.8
-    settle_kp: float = 4.0
-    settle_kd: float = 0.6
+    settle_kp: float = 0.2
+    settle_kd: float = 0.2
     settle_time: float = 1.0
 
     def __post_init__(self) -> None:

@@ -106,6 +106,14 @@ class GraphProcesses:
         """Nodes that have exited, with their exit codes."""
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
 
+    def restart_dead(self) -> dict[str, int]:
+        """Start again every node that has exited; return their old exit codes."""
+        dead = self.dead()
+        for node in dead:
+            self.restarts[node] += 1
+            self.start_node(node)
+        return dead
+
     def pids(self) -> dict[str, int]:
         return {n: p.pid for n, p in self.procs.items()}
 
