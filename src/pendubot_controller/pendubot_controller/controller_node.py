@@ -15,8 +15,6 @@ from dataclasses import fields
 import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -33,7 +31,13 @@ from pendubot_msgs_py.names import (
     MOTOR_VOLTAGE_TOPIC,
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
-from pendubot_msgs_py.node_tools import WALL_CLOCK, Diagnostics, HeldPublisher, RejectCounter
+from pendubot_msgs_py.node_tools import (
+    WALL_CLOCK,
+    Diagnostics,
+    HeldPublisher,
+    RejectCounter,
+    spin_node,
+)
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MessageError
@@ -157,17 +161,7 @@ class PendubotController(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PendubotController()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(PendubotController, args)
 
 
 if __name__ == '__main__':

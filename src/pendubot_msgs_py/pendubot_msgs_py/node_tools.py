@@ -1,13 +1,15 @@
-"""Small pieces every lab node uses: counting bad input, diagnostics, careful publishing."""
+"""Small pieces every lab node uses: running it, counting bad input, diagnostics, publishing."""
 
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
@@ -81,3 +83,18 @@ class HeldPublisher:
         if self.pending is not None and self.publisher.get_subscription_count() > 0:
             msg, self.pending = self.pending, None
             self.publisher.publish(msg)
+
+
+def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
+    """A node's main: init, spin until Ctrl-C or shutdown, then destroy and shut down."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -11,15 +11,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from pendubot_msgs_py.conversions import make_joint_states, parse_encoders
 from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, OBSERVER_NODE
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
-from pendubot_msgs_py.node_tools import WALL_CLOCK, Diagnostics, HeldPublisher, RejectCounter
+from pendubot_msgs_py.node_tools import (
+    WALL_CLOCK,
+    Diagnostics,
+    HeldPublisher,
+    RejectCounter,
+    spin_node,
+)
 from pendubot_msgs_py.qos import LOOP_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MessageError
@@ -83,17 +87,7 @@ class PendubotObserver(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PendubotObserver()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(PendubotObserver, args)
 
 
 if __name__ == '__main__':

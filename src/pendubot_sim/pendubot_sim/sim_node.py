@@ -17,8 +17,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 import math
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -33,7 +31,7 @@ from pendubot_msgs_py.names import (
     TRUE_STATE_TOPIC,
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
-from pendubot_msgs_py.node_tools import Diagnostics, RejectCounter
+from pendubot_msgs_py.node_tools import Diagnostics, RejectCounter, spin_node
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamps import ns_to_stamp
 from pendubot_msgs_py.validation import MessageError
@@ -230,17 +228,7 @@ class PendubotSim(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PendubotSim()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(PendubotSim, args)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,29 @@
+"""Topic, node and joint names of the Pendubot lab interface (spec section 8).
+
+Topic names are relative (no leading slash) so that ``__ns`` remaps a whole rig; only
+``/diagnostics`` and ``/clock`` are absolute, as ROS 2 tools expect them there.
+"""
+
+from typing import Final
+
+#: sim -> observer: ``sensor_msgs/JointState``, quantised angles and applied voltage.
+ENCODERS_TOPIC: Final = 'encoders'
+#: controller -> sim: ``std_msgs/Float64``, amplifier command [V].
+MOTOR_VOLTAGE_TOPIC: Final = 'motor_voltage'
+#: observer -> controller: ``sensor_msgs/JointState``, estimated positions and velocities.
+JOINT_STATES_TOPIC: Final = 'joint_states'
+#: sim -> anyone: ``sensor_msgs/JointState``, exact state for analysis.
+TRUE_STATE_TOPIC: Final = 'true_state'
+#: controller -> anyone: ``diagnostic_msgs/DiagnosticStatus``, see ``controller_state``.
+CONTROLLER_STATE_TOPIC: Final = 'controller_state'
+#: ``diagnostic_msgs/DiagnosticArray`` of every node.
+DIAGNOSTICS_TOPIC: Final = '/diagnostics'
+#: ``rosgraph_msgs/Clock``, published by the sim in lockstep mode.
+CLOCK_TOPIC: Final = '/clock'
+
+SIM_NODE: Final = 'pendubot_sim'
+OBSERVER_NODE: Final = 'pendubot_observer'
+CONTROLLER_NODE: Final = 'pendubot_controller'
+
+#: Joint names in message order: index 0 is the driven shoulder, index 1 the free elbow.
+JOINT_NAMES: Final = ('shoulder', 'elbow')
