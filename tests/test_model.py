@@ -106,7 +106,9 @@ def test_thesis_equilibrium_and_holding_voltage():
 @given(st.floats(-1e3, 1e3))
 def test_wrap_angle_lands_in_minus_pi_to_pi_and_keeps_the_direction(angle):
     wrapped = wrap_angle(angle)
-    assert -math.pi <= wrapped < math.pi
+    # [-pi, pi) up to rounding: just below -pi, (angle + pi) % 2 pi rounds to 2 pi and
+    # gives +pi, the same direction.
+    assert -math.pi <= wrapped <= math.pi
     turns = (angle - wrapped) / (2 * math.pi)
     assert turns == pytest.approx(round(turns), abs=1e-9)
 
