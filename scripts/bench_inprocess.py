@@ -41,7 +41,8 @@ def measure_inprocess(duration: float = 60.0, rate_hz: float = 500.0, repeats: i
     """Time `repeats` closed-loop runs of `duration` simulated seconds at `rate_hz`.
 
     Returns a JSON-ready dict: the settings, every run's wall time [s], and the medians:
-    ``real_time_factor`` (simulated s per wall s), ``samples_per_s`` and ``us_per_sample``.
+    ``real_time_factor`` (simulated s per wall s), ``samples_per_s`` and ``us_per_sample``;
+    ``real_time_factor_best`` is the fastest run, a steadier figure on a busy machine.
     """
     if not (duration > 0 and repeats >= 1):
         raise ValueError(f'need duration > 0 and repeats >= 1, got {duration!r}, {repeats!r}')
@@ -75,6 +76,7 @@ def measure_inprocess(duration: float = 60.0, rate_hz: float = 500.0, repeats: i
         'wall_median_s': wall,
         'real_time_factor': factor,
         'real_time_factor_runs': [simulated / w for w in walls],
+        'real_time_factor_best': simulated / min(walls),
         'samples_per_s': samples / wall,
         'us_per_sample': wall / samples * 1e6,
         'catch_time_s': trajectory.catch_time(),
@@ -96,7 +98,8 @@ def format_table(result: dict) -> str:
         ('wall per run', f'{runs} s (median {result["wall_median_s"]:.3f} s)'),
         ('real-time factor', f"{result['real_time_factor']:.1f} x "
                              f"(goal >= {result['goal_real_time_factor']:.0f}: "
-                             f"{'met' if result['meets_goal'] else 'NOT met'})"),
+                             f"{'met' if result['meets_goal'] else 'NOT met'}; "
+                             f"best run {result['real_time_factor_best']:.1f} x)"),
         ('per sample', f"{result['us_per_sample']:.1f} us "
                        f"({result['samples_per_s']:.0f} samples/s)"),
         ('catch', 'never' if result['catch_time_s'] is None

@@ -237,6 +237,7 @@ def test_bench_quick_mode_reports_sane_numbers_and_writes_json(tmp_path, capsys)
     assert result['real_time_factor'] == pytest.approx(
         result['simulated_s'] / result['wall_median_s'])
     assert result['real_time_factor'] > 1.0  # sane, not a speed requirement
+    assert result['real_time_factor_best'] >= result['real_time_factor']
     assert result['us_per_sample'] == pytest.approx(1e6 * result['wall_median_s'] / 501)
     assert result['catch_time_s'] == pytest.approx(0.604)
 
