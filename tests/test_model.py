@@ -103,12 +103,11 @@ def test_thesis_equilibrium_and_holding_voltage():
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.floats(-1e3, 1e3))
+@given(st.floats(-1e3, 1e3) | st.sampled_from([-math.pi, math.pi, -math.pi - 1e-16,
+                                               math.nextafter(-math.pi, -4.0)]))
 def test_wrap_angle_lands_in_minus_pi_to_pi_and_keeps_the_direction(angle):
     wrapped = wrap_angle(angle)
-    # [-pi, pi) up to rounding: just below -pi, (angle + pi) % 2 pi rounds to 2 pi and
-    # gives +pi, the same direction.
-    assert -math.pi <= wrapped <= math.pi
+    assert -math.pi <= wrapped < math.pi
     turns = (angle - wrapped) / (2 * math.pi)
     assert turns == pytest.approx(round(turns), abs=1e-9)
 

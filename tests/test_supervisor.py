@@ -313,15 +313,25 @@ def test_mode_change_while_balancing_keeps_the_arm_up_and_the_voltage_continuous
         assert mean_abs[-1] < 0.01  # and the offset is gone 10 s later
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'Supervisor.configure changes mu with ConditionalLaw.set_mu, which keeps sigma / mu '
-    'but not (y + sigma) / mu, so the output jumps by k y (1/mu_new - 1/mu_old) when '
-    'y != 0; configure should match the law to the last output after set_mu'))
-def test_mu_change_while_balancing_keeps_the_voltage_continuous():
-    base = lab_run('conditional', 0.25)
-    run = switched_run('conditional', None, False, duration=10.5, mu=0.15)
-    assert run.phase[SWITCH_K] == BALANCE
-    assert abs(run.voltage[SWITCH_K] - base.voltage[SWITCH_K]) < 0.05
+@pytest.mark.parametrize('ideal', [False, True], ids=['encoders', 'exact'])
+def test_mu_change_while_balancing_keeps_the_voltage_continuous(ideal):
+    # The law is matched to the last output, so the step at the change is an ordinary
+    # sample-to-sample step of the new, higher-gain law: with exact sensing it is tiny;
+    # with encoders it stays within the spread of the steps that follow.
+    base = lab_run('conditional', 0.25, ideal_sensing=ideal)
+    run = switched_run('conditional', None, ideal, duration=10.5, mu=0.15)
+    k = SWITCH_K
+    assert run.phase[k] == BALANCE
+    step = abs(run.voltage[k] - run.voltage[k - 1])
+    later = np.abs(np.diff(run.voltage[k:k + 500]))
+    print(f'mu 0.25 -> 0.15 ({"exact" if ideal else "encoders"}): step {step:.4f} V, '
+          f'99th percentile of the next second {np.percentile(later, 99):.4f} V, '
+          f'against the unchanged run {abs(run.voltage[k] - base.voltage[k]):.4f} V')
+    if ideal:
+        assert abs(run.voltage[k] - base.voltage[k]) < 0.005
+    else:
+        assert step <= np.percentile(later, 99)
+    assert np.all(run.phase[k:] == BALANCE)
 
 
 # ------------------------------------------------------------------ another target

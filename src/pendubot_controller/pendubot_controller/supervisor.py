@@ -122,6 +122,8 @@ class Supervisor:
             self._replace_law()
         elif new.mu != old_mu and isinstance(self.law, ConditionalLaw):
             self.law.set_mu(new.mu)
+            if self.phase == BALANCE and self._last_e is not None:
+                self.law.match_output(self.last_u_law, self._last_e)
 
     def _replace_law(self) -> None:
         law = make_law(self.settings.integrator_mode, self.gains, self.settings.mu)
