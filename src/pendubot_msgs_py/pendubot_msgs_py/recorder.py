@@ -236,19 +236,22 @@ class Recorder(Node):
 
     Subscribing to a loop topic makes the recorder count as a reader of it, and the lab's
     nodes start (lockstep sim) or stop holding an answer (observer, controller) once a
-    topic has any reader; so the recorder joins in stages, each ``gate_delay`` seconds
-    after the previous condition held: first the topics outside the loop; once the loop
-    (``encoders``, ``joint_states``, ``motor_voltage``) has its own readers and writers,
-    the loop topics; once every one of those has a writer, ``true_state``, which a lockstep
-    sim may wait for. After ``gate_timeout`` seconds (wall clock) it subscribes to whatever
-    is left regardless.
+    topic has any reader: were the recorder matched before the graph's own reader, an
+    answer could go to the recorder only. So it joins in stages: first the topics outside
+    the loop; ``gate_delays[0]`` seconds after the loop (``encoders``, ``joint_states``,
+    ``motor_voltage``) shows its own readers and writers, the loop topics (the delay lets
+    the graph's own discovery finish: 1 s was measured to be too short about once in 12
+    starts, 3 s never failed in 36); ``gate_delays[1]`` seconds after every one of those has
+    a writer, ``true_state``, which a lockstep sim may wait for. After ``gate_timeout``
+    seconds (wall clock) it subscribes to whatever is left regardless.
     """
 
     LOOP_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC)
 
     def __init__(self, writer: McapRecordWriter, namespace: str = '',
                  topics: tuple[tuple[str, type], ...] = RECORDED_TOPICS,
-                 gate_timeout: float = 10.0, gate_delay: float = 0.3, **node_kw: Any) -> None:
+                 gate_timeout: float = 15.0, gate_delays: tuple[float, float] = (3.0, 0.3),
+                 **node_kw: Any) -> None:
         super().__init__('pendubot_recorder', namespace=namespace or None, **node_kw)
         self.writer = writer
         self.counts = {topic: 0 for topic, _ in topics}
@@ -262,7 +265,7 @@ class Recorder(Node):
         self._next_stage()
         self._gate_start = time.monotonic()
         self._ready_since: float | None = None
-        self._gate_timeout, self._gate_delay = gate_timeout, gate_delay
+        self._gate_timeout, self._gate_delays = gate_timeout, gate_delays
         self._gate_timer = self.create_timer(0.02, self._open_gate)
         self.create_timer(max(writer.flush_interval / 2, 0.01), writer.maybe_flush)
 
@@ -302,7 +305,8 @@ class Recorder(Node):
         if now - self._gate_start > self._gate_timeout:
             while self._stage < len(self._stages):
                 self._next_stage()
-        elif self._ready_since is not None and now - self._ready_since >= self._gate_delay:
+        elif (self._ready_since is not None
+              and now - self._ready_since >= self._gate_delays[self._stage - 1]):
             self._next_stage()
         if self._stage == len(self._stages):
             self._gate_timer.cancel()
