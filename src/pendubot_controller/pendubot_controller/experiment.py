@@ -1,0 +1,365 @@
+"""The thesis experiment (figures 4.3-4.5), from the running graph or in-process.
+
+Each `Case` is one balance run from hanging: swing-up, catch, then the balance law with
+its integrator mode and the disturbance. `run_on_graph` starts the three node processes in
+lockstep on their own domain (localhost only) with a `Recorder` in this process, records
+``duration`` seconds of simulated time to ``<key>.mcap`` and reads the recording back as a
+`Trajectory`; `run_in_process` gets the same trajectory from `simulate` (the lockstep
+graph equals it bit for bit). `run_experiment` runs the cases one after another and writes
+the recordings (MCAP + CSV), the figures and ``metrics.md``/``metrics.json``;
+`run_sweep` runs the conditional case over values of one setting.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, replace
+import json
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from pendubot_controller.closed_loop import LoopConfig, Trajectory, sample_period_ns, simulate
+from pendubot_controller.gains import gains_for
+from pendubot_controller.metrics import balance_metrics
+from pendubot_controller.supervisor import PHASES, SupervisorSettings
+from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
+from pendubot_msgs_py.names import SIM_NODE
+from pendubot_sim.model import NOMINAL
+
+THESIS_DISTURBANCE = -1.6
+Progress = Callable[[float], None]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run: ``key`` names its files; mu [-], disturbance [V], rate [Hz]."""
+
+    key: str
+    label: str
+    mode: str
+    mu: float = 0.25
+    disturbance: float = 0.0
+    rate: float = 500.0
+
+    def settings(self) -> SupervisorSettings:
+        return SupervisorSettings(integrator_mode=self.mode, mu=self.mu,
+                                  disturbance_voltage=self.disturbance)
+
+    def loop_config(self, duration: float) -> LoopConfig:
+        return LoopConfig(duration=duration, rate_hz=self.rate, supervisor=self.settings())
+
+    def graph_options(self, domain_id: int | None) -> GraphOptions:
+        return GraphOptions(clock='lockstep', mode=self.mode, mu=self.mu,
+                            disturbance=self.disturbance, rate=self.rate,
+                            domain_id=domain_id,
+                            node_params={SIM_NODE: {'wait_for_true_state_subscribers': 1}})
+
+    def target(self) -> tuple[float, float]:
+        """The balance target (q1, q2) [rad] of the case's gains."""
+        s = self.settings()
+        return tuple(gains_for(s.gain_source, s.target_q1, NOMINAL).q_ref)
+
+
+THESIS_CASES = (
+    Case('linear', 'linear, no disturbance', 'none'),
+    Case('linear_dist', 'linear, d = -1.6 V', 'none', disturbance=THESIS_DISTURBANCE),
+    Case('integral', 'integral, d = -1.6 V', 'integral', disturbance=THESIS_DISTURBANCE),
+    Case('conditional_mu0.25', 'conditional mu = 0.25, d = -1.6 V', 'conditional', 0.25,
+         THESIS_DISTURBANCE),
+    Case('conditional_mu0.15', 'conditional mu = 0.15, d = -1.6 V', 'conditional', 0.15,
+         THESIS_DISTURBANCE),
+)
+#: figure stem -> (case keys, joint index 0 = q1 / 1 = q2, title)
+FIGURES = {
+    'fig_4_3': (('linear', 'linear_dist', 'integral'), 0,
+                'Figure 4.3: q1, linear without / with disturbance, integral'),
+    'fig_4_4': (('integral', 'conditional_mu0.25', 'conditional_mu0.15'), 0,
+                'Figure 4.4: q1, integral and conditional integrators'),
+    'fig_4_5': (('integral', 'conditional_mu0.25', 'conditional_mu0.15'), 1,
+                'Figure 4.5: q2, integral and conditional integrators'),
+}
+SWEEP_BASE = THESIS_CASES[3]
+SWEEPABLE = ('mu', 'disturbance', 'rate')
+
+
+# ------------------------------------------------------------------------ trajectories
+def trajectory_from_table(table: dict[str, np.ndarray]) -> Trajectory:
+    """A `Trajectory` from a `pendubot_msgs_py.recorder.sample_table`."""
+    def stack(*keys: str) -> np.ndarray:
+        return np.column_stack([table[k] for k in keys])
+    phase = np.array([PHASES.index(p) for p in table['phase']], dtype=int)
+    return Trajectory(table['t'], stack('q1', 'q1dot', 'q2', 'q2dot'), stack('y1', 'y2'),
+                      stack('q1_hat', 'q1dot_hat', 'q2_hat', 'q2dot_hat'), table['voltage'],
+                      table['applied'], table['u_law'], phase, table['sigma'], table['zeta'])
+
+
+def table_from_trajectory(traj: Trajectory) -> dict[str, np.ndarray]:
+    """The `sample_table` columns of a `Trajectory` (for the CSV of an in-process run)."""
+    cols = dict(zip(('q1', 'q1dot', 'q2', 'q2dot'), traj.x.T, strict=True))
+    cols.update(zip(('q1_hat', 'q1dot_hat', 'q2_hat', 'q2dot_hat'), traj.xhat.T, strict=True))
+    cols.update(t=traj.t, y1=traj.y[:, 0], y2=traj.y[:, 1], voltage=traj.voltage,
+                applied=traj.applied, u_law=traj.u_law, sigma=traj.sigma, zeta=traj.zeta,
+                phase=np.array([PHASES[i] for i in traj.phase], dtype=str))
+    return cols
+
+
+def commands_applied(traj: Trajectory, limit: float = NOMINAL.voltage_limit) -> bool:
+    """Whether every command was applied as sent (clipped at ``limit`` [V]).
+
+    False when the lockstep sim applied 0 V for an unanswered step (its watchdog).
+    """
+    sent = np.clip(traj.voltage[:-1], -limit, limit)
+    return bool(np.array_equal(sent, traj.applied[:-1]))
+
+
+# ---------------------------------------------------------------------------- running
+def run_in_process(case: Case, duration: float, progress: Progress | None = None
+                   ) -> Trajectory:
+    """The case with the in-process loop `simulate`."""
+    return simulate(case.loop_config(duration), progress=None if progress is None else
+                    (lambda k, _n: progress(k / case.rate)))
+
+
+def _record_graph(case: Case, duration: float, mcap_path: Path, domain_id: int,
+                  progress: Progress | None, timeout: float, log: Path | None) -> None:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from pendubot_msgs_py.recorder import McapRecordWriter, Recorder
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    n = int(round(duration / (sample_period_ns(case.rate) * 1e-9))) + 1
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    writer = McapRecordWriter(mcap_path, metadata={**asdict(case), 'duration': duration})
+    log_file = open(log, 'w') if log else None  # closed below
+    graph = GraphProcesses(case.graph_options(domain_id),
+                           stdout=log_file.fileno() if log_file else subprocess.DEVNULL)
+    recorder = Recorder(writer, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(recorder)
+    try:
+        graph.start()
+        deadline = time.monotonic() + timeout
+        next_check = 0.0
+        while recorder.samples_recorded() < n:
+            executor.spin_once(timeout_sec=0.1)
+            now = time.monotonic()
+            if now < next_check:
+                continue
+            next_check = now + 0.25
+            if graph.dead():
+                raise RuntimeError(f'{case.key}: node(s) died: {graph.dead()}')
+            if now > deadline:
+                raise TimeoutError(f'{case.key}: {recorder.sim_time():.1f} of {duration} s '
+                                   f'recorded after {timeout:.0f} s')
+            if progress is not None:
+                progress(recorder.sim_time())
+    finally:
+        graph.stop()
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+        recorder.destroy_node()
+        writer.close()
+        rclpy.shutdown(context=context)
+        if log_file:
+            log_file.close()
+
+
+def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: int,
+                 progress: Progress | None = None, timeout: float | None = None,
+                 attempts: int = 3, log: Path | None = None) -> Trajectory:
+    """Record the case from the lockstep graph to ``mcap_path`` (and its ``.csv``).
+
+    A run whose recording is not complete from step 0 or where a command was not applied
+    as sent (a start-up race, see `Recorder`) is discarded and started again, up to
+    ``attempts`` times. ``timeout``: wall seconds per attempt (default 30 + 5 x duration).
+    """
+    from pendubot_msgs_py.recorder import sample_table, write_csv
+
+    mcap_path = Path(mcap_path)
+    n = int(round(duration / (sample_period_ns(case.rate) * 1e-9))) + 1
+    for attempt in range(1, attempts + 1):
+        _record_graph(case, duration, mcap_path, domain_id, progress,
+                      30.0 + 5.0 * duration if timeout is None else timeout, log)
+        table = sample_table(mcap_path, duration=duration)
+        traj = trajectory_from_table(table)
+        if len(traj.t) == n and commands_applied(traj):
+            write_csv(table, mcap_path.with_suffix('.csv'))
+            return traj
+        print(f'\n{case.key}: recording incomplete or a step unanswered (attempt {attempt} '
+              f'of {attempts}); starting again', file=sys.stderr, flush=True)
+    raise RuntimeError(f'{case.key}: no complete recording in {attempts} attempts')
+
+
+class ProgressBar:
+    """A plain-text progress bar over runs: ``[#####-----] 2/5 integral  31.0/60.0 s``."""
+
+    def __init__(self, total: int, duration: float, width: int = 30) -> None:
+        self.total, self.duration, self.width = total, duration, width
+        self.done = 0
+        self.name = ''
+        self._last = 0.0
+        self.tty = sys.stdout.isatty()
+
+    def start(self, name: str) -> None:
+        self.name = name
+        self.show(0.0, force=True)
+
+    def show(self, sim_time: float, force: bool = False, status: str = '') -> None:
+        now = time.monotonic()
+        if not force and now - self._last < (0.2 if self.tty else 5.0):
+            return
+        self._last = now
+        frac = (self.done + min(sim_time / self.duration, 1.0)) / self.total
+        filled = int(round(frac * self.width))
+        status = status or f'{sim_time:6.1f}/{self.duration:g} s'
+        line = (f"[{'#' * filled}{'-' * (self.width - filled)}] {self.done}/{self.total} "
+                f'{self.name:20s} {status}')
+        print(line.ljust(79), end='\r' if self.tty else '\n', flush=True)
+
+    def finish_one(self) -> None:
+        self.done += 1
+        self.show(0.0, force=True, status='done')
+        if self.done == self.total and self.tty:
+            print(flush=True)
+
+
+def run_cases(cases: Sequence[Case], duration: float, out_dir: Path | None,
+              in_process: bool, domain_id: int | None = None, csv: bool = True,
+              ) -> dict[str, Trajectory]:
+    """Run the cases one after another (graph: recordings in ``out_dir``)."""
+    from pendubot_msgs_py.isolation import claim_free_domain_id
+    from pendubot_msgs_py.recorder import write_csv
+
+    bar = ProgressBar(len(cases), duration)
+    if not in_process and domain_id is None:
+        domain_id = claim_free_domain_id()
+    trajectories = {}
+    for case in cases:
+        bar.start(case.key)
+        if in_process:
+            traj = run_in_process(case, duration, bar.show)
+            if csv and out_dir is not None:
+                write_csv(table_from_trajectory(traj), out_dir / f'{case.key}.csv')
+        else:
+            assert out_dir is not None
+            traj = run_on_graph(case, duration, out_dir / f'{case.key}.mcap', domain_id,
+                                bar.show, log=out_dir / f'{case.key}.log')
+        trajectories[case.key] = traj
+        bar.finish_one()
+    return trajectories
+
+
+# ---------------------------------------------------------------------------- reports
+def case_metrics(case: Case, traj: Trajectory) -> dict[str, float | None]:
+    """`balance_metrics` of a run (true angles, commanded voltage)."""
+    return balance_metrics(traj.t, traj.x[:, 0], traj.x[:, 2], traj.voltage,
+                           traj.catch_time(), case.target())
+
+
+def _fmt(value: float | None, digits: int = 3) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return '—'
+    return f'{value:.{digits}g}' if abs(value) < 1e4 else f'{value:.3e}'
+
+
+#: (column title, metrics key, significant digits) of the tables in metrics.md
+TABLE_Q1 = (('catch [s]', 'catch_s', 3), ('q1 e_ss [rad]', 'q1_ss_error_rad', 3),
+            ('q1 e_ss [deg]', 'q1_ss_error_deg', 3), ('q2 e_ss [deg]', 'q2_ss_error_deg', 3),
+            ('q1 overshoot [deg]', 'q1_overshoot_deg', 3), ('[%]', 'q1_overshoot_pct', 3),
+            ('q1 osc.', 'q1_oscillations', 3), ('q1 2% band [deg]', 'q1_band_deg', 2),
+            ('q1 settling [s]', 'q1_settling_s', 3), ('q1 wander [deg]', 'q1_wander_deg', 2),
+            ('q1 within 2 deg [s]', 'q1_reach_s', 3),
+            ('IAE q1 [rad s]', 'q1_iae_rad_s', 3), ('IAE q2 [rad s]', 'q2_iae_rad_s', 3),
+            ('V rms [V]', 'voltage_rms_v', 3), ('V peak [V]', 'voltage_peak_v', 3))
+TABLE_Q2 = (('q2 overshoot [deg]', 'q2_overshoot_deg', 3), ('[%]', 'q2_overshoot_pct', 3),
+            ('q2 osc.', 'q2_oscillations', 3), ('q2 2% band [deg]', 'q2_band_deg', 2),
+            ('q2 settling [s]', 'q2_settling_s', 3), ('q2 wander [deg]', 'q2_wander_deg', 2),
+            ('q2 within 2 deg [s]', 'q2_reach_s', 3))
+
+
+def markdown_table(rows: Sequence[tuple[str, dict]], columns: Sequence[tuple[str, str, int]],
+                   first: str = 'case') -> str:
+    """A markdown table: one row per (name, metrics), the given columns."""
+    head = f'| {first} | ' + ' | '.join(c[0] for c in columns) + ' |'
+    rule = '|---|' + '---:|' * len(columns)
+    body = [f'| {name} | ' + ' | '.join(_fmt(m[key], d) for _, key, d in columns) + ' |'
+            for name, m in rows]
+    return '\n'.join([head, rule, *body])
+
+
+def write_report(out_dir: Path, rows: Sequence[tuple[str, dict]], title: str,
+                 source: str, stem: str = 'metrics', first: str = 'case') -> None:
+    """``<stem>.md`` (both tables, how they were made) and ``<stem>.json``."""
+    from pendubot_controller import metrics
+
+    text = (f'# {title}\n\n{source}\n\n' + markdown_table(rows, TABLE_Q1, first) + '\n\n'
+            + markdown_table(rows, TABLE_Q2, first) + '\n\n— : not settled / not defined.\n\n'
+            '## Definitions\n' + metrics.__doc__.split('\n', 1)[1])
+    (out_dir / f'{stem}.md').write_text(text)
+    (out_dir / f'{stem}.json').write_text(json.dumps(
+        {'source': source, 'runs': {name: _clean(m) for name, m in rows}}, indent=2,
+        allow_nan=False) + '\n')
+
+
+def _clean(m: dict) -> dict:
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}
+
+
+def run_experiment(out_dir: Path | str, duration: float = 60.0, in_process: bool = False,
+                   cases: Sequence[Case] = THESIS_CASES) -> dict[str, dict]:
+    """Run the thesis cases; write recordings, figures and the metrics; the metrics."""
+    from pendubot_controller.figures import plot_cases
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    trajs = run_cases(cases, duration, out_dir, in_process)
+    by_key = {c.key: c for c in cases}
+    for stem, (keys, joint, title) in FIGURES.items():
+        if all(k in trajs for k in keys):
+            plot_cases(out_dir / f'{stem}.png', [(by_key[k].label, trajs[k]) for k in keys],
+                       joint, by_key[keys[0]].target()[joint], title)
+    results = {c.key: _clean(case_metrics(c, trajs[c.key])) for c in cases}
+    source = (f"{'In-process loop (`simulate`)' if in_process else 'Lockstep graph, recorded'}"
+              f', {duration:g} s of simulated time per case, metrics of the true angles.')
+    write_report(out_dir, [(by_key[k].label, m) for k, m in results.items()],
+                 'Metrics of the thesis experiment', source)
+    return results
+
+
+def parse_sweep(spec: str) -> tuple[str, list[float]]:
+    """``'mu=0.05,0.1'`` -> ``('mu', [0.05, 0.1])``; ValueError on a bad spec."""
+    name, _, values = spec.partition('=')
+    if name not in SWEEPABLE or not values:
+        raise ValueError(f'sweep must be NAME=V1,V2,... with NAME in {SWEEPABLE}: {spec!r}')
+    return name, [float(v) for v in values.split(',')]
+
+
+def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
+              duration: float = 60.0, graph: bool = False, base: Case = SWEEP_BASE
+              ) -> list[dict]:
+    """The base (conditional) case for each value of ``name``; plot and table."""
+    from pendubot_controller.figures import plot_sweep
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cases = [replace(base, key=f'sweep_{name}_{v:g}', label=f'{name} = {v:g}', **{name: v})
+             for v in values]
+    trajs = run_cases(cases, duration, out_dir, in_process=not graph, csv=False)
+    results = [_clean(case_metrics(c, trajs[c.key])) for c in cases]
+    plot_sweep(out_dir / f'sweep_{name}.png', name, list(values), results, base.label)
+    source = (f"Sweep of {name} around '{base.label}', "
+              f"{'lockstep graph' if graph else 'in-process loop'}, {duration:g} s each.")
+    write_report(out_dir, [(f'{v:g}', m) for v, m in zip(values, results, strict=True)],
+                 f'Sweep of {name}', source, stem=f'sweep_{name}', first=name)
+    return results
