@@ -8,10 +8,15 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
+from rcl_interfaces.msg import Parameter as RclParameter
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from pendubot_msgs_py.controller_state import parse_controller_state
@@ -74,6 +79,36 @@ class GraphRun:
             if time.monotonic() > deadline:
                 raise AssertionError(f'timed out after {timeout} s waiting for {what}')
             self.executor.spin_once(timeout_sec=0.05)
+
+    def _await(self, future: Future, what: str, timeout: float = 20.0) -> object:
+        self.spin_until(future.done, timeout, what)
+        return future.result()
+
+    def parameter_client(self, node_name: str) -> AsyncParameterClient:
+        client = AsyncParameterClient(self.node, node_name)
+        self.spin_until(lambda: client.services_are_ready(), 30,
+                        f'the parameter services of {node_name}')
+        return client
+
+    def set_parameters(self, node_name: str, **values: object) -> list[SetParametersResult]:
+        """Set parameters of a graph node through its set_parameters service."""
+        client = self.parameter_client(node_name)
+        params = [Parameter(name, value=value) for name, value in values.items()]
+        return list(self._await(client.set_parameters(params), 'set_parameters').results)
+
+    def set_parameters_atomically(self, node_name: str, **values: object
+                                  ) -> SetParametersResult:
+        """All or nothing, through the set_parameters_atomically service."""
+        client = self.parameter_client(node_name)
+        params = [Parameter(name, value=value) for name, value in values.items()]
+        return self._await(client.set_parameters_atomically(params),
+                           'set_parameters_atomically').result
+
+    def get_parameters(self, node_name: str, *names: str) -> dict[str, object]:
+        client = self.parameter_client(node_name)
+        reply = self._await(client.get_parameters(list(names)), 'get_parameters')
+        return {n: Parameter.from_parameter_msg(RclParameter(name=n, value=v)).value
+                for n, v in zip(names, reply.values, strict=True)}
 
     def sim_time(self) -> float:
         """Simulated seconds from the first recorded sample to the newest."""
