@@ -8,8 +8,9 @@ subscribes ``motor_voltage``.
   no command came for ``command_timeout``), like the hardware's D/A card.
 - ``lockstep``: once ``encoders`` has a subscriber and ``motor_voltage`` a publisher, the
   sim publishes sample 0; every ``motor_voltage`` message is applied over [t_k, t_k+1] and
-  answered with sample k+1. An answer missing for ``lockstep_timeout`` (wall clock) is
-  replaced by 0 V with a warning, so the loop never freezes.
+  answered with sample k+1. Once the loop has answered, an answer missing for
+  ``lockstep_timeout`` (wall clock) is replaced by 0 V with a warning, so the loop never
+  freezes; before the first answer the sim waits (and says so every 5 s).
 """
 
 from __future__ import annotations
@@ -99,6 +100,7 @@ class PendubotSim(Node):
         self._last_command_time = None
         self._timed_out = False
         self._sent_time = None
+        self._next_start_warning = 5.0
         if self.lockstep:
             self._start_timer = self.create_timer(0.02, self._try_start)
             self._watchdog = self.create_timer(0.02, self._check_answer)
@@ -180,10 +182,21 @@ class PendubotSim(Node):
         self._publish_sample()
 
     def _check_answer(self) -> None:
-        """Lockstep watchdog: never wait for ever for an answer."""
+        """Lockstep watchdog: never wait for ever for an answer.
+
+        It arms with the first answer: until then the loop is still being discovered
+        (a slow start must not turn step 0 into 0 V and break determinism).
+        """
         if not self.started or self._sent_time is None:
             return
         waited = (self.get_clock().now().nanoseconds - self._sent_time) * 1e-9
+        if self.k == 0:
+            if waited > self._next_start_warning:
+                self._next_start_warning += 5.0
+                self.get_logger().warning(
+                    f'step 0 published {waited:.0f} s ago and not answered yet: is a '
+                    'controller answering joint_states?')
+            return
         if waited > self.params['lockstep_timeout']:
             self.watchdog_events += 1
             self.get_logger().warning(
