@@ -98,6 +98,7 @@ class Supervisor:
                                         self.settings.mu)
         self.phase: str | None = None
         self.last_u_law = 0.0
+        self._last_e: np.ndarray | None = None
         self._settled_since: float | None = None
         self._last_t: float | None = None
         self.catches = 0
@@ -130,8 +131,6 @@ class Supervisor:
         if self.phase == BALANCE and self._last_e is not None:
             law.match_output(self.last_u_law, self._last_e)
         self.law = law
-
-    _last_e: np.ndarray | None = None
 
     def balance_error(self, x: np.ndarray) -> np.ndarray:
         """e: (4,) = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot), angles wrapped [rad, rad/s]."""
@@ -191,7 +190,7 @@ class Supervisor:
         if self.phase == BALANCE:
             e = self.balance_error(x)
             u = self.law.output(e)
-            self.law.advance(e, dt if dt > 0.0 else 0.0)
+            self.law.advance(e, dt)
             self._last_e = e
             d = s.disturbance_voltage
         elif self.phase == SWING_UP:
