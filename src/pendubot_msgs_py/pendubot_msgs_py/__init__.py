@@ -3,7 +3,7 @@
 The one place for the interface of spec section 8:
 
 * ``names``: topic, node and joint names.
-* ``qos``: ``LOOP_QOS``, ``STATE_QOS``, ``DIAGNOSTICS_QOS``.
+* ``qos``: ``LOOP_QOS``, ``RECORD_QOS`` (= ``STATE_QOS``), ``DIAGNOSTICS_QOS``.
 * ``stamps``: exact ``builtin_interfaces/Time`` <-> integer nanoseconds.
 * ``conversions``: ``make_*``/``parse_*`` for ``encoders``, ``joint_states``, ``true_state``,
   ``motor_voltage``; ``controller_state``: the controller's per-step record.
@@ -38,14 +38,14 @@ from .names import (
     SIM_NODE,
     TRUE_STATE_TOPIC,
 )
-from .qos import DIAGNOSTICS_QOS, LOOP_QOS, STATE_QOS
+from .qos import DIAGNOSTICS_QOS, LOOP_QOS, RECORD_QOS, STATE_QOS
 from .stamps import ns_to_stamp, stamp_to_ns
 from .validation import MessageError, check_finite
 
 __all__ = [
     'CLOCK_TOPIC', 'CONTROLLER_NODE', 'CONTROLLER_STATE_TOPIC', 'DIAGNOSTICS_QOS',
     'DIAGNOSTICS_TOPIC', 'ENCODERS_TOPIC', 'JOINT_NAMES', 'JOINT_STATES_TOPIC', 'LOOP_QOS',
-    'MOTOR_VOLTAGE_TOPIC', 'MessageError', 'OBSERVER_NODE', 'SIM_NODE', 'STATE_QOS',
+    'MOTOR_VOLTAGE_TOPIC', 'MessageError', 'OBSERVER_NODE', 'RECORD_QOS', 'SIM_NODE', 'STATE_QOS',
     'TRUE_STATE_TOPIC', 'check_finite', 'make_controller_state', 'make_encoders',
     'make_joint_states', 'make_true_state', 'make_voltage', 'ns_to_stamp',
     'parse_controller_state', 'parse_encoders', 'parse_joint_states', 'parse_true_state',

@@ -2,7 +2,7 @@
 
 No custom message type can be generated in this project, so the state travels as a
 ``diagnostic_msgs/DiagnosticStatus`` on ``CONTROLLER_STATE_TOPIC`` (one message per control
-step, published with ``STATE_QOS``):
+step, published with ``RECORD_QOS``, also known as ``STATE_QOS``):
 
 ``name``
     the controller node name, ``'pendubot_controller'`` by default.

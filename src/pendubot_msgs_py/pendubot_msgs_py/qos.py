@@ -1,17 +1,21 @@
 """QoS profiles of the Pendubot lab topics.
 
-``LOOP_QOS`` (``encoders``, ``motor_voltage``, ``joint_states``, ``true_state``)
-    reliable, keep-last, volatile. In lockstep exactly one message per topic is in flight,
-    so reliability is what guarantees that none is lost; the depth is slack for readers
-    that fall behind (a recorder of ``true_state``, a slow step in realtime mode). The ring
-    benchmark (``scripts/bench.py ring``) measured no throughput difference between depth 1
-    and depth 10, so the deeper queue costs nothing.
-``STATE_QOS`` (``controller_state``)
-    reliable, keep-last, volatile, deeper: one message per control step is meant to be
-    recorded, and analysis readers may be slower than the loop.
+``LOOP_QOS`` (``encoders``, ``motor_voltage``, ``joint_states``)
+    reliable, keep-last 10, volatile. In lockstep exactly one message per topic is in
+    flight and its one reader is the next node of the loop, so reliability alone guarantees
+    that none is lost; the depth is slack for an extra reader or a late step in realtime
+    mode. The ring benchmark (``scripts/bench.py ring``) found depth 1 and depth 10 equally
+    fast (within the run-to-run spread), so the slack costs nothing.
+``RECORD_QOS`` (``true_state``, ``controller_state`` and every reader that records them)
+    reliable, keep-last 2000 (4 s at 500 Hz), volatile: a recorder that falls behind for a
+    moment catches up instead of losing samples; the loop never waits for it.
+    ``STATE_QOS`` is the same profile under the name of the interface description.
 ``DIAGNOSTICS_QOS`` (``/diagnostics``)
-    reliable, keep-last 10, volatile: what ``diagnostic_updater`` and the aggregator use, so
-    standard tools see the messages.
+    reliable, keep-last 10, volatile, as ``diagnostic_updater`` publishes, so standard tools
+    (aggregator, monitors) see the messages.
+
+A reliable writer also serves best-effort readers, so any of these topics can be watched
+with a best-effort subscription.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -22,13 +26,6 @@ LOOP_DEPTH = 10
 LOOP_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=LOOP_DEPTH,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-
-STATE_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -52,3 +49,6 @@ RECORD_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+#: ``controller_state`` (and ``true_state``): the recording profile.
+STATE_QOS = RECORD_QOS
