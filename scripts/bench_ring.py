@@ -342,6 +342,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     notes = [
         f'{repeats} run(s) per configuration, {steps} timed steps after {warmup} warm-up steps;',
         "'lost': steps resent after 0.2 s without an answer (a message lost on the way).",
+        'events: spun in 1 s timed slices; its untimed spin busy-loops in the rclpy 7.1.6 '
+        'wheels.',
     ]
     for row in rows:
         for failed in (r for r in row['runs'] if not r.get('completed')):

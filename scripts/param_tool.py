@@ -10,6 +10,7 @@ NODE is a node name (``pendubot_controller``) or a fully qualified one
 (``/rig1/pendubot_controller``). VALUE is read like ``ros2 param set`` does: ``true``/
 ``false`` -> bool, an integer -> int, a number -> float, ``[a, b]`` -> list, else string;
 an integer given for a double parameter is sent as a double; ``--type`` forces a type.
+Put ``--`` before a value like ``-1e-3`` that would read as an option.
 
 Exit status: 0 done; 1 refused (the node's reason is printed), parameter not declared or
 bad value; 2 node not found, or no answer, within ``--timeout``. Discovery is limited to
