@@ -8,8 +8,10 @@ fig_4_4.png, fig_4_5.png, metrics.md and metrics.json to --output.
     scripts/experiment.py                         # the graph, 60 s per case (a few minutes)
     scripts/experiment.py --in-process            # the same cases with the in-process loop
     scripts/experiment.py --duration 10 --output out/quick
+    scripts/experiment.py --replot                # figures + metrics from the CSV files
     scripts/experiment.py --sweep mu=0.05,0.1,0.15,0.25,0.5          # in-process
     scripts/experiment.py --sweep disturbance=-2,-1.6,-1,0 --graph   # from the graph
+    scripts/experiment.py --sweep counts=1250,5000,20000 --base conditional_mu0.15
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import sys
 import time
 
 from pendubot_controller.experiment import (
+    SWEEP_BASE,
     THESIS_CASES,
     parse_sweep,
     run_experiment,
@@ -39,9 +42,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--cases', default=','.join(c.key for c in THESIS_CASES),
                         help='comma-separated case keys (default: all five)')
     parser.add_argument('--sweep', metavar='NAME=V1,V2,...',
-                        help='sweep mu, disturbance or rate of the conditional case')
+                        help='sweep mu, disturbance, rate, counts (encoder counts/rev) or '
+                        'epsilon (observer) of the base case')
+    parser.add_argument('--base', default=SWEEP_BASE.key,
+                        help=f'case a sweep varies (default {SWEEP_BASE.key})')
     parser.add_argument('--graph', action='store_true',
                         help='run a sweep on the graph (default: in-process)')
+    parser.add_argument('--replot', action='store_true',
+                        help='run nothing: redraw figures and metrics from the CSV files '
+                        'already in --output')
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
@@ -53,9 +62,14 @@ def main(argv: list[str] | None = None) -> int:
     start = time.monotonic()
     if args.sweep:
         name, values = parse_sweep(args.sweep)
-        results = run_sweep(name, values, args.output, args.duration, graph=args.graph)
-        print(f'sweep of {name} over {len(results)} values: {args.output}/sweep_{name}.png, '
-              f'sweep_{name}.md', flush=True)
+        base = {c.key: c for c in THESIS_CASES}.get(args.base)
+        if base is None:
+            print(f'unknown base case {args.base!r}', file=sys.stderr)
+            return 2
+        results = run_sweep(name, values, args.output, args.duration, graph=args.graph,
+                            base=base)
+        print(f'sweep of {name} over {len(results)} values written to {args.output}',
+              flush=True)
     else:
         wanted = args.cases.split(',')
         cases = [c for c in THESIS_CASES if c.key in wanted]
@@ -63,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             print(f'unknown case(s) {sorted(unknown)}', file=sys.stderr)
             return 2
-        run_experiment(args.output, args.duration, args.in_process, cases)
+        run_experiment(args.output, args.duration, args.in_process, cases, reuse=args.replot)
         print(f'wrote {args.output}/metrics.md and the figures', flush=True)
         print((args.output / 'metrics.md').read_text().split('## Definitions')[0])
     print(f'done in {time.monotonic() - start:.0f} s', flush=True)

@@ -29,7 +29,8 @@ from pendubot_controller.gains import gains_for
 from pendubot_controller.metrics import balance_metrics
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
 from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
-from pendubot_msgs_py.names import SIM_NODE
+from pendubot_msgs_py.names import OBSERVER_NODE, SIM_NODE
+from pendubot_observer.high_gain_observer import DEFAULT_EPSILON
 from pendubot_sim.model import NOMINAL
 
 THESIS_DISTURBANCE = -1.6
@@ -38,7 +39,8 @@ Progress = Callable[[float], None]
 
 @dataclass(frozen=True)
 class Case:
-    """One run: ``key`` names its files; mu [-], disturbance [V], rate [Hz]."""
+    """One run: ``key`` names its files; mu [-], disturbance [V], rate [Hz], encoder
+    counts per revolution, observer epsilon [s]."""
 
     key: str
     label: str
@@ -46,19 +48,24 @@ class Case:
     mu: float = 0.25
     disturbance: float = 0.0
     rate: float = 500.0
+    counts: int = 1250
+    epsilon: float = DEFAULT_EPSILON
 
     def settings(self) -> SupervisorSettings:
         return SupervisorSettings(integrator_mode=self.mode, mu=self.mu,
                                   disturbance_voltage=self.disturbance)
 
     def loop_config(self, duration: float) -> LoopConfig:
-        return LoopConfig(duration=duration, rate_hz=self.rate, supervisor=self.settings())
+        return LoopConfig(duration=duration, rate_hz=self.rate, supervisor=self.settings(),
+                          counts_per_rev=self.counts, epsilon=self.epsilon)
 
     def graph_options(self, domain_id: int | None) -> GraphOptions:
         return GraphOptions(clock='lockstep', mode=self.mode, mu=self.mu,
                             disturbance=self.disturbance, rate=self.rate,
                             domain_id=domain_id,
-                            node_params={SIM_NODE: {'wait_for_true_state_subscribers': 1}})
+                            node_params={SIM_NODE: {'wait_for_true_state_subscribers': 1,
+                                                    'encoder_counts_per_rev': self.counts},
+                                         OBSERVER_NODE: {'epsilon': float(self.epsilon)}})
 
     def target(self) -> tuple[float, float]:
         """The balance target (q1, q2) [rad] of the case's gains."""
@@ -85,15 +92,16 @@ FIGURES = {
                 'Figure 4.5: q2, integral and conditional integrators'),
 }
 SWEEP_BASE = THESIS_CASES[3]
-SWEEPABLE = ('mu', 'disturbance', 'rate')
+SWEEPABLE = ('mu', 'disturbance', 'rate', 'counts', 'epsilon')
 
 
 # ------------------------------------------------------------------------ trajectories
 def trajectory_from_table(table: dict[str, np.ndarray]) -> Trajectory:
-    """A `Trajectory` from a `pendubot_msgs_py.recorder.sample_table`."""
+    """A `Trajectory` from a `pendubot_msgs_py.recorder.sample_table` (phase -1 where the
+    recording has no controller_state of the sample)."""
     def stack(*keys: str) -> np.ndarray:
         return np.column_stack([table[k] for k in keys])
-    phase = np.array([PHASES.index(p) for p in table['phase']], dtype=int)
+    phase = np.array([PHASES.index(p) if p else -1 for p in table['phase']], dtype=int)
     return Trajectory(table['t'], stack('q1', 'q1dot', 'q2', 'q2dot'), stack('y1', 'y2'),
                       stack('q1_hat', 'q1dot_hat', 'q2_hat', 'q2dot_hat'), table['voltage'],
                       table['applied'], table['u_law'], phase, table['sigma'], table['zeta'])
@@ -110,12 +118,20 @@ def table_from_trajectory(traj: Trajectory) -> dict[str, np.ndarray]:
 
 
 def commands_applied(traj: Trajectory, limit: float = NOMINAL.voltage_limit) -> bool:
-    """Whether every command was applied as sent (clipped at ``limit`` [V]).
+    """Whether every command was applied as sent (clipped at ``limit`` [V]), as far as the
+    recorded ``encoders`` show it (``applied`` is nan where one is missing).
 
     False when the lockstep sim applied 0 V for an unanswered step (its watchdog).
     """
     sent = np.clip(traj.voltage[:-1], -limit, limit)
-    return bool(np.array_equal(sent, traj.applied[:-1]))
+    known = ~np.isnan(traj.applied[:-1])
+    return bool(np.array_equal(sent[known], traj.applied[:-1][known]))
+
+
+def missing_samples(traj: Trajectory) -> dict[str, int]:
+    """Samples of a recording without their ``encoders`` / ``joint_states`` message."""
+    return {'encoders': int(np.count_nonzero(np.isnan(traj.y[:, 0]))),
+            'joint_states': int(np.count_nonzero(np.isnan(traj.xhat[:, 0])))}
 
 
 # ---------------------------------------------------------------------------- running
@@ -126,8 +142,13 @@ def run_in_process(case: Case, duration: float, progress: Progress | None = None
                     (lambda k, _n: progress(k / case.rate)))
 
 
-def _record_graph(case: Case, duration: float, mcap_path: Path, domain_id: int,
-                  progress: Progress | None, timeout: float, log: Path | None) -> None:
+def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: int,
+                progress: Progress | None = None, timeout: float = 60.0,
+                log: Path | None = None) -> None:
+    """Start the case's lockstep graph with a `Recorder` in this process; record until
+    every sample topic has ``duration`` seconds of samples (from step 0), then stop the
+    graph and close the file. Raises if a node dies or after ``timeout`` wall seconds.
+    """
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -139,7 +160,7 @@ def _record_graph(case: Case, duration: float, mcap_path: Path, domain_id: int,
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     writer = McapRecordWriter(mcap_path, metadata={**asdict(case), 'duration': duration})
-    log_file = open(log, 'w') if log else None  # closed below
+    log_file = open(log, 'a') if log else None  # closed below
     graph = GraphProcesses(case.graph_options(domain_id),
                            stdout=log_file.fileno() if log_file else subprocess.DEVNULL)
     recorder = Recorder(writer, context=context)
@@ -180,24 +201,37 @@ def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: 
                  attempts: int = 3, log: Path | None = None) -> Trajectory:
     """Record the case from the lockstep graph to ``mcap_path`` (and its ``.csv``).
 
-    A run whose recording is not complete from step 0 or where a command was not applied
-    as sent (a start-up race, see `Recorder`) is discarded and started again, up to
-    ``attempts`` times. ``timeout``: wall seconds per attempt (default 30 + 5 x duration).
+    A run whose ``true_state`` and ``controller_state`` are not complete from step 0, or
+    where a command was not applied as sent (a start-up race, see `Recorder`), is
+    discarded and started again, up to ``attempts`` times. ``encoders`` and
+    ``joint_states`` messages the recorder missed (their publishers keep only a short
+    queue; a recorder starved of CPU for a moment loses a burst) are reported, their
+    columns ``nan``. ``timeout``: wall seconds per attempt (default 30 + 5 x duration).
     """
     from pendubot_msgs_py.recorder import sample_table, write_csv
 
     mcap_path = Path(mcap_path)
     n = int(round(duration / (sample_period_ns(case.rate) * 1e-9))) + 1
+    if log is not None:
+        log.write_text('')  # the node output of every attempt goes here
     for attempt in range(1, attempts + 1):
-        _record_graph(case, duration, mcap_path, domain_id, progress,
+        record_case(case, duration, mcap_path, domain_id, progress,
                       30.0 + 5.0 * duration if timeout is None else timeout, log)
         table = sample_table(mcap_path, duration=duration)
         traj = trajectory_from_table(table)
-        if len(traj.t) == n and commands_applied(traj):
+        if len(traj.t) == n and not np.isnan(traj.voltage).any() and commands_applied(traj):
             write_csv(table, mcap_path.with_suffix('.csv'))
+            lost = {k: v for k, v in missing_samples(traj).items() if v}
+            if lost:
+                print(f'\n{case.key}: samples missing from the recording: {lost} (publisher '
+                      'queue overrun; true_state and controller_state complete)',
+                      file=sys.stderr, flush=True)
             return traj
-        print(f'\n{case.key}: recording incomplete or a step unanswered (attempt {attempt} '
-              f'of {attempts}); starting again', file=sys.stderr, flush=True)
+        why = (f'{len(traj.t)} of {n} true_state samples from step 0' if len(traj.t) != n
+               else 'controller_state incomplete' if np.isnan(traj.voltage).any()
+               else 'a command was not applied as sent (sim watchdog)')
+        print(f'\n{case.key}: attempt {attempt} of {attempts} discarded: {why}',
+              file=sys.stderr, flush=True)
     raise RuntimeError(f'{case.key}: no complete recording in {attempts} attempts')
 
 
@@ -275,17 +309,17 @@ def _fmt(value: float | None, digits: int = 3) -> str:
 
 #: (column title, metrics key, significant digits) of the tables in metrics.md
 TABLE_Q1 = (('catch [s]', 'catch_s', 3), ('q1 e_ss [rad]', 'q1_ss_error_rad', 3),
-            ('q1 e_ss [deg]', 'q1_ss_error_deg', 3), ('q2 e_ss [deg]', 'q2_ss_error_deg', 3),
+            ('q1 e_ss [deg]', 'q1_ss_error_deg', 3), ('q1 peak [deg]', 'q1_peak_deg', 3),
             ('q1 overshoot [deg]', 'q1_overshoot_deg', 3), ('[%]', 'q1_overshoot_pct', 3),
             ('q1 osc.', 'q1_oscillations', 3), ('q1 2% band [deg]', 'q1_band_deg', 2),
             ('q1 settling [s]', 'q1_settling_s', 3), ('q1 wander [deg]', 'q1_wander_deg', 2),
-            ('q1 within 2 deg [s]', 'q1_reach_s', 3),
-            ('IAE q1 [rad s]', 'q1_iae_rad_s', 3), ('IAE q2 [rad s]', 'q2_iae_rad_s', 3),
-            ('V rms [V]', 'voltage_rms_v', 3), ('V peak [V]', 'voltage_peak_v', 3))
-TABLE_Q2 = (('q2 overshoot [deg]', 'q2_overshoot_deg', 3), ('[%]', 'q2_overshoot_pct', 3),
+            ('q1 within 2 deg [s]', 'q1_reach_s', 3), ('IAE q1 [rad s]', 'q1_iae_rad_s', 3))
+TABLE_Q2 = (('q2 e_ss [deg]', 'q2_ss_error_deg', 3), ('q2 peak [deg]', 'q2_peak_deg', 3),
+            ('q2 overshoot [deg]', 'q2_overshoot_deg', 3), ('[%]', 'q2_overshoot_pct', 3),
             ('q2 osc.', 'q2_oscillations', 3), ('q2 2% band [deg]', 'q2_band_deg', 2),
             ('q2 settling [s]', 'q2_settling_s', 3), ('q2 wander [deg]', 'q2_wander_deg', 2),
-            ('q2 within 2 deg [s]', 'q2_reach_s', 3))
+            ('q2 within 2 deg [s]', 'q2_reach_s', 3), ('IAE q2 [rad s]', 'q2_iae_rad_s', 3),
+            ('V rms [V]', 'voltage_rms_v', 3), ('V peak [V]', 'voltage_peak_v', 3))
 
 
 def markdown_table(rows: Sequence[tuple[str, dict]], columns: Sequence[tuple[str, str, int]],
@@ -299,16 +333,27 @@ def markdown_table(rows: Sequence[tuple[str, dict]], columns: Sequence[tuple[str
 
 
 def write_report(out_dir: Path, rows: Sequence[tuple[str, dict]], title: str,
-                 source: str, stem: str = 'metrics', first: str = 'case') -> None:
-    """``<stem>.md`` (both tables, how they were made) and ``<stem>.json``."""
+                 source: str, stem: str = 'metrics', first: str = 'case',
+                 missing: dict[str, dict[str, int]] | None = None) -> None:
+    """``<stem>.md`` (both tables, how they were made) and ``<stem>.json``.
+
+    missing: per run, samples whose encoders / joint_states message the recording lacks.
+    """
     from pendubot_controller import metrics
 
+    lost = ''
+    if missing:
+        lost = ('## Recording\n\nSamples without their message in the recording (the '
+                'metrics use true_state and controller_state only, which are complete):\n\n'
+                + '\n'.join(f'- {name}: ' + ', '.join(f'{t} {n}' for t, n in m.items())
+                            for name, m in missing.items()) + '\n\n')
     text = (f'# {title}\n\n{source}\n\n' + markdown_table(rows, TABLE_Q1, first) + '\n\n'
             + markdown_table(rows, TABLE_Q2, first) + '\n\n— : not settled / not defined.\n\n'
-            '## Definitions\n' + metrics.__doc__.split('\n', 1)[1])
+            + lost + '## Definitions\n' + metrics.__doc__.split('\n', 1)[1])
     (out_dir / f'{stem}.md').write_text(text)
     (out_dir / f'{stem}.json').write_text(json.dumps(
-        {'source': source, 'runs': {name: _clean(m) for name, m in rows}}, indent=2,
+        {'source': source, 'runs': {name: _clean(m) for name, m in rows},
+         **({'missing_samples': missing} if missing else {})}, indent=2,
         allow_nan=False) + '\n')
 
 
@@ -316,14 +361,27 @@ def _clean(m: dict) -> dict:
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}
 
 
+def load_cases(cases: Sequence[Case], out_dir: Path) -> dict[str, Trajectory]:
+    """The trajectories of earlier runs from their CSV files in ``out_dir``."""
+    from pendubot_msgs_py.recorder import read_csv
+
+    return {c.key: trajectory_from_table(read_csv(out_dir / f'{c.key}.csv')) for c in cases}
+
+
 def run_experiment(out_dir: Path | str, duration: float = 60.0, in_process: bool = False,
-                   cases: Sequence[Case] = THESIS_CASES) -> dict[str, dict]:
-    """Run the thesis cases; write recordings, figures and the metrics; the metrics."""
+                   cases: Sequence[Case] = THESIS_CASES, reuse: bool = False
+                   ) -> dict[str, dict]:
+    """Run the thesis cases; write recordings, figures and the metrics; the metrics.
+
+    reuse: run nothing, redraw the figures and metrics from the CSV files of an earlier
+    run in ``out_dir`` (``duration`` then only labels the report).
+    """
     from pendubot_controller.figures import plot_cases
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    trajs = run_cases(cases, duration, out_dir, in_process)
+    trajs = load_cases(cases, out_dir) if reuse else run_cases(cases, duration, out_dir,
+                                                               in_process)
     by_key = {c.key: c for c in cases}
     for stem, (keys, joint, title) in FIGURES.items():
         if all(k in trajs for k in keys):
@@ -332,8 +390,10 @@ def run_experiment(out_dir: Path | str, duration: float = 60.0, in_process: bool
     results = {c.key: _clean(case_metrics(c, trajs[c.key])) for c in cases}
     source = (f"{'In-process loop (`simulate`)' if in_process else 'Lockstep graph, recorded'}"
               f', {duration:g} s of simulated time per case, metrics of the true angles.')
+    missing = None if in_process else {by_key[k].label: missing_samples(t)
+                                       for k, t in trajs.items()}
     write_report(out_dir, [(by_key[k].label, m) for k, m in results.items()],
-                 'Metrics of the thesis experiment', source)
+                 'Metrics of the thesis experiment', source, missing=missing)
     return results
 
 
@@ -342,24 +402,29 @@ def parse_sweep(spec: str) -> tuple[str, list[float]]:
     name, _, values = spec.partition('=')
     if name not in SWEEPABLE or not values:
         raise ValueError(f'sweep must be NAME=V1,V2,... with NAME in {SWEEPABLE}: {spec!r}')
-    return name, [float(v) for v in values.split(',')]
+    kind = int if name == 'counts' else float
+    return name, [kind(v) for v in values.split(',')]
 
 
 def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
               duration: float = 60.0, graph: bool = False, base: Case = SWEEP_BASE
               ) -> list[dict]:
-    """The base (conditional) case for each value of ``name``; plot and table."""
+    """The base (conditional) case for each value of ``name``; plot and table.
+
+    Files: ``sweep_<name>.png/.md/.json`` (``sweep_<name>_<base key>`` for another base).
+    """
     from pendubot_controller.figures import plot_sweep
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cases = [replace(base, key=f'sweep_{name}_{v:g}', label=f'{name} = {v:g}', **{name: v})
+    cases = [replace(base, key=f'{base.key}_{name}_{v:g}', label=f'{name} = {v:g}', **{name: v})
              for v in values]
     trajs = run_cases(cases, duration, out_dir, in_process=not graph, csv=False)
     results = [_clean(case_metrics(c, trajs[c.key])) for c in cases]
-    plot_sweep(out_dir / f'sweep_{name}.png', name, list(values), results, base.label)
+    stem = f'sweep_{name}' + ('' if base == SWEEP_BASE else f'_{base.key}')
+    plot_sweep(out_dir / f'{stem}.png', name, list(values), results, base.label)
     source = (f"Sweep of {name} around '{base.label}', "
               f"{'lockstep graph' if graph else 'in-process loop'}, {duration:g} s each.")
     write_report(out_dir, [(f'{v:g}', m) for v, m in zip(values, results, strict=True)],
-                 f'Sweep of {name}', source, stem=f'sweep_{name}', first=name)
+                 f'Sweep of {name}', source, stem=stem, first=name)
     return results

@@ -82,19 +82,26 @@ def plot_cases(path: Path | str, runs: Sequence[tuple[str, Trajectory]], joint: 
 #: (metrics key, axis label, absolute value?) of the sweep panels
 SWEEP_PANELS = (
     ('q1_ss_error_deg', '|q1 steady-state error| [deg]', True),
+    ('q1_peak_deg', 'q1 peak error [deg]', False),
     ('q1_overshoot_deg', 'q1 overshoot [deg]', False),
-    ('q1_iae_rad_s', 'IAE q1 [rad s]', False),
     ('q1_oscillations', 'q1 oscillations', False),
-    ('q1_settling_s', 'q1 2 % settling [s] (x: not settled)', False),
+    ('q1_settling_s', 'q1 2 % settling [s]', False),
+    ('q1_reach_s', 'q1 within 2 deg of target [s]', False),
+    ('q1_iae_rad_s', 'IAE q1 [rad s]', False),
     ('voltage_rms_v', 'voltage RMS [V]', False),
 )
 
 
 def plot_sweep(path: Path | str, name: str, values: Sequence[float],
                results: Sequence[dict], base_label: str) -> None:
-    """Save the sweep figure: one panel per `SWEEP_PANELS` entry against ``values``."""
-    fig, axes = plt.subplots(2, 3, figsize=(11, 6.5))
+    """Save the sweep figure: one panel per `SWEEP_PANELS` entry against ``values``.
+
+    A metric that is None (never settled, never within the band) is a red x on the
+    panel's bottom edge.
+    """
+    fig, axes = plt.subplots(2, 4, figsize=(14, 6.5))
     x = np.asarray(values, dtype=float)
+    log_x = bool(np.all(x > 0) and x.max() / x.min() > 10)
     for ax, (key, label, absolute) in zip(axes.flat, SWEEP_PANELS, strict=True):
         y = np.array([np.nan if r.get(key) is None else r[key] for r in results], dtype=float)
         if absolute:
@@ -102,10 +109,14 @@ def plot_sweep(path: Path | str, name: str, values: Sequence[float],
         ax.plot(x, y, 'o-', color='tab:blue')
         missing = np.isnan(y)
         if missing.any():
-            top = np.nanmax(y) if (~missing).any() else 1.0
-            ax.plot(x[missing], np.full(missing.sum(), top), 'x', color='tab:red',
-                    label='not settled / none')
+            ax.plot(x[missing], np.full(missing.sum(), 0.03), 'x', color='tab:red',
+                    markersize=9, transform=ax.get_xaxis_transform(), label='never',
+                    clip_on=False)
             ax.legend(fontsize=7)
+        if log_x:
+            ax.set_xscale('log')
+            ax.minorticks_off()
+        ax.set_xticks(x, [f'{v:g}' for v in x], fontsize=8)
         ax.set_xlabel(name)
         ax.set_ylabel(label, fontsize=9)
         ax.grid(True, alpha=0.3)

@@ -7,6 +7,8 @@ shape (an error in rad, a voltage in V). The definitions, applied after the catc
 final value e_f
     mean of e over the last ``window`` seconds (5 s), never reaching back before t_c.
     ``steady-state error`` is e_f.
+peak error
+    max |e| over t >= t_c, about the target.
 initial post-catch deviation d0
     e(t_c) - e_f: the step the balance law has to make.
 overshoot
@@ -138,7 +140,7 @@ def joint_metrics(t: ArrayLike, e: ArrayLike, t0: float, window: float = WINDOW,
     """All step metrics of one joint's error e [rad] after the catch t0 [s].
 
     Keys (angles in deg, times in s after t0, IAE in rad s): ``ss_error_rad``,
-    ``ss_error_deg``, ``d0_deg``, ``overshoot_deg``, ``overshoot_pct``, ``band_deg``,
+    ``ss_error_deg``, ``peak_deg``, ``d0_deg``, ``overshoot_deg``, ``overshoot_pct``, ``band_deg``,
     ``settling_s`` (None: not settled), ``reach_s`` (regulation time, None: never),
     ``oscillations``, ``iae_rad_s``, ``wander_deg``.
     """
@@ -151,6 +153,7 @@ def joint_metrics(t: ArrayLike, e: ArrayLike, t0: float, window: float = WINDOW,
     return {
         'ss_error_rad': e_f,
         'ss_error_deg': math.degrees(e_f),
+        'peak_deg': math.degrees(float(np.max(np.abs(e[_after(t, t0)])))),
         'd0_deg': math.degrees(d0),
         'overshoot_deg': math.degrees(over),
         'overshoot_pct': over_pct,

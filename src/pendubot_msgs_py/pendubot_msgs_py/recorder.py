@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
 import csv
+import importlib.util
 import math
 import os
 from pathlib import Path
@@ -83,16 +84,10 @@ def type_name(msg_type: type) -> str:
 def _share_dirs(package: str) -> list[Path]:
     """Where ``share/<package>`` may be: the ament prefixes, the package's own prefix."""
     prefixes = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    module = sys.modules.get(package)
-    if module is None:
-        try:
-            module = __import__(package)
-        except ImportError:
-            module = None
-    if module is not None and getattr(module, '__file__', None):
-        prefixes.append(Path(module.__file__).resolve().parents[4])  # lib/pythonX/site-pkgs
-    prefixes.append(Path(sys.prefix))
-    return [prefix / 'share' / package for prefix in prefixes]
+    spec = importlib.util.find_spec(package)
+    if spec is not None and spec.origin:  # <prefix>/lib/pythonX.Y/site-packages/<package>
+        prefixes.append(Path(spec.origin).resolve().parents[4])
+    return [prefix / 'share' / package for prefix in [*prefixes, Path(sys.prefix)]]
 
 
 def msg_file_text(name: str) -> str:
@@ -151,15 +146,13 @@ class McapRecordWriter:
     """
 
     def __init__(self, path: str | Path, chunk_size: int = 128 * 1024,
-                 flush_interval: float = 0.5, compression: str = 'zstd',
+                 flush_interval: float = 0.5,
+                 compression: CompressionType = CompressionType.ZSTD,
                  metadata: Mapping[str, str] | None = None) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file: IO[bytes] = open(self.path, 'wb')  # closed by close()
-        self._writer = Writer(self._file, chunk_size=chunk_size,
-                              compression={'zstd': CompressionType.ZSTD,
-                                           'lz4': CompressionType.LZ4,
-                                           'none': CompressionType.NONE}[compression])
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile='ros2', library='pendubot_msgs_py recorder')
         if metadata:
             self._writer.add_metadata('pendubot', {k: str(v) for k, v in metadata.items()})
@@ -361,52 +354,48 @@ def sample_table(path: str | Path, namespace: str = '', duration: float | None =
                  ) -> dict[str, np.ndarray]:
     """One row per sample of a recording, columns `COLUMNS` (arrays of length N).
 
-    Rows are the ``true_state`` samples that have an ``encoders``, ``joint_states`` and
-    ``controller_state`` message of the same stamp, from the first to the last consecutive
-    one, cut at ``duration`` [s] after the first when given. ``t`` is the stamp [s] from the
-    first row; ``applied`` is the voltage applied over [t_k, t_k+1] (the next sample's
-    ``encoders`` effort; ``nan`` for the last row); ``phase`` is a str array.
+    Rows are the ``true_state`` samples from the first one on while the stamps keep the
+    first step (a gap ends the table), cut at ``duration`` [s] after the first when given.
+    ``t`` is the stamp [s] from the first row; ``y*`` and ``applied`` come from
+    ``encoders``, ``*_hat`` from ``joint_states``, the rest from ``controller_state``, each
+    ``nan`` (``phase`` ``''``) where that message is missing from the recording;
+    ``applied`` is the voltage applied over [t_k, t_k+1] (the next sample's ``encoders``
+    effort, ``nan`` for the last row); ``phase`` is a str array.
     """
     names = {resolve(t, namespace): t for t in SAMPLE_TOPICS}
-    true, enc, est, ctl = {}, {}, {}, {}
+    found: dict[str, dict[int, Any]] = {t: {} for t in SAMPLE_TOPICS}
     for channel, _schema, msg in read_messages(path, on_truncated):
         topic = names.get(channel.topic)
-        if topic == TRUE_STATE_TOPIC:
-            stamp, x = parse_joint_states(deserialize_message(msg.data, JointState))
-            true[stamp] = x
+        if topic in (TRUE_STATE_TOPIC, JOINT_STATES_TOPIC):
+            stamp, x = parse_joint_states(deserialize_message(msg.data, JointState), topic)
+            found[topic][stamp] = x
         elif topic == ENCODERS_TOPIC:
             stamp, y, applied = parse_encoders(deserialize_message(msg.data, JointState))
-            enc[stamp] = (y, applied)
-        elif topic == JOINT_STATES_TOPIC:
-            stamp, xhat = parse_joint_states(deserialize_message(msg.data, JointState))
-            est[stamp] = xhat
+            found[topic][stamp] = (*y, applied)
         elif topic == CONTROLLER_STATE_TOPIC:
             state = parse_controller_state(deserialize_message(msg.data, DiagnosticStatus))
-            ctl[state['stamp_ns']] = state
-    stamps = sorted(true)
+            found[topic][state['stamp_ns']] = state
+    true, enc, est, ctl = (found[t] for t in (TRUE_STATE_TOPIC, ENCODERS_TOPIC,
+                                              JOINT_STATES_TOPIC, CONTROLLER_STATE_TOPIC))
     rows: list[int] = []
-    for stamp in stamps:
-        if stamp not in enc or stamp not in est or stamp not in ctl:
-            if rows:
-                break
-            continue
-        if duration is not None and rows and (stamp - rows[0]) * 1e-9 > duration + 1e-9:
+    for stamp in sorted(true):
+        if len(rows) >= 2 and stamp - rows[-1] != rows[1] - rows[0]:
+            break
+        if rows and duration is not None and (stamp - rows[0]) * 1e-9 > duration + 1e-9:
             break
         rows.append(stamp)
-    stamps_ns = np.array(rows, dtype=np.int64)
-    table: dict[str, np.ndarray] = {
-        't': (stamps_ns - (stamps_ns[0] if rows else 0)) * 1e-9,
-        **dict(zip(('q1', 'q1dot', 'q2', 'q2dot'),
-                   np.array([true[s] for s in rows]).reshape(-1, 4).T, strict=True)),
-        'y1': np.array([enc[s][0][0] for s in rows]),
-        'y2': np.array([enc[s][0][1] for s in rows]),
-        **dict(zip(('q1_hat', 'q1dot_hat', 'q2_hat', 'q2dot_hat'),
-                   np.array([est[s] for s in rows]).reshape(-1, 4).T, strict=True)),
-    }
-    table['applied'] = np.array([enc[s][1] for s in rows[1:]] + [math.nan])[:len(rows)]
+    stamps = np.array(rows, dtype=np.int64)
+    columns = [np.array([true[s] for s in rows]).reshape(-1, 4).T,
+               np.array([enc.get(s, (math.nan,) * 3) for s in rows]).reshape(-1, 3).T,
+               np.array([est.get(s, (math.nan,) * 4) for s in rows]).reshape(-1, 4).T]
+    table = dict(zip(('q1', 'q1dot', 'q2', 'q2dot', 'y1', 'y2', 'applied', 'q1_hat',
+                      'q1dot_hat', 'q2_hat', 'q2dot_hat'), np.vstack(columns), strict=True))
+    table['t'] = (stamps - (stamps[0] if rows else 0)) * 1e-9
+    table['applied'] = np.append(table['applied'][1:], math.nan)[:len(rows)]
+    none = dict.fromkeys(('voltage', 'u_law', 'sigma', 'zeta'), math.nan) | {'phase': ''}
     for key in ('voltage', 'u_law', 'sigma', 'zeta'):
-        table[key] = np.array([ctl[s][key] for s in rows], dtype=float)
-    table['phase'] = np.array([ctl[s]['phase'] for s in rows], dtype=str)
+        table[key] = np.array([ctl.get(s, none)[key] for s in rows], dtype=float)
+    table['phase'] = np.array([ctl.get(s, none)['phase'] for s in rows], dtype=str)
     return {key: table[key] for key in COLUMNS}
 
 

@@ -1,0 +1,184 @@
+"""The experiment runner: its files, graph equals in-process, and what the emulator shows of
+the thesis's claims (section 7 of the lab spec)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pendubot_controller.experiment import (
+    FIGURES,
+    THESIS_CASES,
+    case_metrics,
+    commands_applied,
+    parse_sweep,
+    run_experiment,
+    run_in_process,
+    run_on_graph,
+    run_sweep,
+    table_from_trajectory,
+    trajectory_from_table,
+)
+from pendubot_msgs_py.isolation import claim_free_domain_id
+from pendubot_msgs_py.recorder import read_csv
+
+CASES = {c.key: c for c in THESIS_CASES}
+
+
+def domain_id() -> int:
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    value = os.environ.get('ROS_DOMAIN_ID')
+    return int(value) if value else claim_free_domain_id()
+
+
+@pytest.fixture(scope='module')
+def runs() -> dict:
+    """Every thesis case, in-process, long enough for the slow conditional decay."""
+    return {key: run_in_process(case, 45.0) for key, case in CASES.items()}
+
+
+@pytest.fixture(scope='module')
+def metrics(runs: dict) -> dict:
+    return {key: case_metrics(CASES[key], traj) for key, traj in runs.items()}
+
+
+# ------------------------------------------------------------------------ the runner
+def test_in_process_runner_writes_every_file(tmp_path: Path) -> None:
+    results = run_experiment(tmp_path, duration=2.0, in_process=True)
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {f'{stem}.png' for stem in FIGURES} <= names
+    assert {'metrics.md', 'metrics.json'} <= names
+    assert {f'{key}.csv' for key in CASES} <= names
+    stored = json.loads((tmp_path / 'metrics.json').read_text())
+    assert stored['runs'].keys() == {c.label for c in THESIS_CASES}
+    assert list(results) == list(CASES)
+    text = (tmp_path / 'metrics.md').read_text()
+    assert all(c.label in text for c in THESIS_CASES) and '## Definitions' in text
+
+
+def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
+    """Two cases on the graph (2 s each): MCAP + CSV + figures written; the trajectory and
+    every metric from the recording equal those of the in-process loop."""
+    cases = [CASES['linear_dist'], CASES['conditional_mu0.15']]
+    results = run_experiment(tmp_path, duration=2.0, in_process=False, cases=cases)
+    for case in cases:
+        assert (tmp_path / f'{case.key}.mcap').stat().st_size > 0
+        table = read_csv(tmp_path / f'{case.key}.csv')
+        recorded = trajectory_from_table(table)
+        ref = run_in_process(case, 2.0)
+        np.testing.assert_array_equal(recorded.t, ref.t)
+        assert np.max(np.abs(recorded.x - ref.x)) <= 1e-9
+        np.testing.assert_array_equal(recorded.voltage, ref.voltage)
+        np.testing.assert_array_equal(recorded.phase, ref.phase)
+        seen = ~np.isnan(recorded.xhat[:, 0])  # joint_states the recorder may have missed
+        assert seen.mean() > 0.5
+        assert np.max(np.abs(recorded.xhat[seen] - ref.xhat[seen])) <= 1e-9
+        assert commands_applied(recorded)
+        expected = case_metrics(case, ref)
+        for key, value in results[case.key].items():
+            if expected[key] is None or (isinstance(expected[key], float)
+                                         and math.isnan(expected[key])):
+                assert value is None, key
+            else:
+                assert value == pytest.approx(expected[key], rel=1e-9, abs=1e-12), key
+    assert (tmp_path / 'fig_4_3.png').exists() is False  # needs all of its three cases
+
+
+def test_run_on_graph_gives_the_csv_next_to_the_mcap(tmp_path: Path) -> None:
+    traj = run_on_graph(CASES['integral'], 1.0, tmp_path / 'i.mcap', domain_id())
+    assert len(traj.t) == 501
+    back = trajectory_from_table(read_csv(tmp_path / 'i.csv'))
+    np.testing.assert_array_equal(back.x, traj.x)
+    np.testing.assert_array_equal(np.isnan(back.y), np.isnan(traj.y))
+    np.testing.assert_array_equal(back.voltage, traj.voltage)
+
+
+def test_csv_of_an_in_process_run_round_trips(tmp_path: Path) -> None:
+    from pendubot_msgs_py.recorder import write_csv
+    traj = run_in_process(CASES['conditional_mu0.25'], 1.5)
+    write_csv(table_from_trajectory(traj), tmp_path / 'c.csv')
+    back = trajectory_from_table(read_csv(tmp_path / 'c.csv'))
+    for name in ('t', 'x', 'y', 'xhat', 'voltage', 'applied', 'u_law', 'phase'):
+        np.testing.assert_array_equal(getattr(back, name), getattr(traj, name))
+    np.testing.assert_array_equal(np.isnan(back.sigma), np.isnan(traj.sigma))
+
+
+def test_sweep_writes_plot_and_table(tmp_path: Path) -> None:
+    name, values = parse_sweep('mu=0.15,0.25')
+    results = run_sweep(name, values, tmp_path, duration=3.0)
+    assert len(results) == 2
+    assert {'sweep_mu.png', 'sweep_mu.md', 'sweep_mu.json'} <= {p.name for p in
+                                                               tmp_path.iterdir()}
+    with pytest.raises(ValueError):
+        parse_sweep('kp=1,2')
+    with pytest.raises(ValueError):
+        parse_sweep('mu=')
+
+
+# ------------------------------------------------------------- the thesis's claims
+def test_every_case_is_caught_once_and_stays_up(runs: dict) -> None:
+    for key, traj in runs.items():
+        assert traj.catch_time() is not None and traj.catch_time() < 1.0, key
+        caught = traj.phase[np.searchsorted(traj.t, traj.catch_time()):]
+        assert np.all(caught == 1), f'{key} left the balance phase'
+
+
+def test_linear_control_leaves_a_steady_state_error_under_the_disturbance(metrics) -> None:
+    assert abs(metrics['linear']['q1_ss_error_rad']) < 0.01
+    assert metrics['linear_dist']['q1_ss_error_rad'] == pytest.approx(0.72, abs=0.02)
+    assert metrics['linear_dist']['q2_ss_error_rad'] == pytest.approx(-0.72, abs=0.02)
+    assert metrics['linear_dist']['q1_reach_s'] is None
+
+
+def test_integral_action_removes_the_offset(metrics) -> None:
+    m = metrics['integral']
+    assert abs(m['q1_ss_error_rad']) < 2 * math.tau / 1250  # within two encoder counts
+    assert abs(m['q2_ss_error_rad']) < 2 * math.tau / 1250
+    assert m['q1_reach_s'] is not None and m['q1_reach_s'] < 2.0
+
+
+def test_integral_action_is_more_oscillatory_than_linear(metrics) -> None:
+    """Holds in the emulator as a persistent ~3 Hz ringing under quantised feedback (more
+    crossings of the final value), not as a larger overshoot."""
+    assert metrics['integral']['q1_oscillations'] > 2 * metrics['linear']['q1_oscillations']
+    assert metrics['integral']['voltage_rms_v'] > metrics['linear']['voltage_rms_v']
+
+
+def test_conditional_mu_025_offset_decays_slowly_towards_zero(runs: dict) -> None:
+    traj = runs['conditional_mu0.25']
+    e = traj.x[:, 0] - CASES['conditional_mu0.25'].target()[0]
+
+    def mean_at(t: float) -> float:
+        return float(np.mean(e[(traj.t > t - 1.0) & (traj.t <= t)]))
+
+    early, mid, late = mean_at(10.0), mean_at(25.0), mean_at(45.0)
+    assert early > mid > late > 0.0
+    tau = 15.0 / math.log(early / mid)  # between 10 s and 25 s, well above the wander
+    assert 9.0 < tau < 16.0
+    assert late < 0.06
+
+
+def test_smaller_mu_lowers_the_peak_and_iae_but_the_offset_stalls(metrics, runs) -> None:
+    """The thesis: the transient improves as mu decreases. The emulator: mu = 0.15 has
+    the lower peak and IAE, but with quantised encoders and the observer its offset stalls
+    near 0.05 rad instead of decaying to zero (spec section 7: reported as it is)."""
+    m25, m15 = metrics['conditional_mu0.25'], metrics['conditional_mu0.15']
+    peak = {k: float(np.max(runs[k].x[:, 0])) for k in ('conditional_mu0.25',
+                                                         'conditional_mu0.15')}
+    assert peak['conditional_mu0.15'] < peak['conditional_mu0.25'] - math.radians(3.0)
+    assert m15['q1_iae_rad_s'] < m25['q1_iae_rad_s']
+    assert m15['q1_ss_error_rad'] == pytest.approx(0.05, abs=0.02)
+    assert m15['q1_ss_error_rad'] > m25['q1_ss_error_rad']
+
+
+def test_conditional_transient_is_slower_than_traditional_integral(metrics) -> None:
+    """Where the emulator disagrees with the thesis: the traditional integral controller
+    (faster poles, higher gains) removes the offset in about a second, the conditional
+    integrators take tens of seconds, so their IAE is far larger."""
+    for key in ('conditional_mu0.25', 'conditional_mu0.15'):
+        assert metrics[key]['q1_iae_rad_s'] > 10 * metrics['integral']['q1_iae_rad_s']
