@@ -19,7 +19,6 @@ from pendubot_controller.experiment import (
     parse_sweep,
     run_experiment,
     run_in_process,
-    run_on_graph,
     run_sweep,
     table_from_trajectory,
     trajectory_from_table,
@@ -65,11 +64,13 @@ def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
     """Two cases on the graph (2 s each): MCAP + CSV + figures written; the trajectory and
     every metric from the recording equal those of the in-process loop."""
     cases = [CASES['linear_dist'], CASES['conditional_mu0.15']]
-    results = run_experiment(tmp_path, duration=2.0, in_process=False, cases=cases)
+    results = run_experiment(tmp_path, duration=2.0, in_process=False, cases=cases,
+                             domain_id=domain_id())
     for case in cases:
         assert (tmp_path / f'{case.key}.mcap').stat().st_size > 0
-        table = read_csv(tmp_path / f'{case.key}.csv')
+        table = read_csv(tmp_path / f'{case.key}.csv')  # the CSV next to the MCAP
         recorded = trajectory_from_table(table)
+        assert len(recorded.t) == 1001
         ref = run_in_process(case, 2.0)
         np.testing.assert_array_equal(recorded.t, ref.t)
         assert np.max(np.abs(recorded.x - ref.x)) <= 1e-9
@@ -87,15 +88,6 @@ def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
             else:
                 assert value == pytest.approx(expected[key], rel=1e-9, abs=1e-12), key
     assert (tmp_path / 'fig_4_3.png').exists() is False  # needs all of its three cases
-
-
-def test_run_on_graph_gives_the_csv_next_to_the_mcap(tmp_path: Path) -> None:
-    traj = run_on_graph(CASES['integral'], 1.0, tmp_path / 'i.mcap', domain_id())
-    assert len(traj.t) == 501
-    back = trajectory_from_table(read_csv(tmp_path / 'i.csv'))
-    np.testing.assert_array_equal(back.x, traj.x)
-    np.testing.assert_array_equal(np.isnan(back.y), np.isnan(traj.y))
-    np.testing.assert_array_equal(back.voltage, traj.voltage)
 
 
 def test_csv_of_an_in_process_run_round_trips(tmp_path: Path) -> None:

@@ -232,5 +232,6 @@ def test_sigint_closes_the_file_and_sigkill_keeps_what_was_flushed(tmp_path: Pat
     true_kept = [header_stamp_ns(m.data) for c, _, m in kept if c.topic == '/true_state']
     assert len(true_kept) > 500
     assert np.all(np.diff(true_kept) == DT_NS), 'gap in the killed recording'
-    # at most the chunk in progress (<= 0.5 s, 250 samples) was lost, plus slack
-    assert len(true_kept) >= len(true_clean) - 500
+    # killed at the moment the other one got SIGINT: at most the chunk in progress
+    # (<= 0.5 s) is lost, plus slack for the other's shutdown
+    assert true_kept[-1] >= true_clean[-1] - 1_500_000_000

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
-import json
-import math
 import os
 from pathlib import Path
 import subprocess
@@ -146,31 +144,35 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
                 progress: Progress | None = None, timeout: float = 60.0,
                 log: Path | None = None) -> None:
     """Start the case's lockstep graph with a `Recorder` in this process; record until
-    every sample topic has ``duration`` seconds of samples (from step 0), then stop the
-    graph and close the file. Raises if a node dies or after ``timeout`` wall seconds.
+    ``true_state`` and ``controller_state`` have ``duration`` seconds of samples (from
+    step 0; every other message of those samples was published before them), then stop
+    the graph and close the file. Raises if a node dies or after ``timeout`` wall seconds.
     """
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
+    from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, TRUE_STATE_TOPIC
     from pendubot_msgs_py.recorder import McapRecordWriter, Recorder
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     n = int(round(duration / (sample_period_ns(case.rate) * 1e-9))) + 1
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
-    writer = McapRecordWriter(mcap_path, metadata={**asdict(case), 'duration': duration})
+    writer = recorder = executor = graph = None
     log_file = open(log, 'a') if log else None  # closed below
-    graph = GraphProcesses(case.graph_options(domain_id),
-                           stdout=log_file.fileno() if log_file else subprocess.DEVNULL)
-    recorder = Recorder(writer, context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(recorder)
     try:
+        writer = McapRecordWriter(mcap_path, metadata={**asdict(case), 'duration': duration})
+        recorder = Recorder(writer, context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(recorder)
+        graph = GraphProcesses(case.graph_options(domain_id),
+                               stdout=log_file.fileno() if log_file else subprocess.DEVNULL)
         graph.start()
         deadline = time.monotonic() + timeout
         next_check = 0.0
-        while recorder.samples_recorded() < n:
+        while min(recorder.counts[TRUE_STATE_TOPIC],
+                  recorder.counts[CONTROLLER_STATE_TOPIC]) < n:
             executor.spin_once(timeout_sec=0.1)
             now = time.monotonic()
             if now < next_check:
@@ -184,13 +186,17 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
             if progress is not None:
                 progress(recorder.sim_time())
     finally:
-        graph.stop()
-        end = time.monotonic() + 0.3
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-        executor.shutdown()
-        recorder.destroy_node()
-        writer.close()
+        if graph is not None:
+            graph.stop()
+        if executor is not None:
+            end = time.monotonic() + 0.3
+            while time.monotonic() < end:  # what the graph sent before it stopped
+                executor.spin_once(timeout_sec=0.05)
+            executor.shutdown()
+        if recorder is not None:
+            recorder.destroy_node()
+        if writer is not None:
+            writer.close()
         rclpy.shutdown(context=context)
         if log_file:
             log_file.close()
@@ -216,7 +222,7 @@ def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: 
         log.write_text('')  # the node output of every attempt goes here
     for attempt in range(1, attempts + 1):
         record_case(case, duration, mcap_path, domain_id, progress,
-                      30.0 + 5.0 * duration if timeout is None else timeout, log)
+                    30.0 + 5.0 * duration if timeout is None else timeout, log)
         table = sample_table(mcap_path, duration=duration)
         traj = trajectory_from_table(table)
         if len(traj.t) == n and not np.isnan(traj.voltage).any() and commands_applied(traj):
@@ -294,71 +300,11 @@ def run_cases(cases: Sequence[Case], duration: float, out_dir: Path | None,
     return trajectories
 
 
-# ---------------------------------------------------------------------------- reports
+# ---------------------------------------------------------------------------- results
 def case_metrics(case: Case, traj: Trajectory) -> dict[str, float | None]:
     """`balance_metrics` of a run (true angles, commanded voltage)."""
     return balance_metrics(traj.t, traj.x[:, 0], traj.x[:, 2], traj.voltage,
                            traj.catch_time(), case.target())
-
-
-def _fmt(value: float | None, digits: int = 3) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return '—'
-    return f'{value:.{digits}g}' if abs(value) < 1e4 else f'{value:.3e}'
-
-
-#: (column title, metrics key, significant digits) of the tables in metrics.md
-TABLE_Q1 = (('catch [s]', 'catch_s', 3), ('q1 e_ss [rad]', 'q1_ss_error_rad', 3),
-            ('q1 e_ss [deg]', 'q1_ss_error_deg', 3), ('q1 peak [deg]', 'q1_peak_deg', 3),
-            ('q1 overshoot [deg]', 'q1_overshoot_deg', 3), ('[%]', 'q1_overshoot_pct', 3),
-            ('q1 osc.', 'q1_oscillations', 3), ('q1 2% band [deg]', 'q1_band_deg', 2),
-            ('q1 settling [s]', 'q1_settling_s', 3), ('q1 wander [deg]', 'q1_wander_deg', 2),
-            ('q1 within 2 deg [s]', 'q1_reach_s', 3), ('IAE q1 [rad s]', 'q1_iae_rad_s', 3))
-TABLE_Q2 = (('q2 e_ss [deg]', 'q2_ss_error_deg', 3), ('q2 peak [deg]', 'q2_peak_deg', 3),
-            ('q2 overshoot [deg]', 'q2_overshoot_deg', 3), ('[%]', 'q2_overshoot_pct', 3),
-            ('q2 osc.', 'q2_oscillations', 3), ('q2 2% band [deg]', 'q2_band_deg', 2),
-            ('q2 settling [s]', 'q2_settling_s', 3), ('q2 wander [deg]', 'q2_wander_deg', 2),
-            ('q2 within 2 deg [s]', 'q2_reach_s', 3), ('IAE q2 [rad s]', 'q2_iae_rad_s', 3),
-            ('V rms [V]', 'voltage_rms_v', 3), ('V peak [V]', 'voltage_peak_v', 3))
-
-
-def markdown_table(rows: Sequence[tuple[str, dict]], columns: Sequence[tuple[str, str, int]],
-                   first: str = 'case') -> str:
-    """A markdown table: one row per (name, metrics), the given columns."""
-    head = f'| {first} | ' + ' | '.join(c[0] for c in columns) + ' |'
-    rule = '|---|' + '---:|' * len(columns)
-    body = [f'| {name} | ' + ' | '.join(_fmt(m[key], d) for _, key, d in columns) + ' |'
-            for name, m in rows]
-    return '\n'.join([head, rule, *body])
-
-
-def write_report(out_dir: Path, rows: Sequence[tuple[str, dict]], title: str,
-                 source: str, stem: str = 'metrics', first: str = 'case',
-                 missing: dict[str, dict[str, int]] | None = None) -> None:
-    """``<stem>.md`` (both tables, how they were made) and ``<stem>.json``.
-
-    missing: per run, samples whose encoders / joint_states message the recording lacks.
-    """
-    from pendubot_controller import metrics
-
-    lost = ''
-    if missing:
-        lost = ('## Recording\n\nSamples without their message in the recording (the '
-                'metrics use true_state and controller_state only, which are complete):\n\n'
-                + '\n'.join(f'- {name}: ' + ', '.join(f'{t} {n}' for t, n in m.items())
-                            for name, m in missing.items()) + '\n\n')
-    text = (f'# {title}\n\n{source}\n\n' + markdown_table(rows, TABLE_Q1, first) + '\n\n'
-            + markdown_table(rows, TABLE_Q2, first) + '\n\n— : not settled / not defined.\n\n'
-            + lost + '## Definitions\n' + metrics.__doc__.split('\n', 1)[1])
-    (out_dir / f'{stem}.md').write_text(text)
-    (out_dir / f'{stem}.json').write_text(json.dumps(
-        {'source': source, 'runs': {name: _clean(m) for name, m in rows},
-         **({'missing_samples': missing} if missing else {})}, indent=2,
-        allow_nan=False) + '\n')
-
-
-def _clean(m: dict) -> dict:
-    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}
 
 
 def load_cases(cases: Sequence[Case], out_dir: Path) -> dict[str, Trajectory]:
@@ -369,25 +315,26 @@ def load_cases(cases: Sequence[Case], out_dir: Path) -> dict[str, Trajectory]:
 
 
 def run_experiment(out_dir: Path | str, duration: float = 60.0, in_process: bool = False,
-                   cases: Sequence[Case] = THESIS_CASES, reuse: bool = False
-                   ) -> dict[str, dict]:
+                   cases: Sequence[Case] = THESIS_CASES, reuse: bool = False,
+                   domain_id: int | None = None) -> dict[str, dict]:
     """Run the thesis cases; write recordings, figures and the metrics; the metrics.
 
     reuse: run nothing, redraw the figures and metrics from the CSV files of an earlier
-    run in ``out_dir`` (``duration`` then only labels the report).
+    run in ``out_dir`` (``duration`` then only labels the report). domain_id: of the
+    graph runs (default: one claimed with `claim_free_domain_id`).
     """
-    from pendubot_controller.figures import plot_cases
+    from pendubot_controller.figures import clean, plot_cases, write_report
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     trajs = load_cases(cases, out_dir) if reuse else run_cases(cases, duration, out_dir,
-                                                               in_process)
+                                                               in_process, domain_id)
     by_key = {c.key: c for c in cases}
     for stem, (keys, joint, title) in FIGURES.items():
         if all(k in trajs for k in keys):
             plot_cases(out_dir / f'{stem}.png', [(by_key[k].label, trajs[k]) for k in keys],
                        joint, by_key[keys[0]].target()[joint], title)
-    results = {c.key: _clean(case_metrics(c, trajs[c.key])) for c in cases}
+    results = {c.key: clean(case_metrics(c, trajs[c.key])) for c in cases}
     source = (f"{'In-process loop (`simulate`)' if in_process else 'Lockstep graph, recorded'}"
               f', {duration:g} s of simulated time per case, metrics of the true angles.')
     missing = None if in_process else {by_key[k].label: missing_samples(t)
@@ -413,14 +360,14 @@ def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
 
     Files: ``sweep_<name>.png/.md/.json`` (``sweep_<name>_<base key>`` for another base).
     """
-    from pendubot_controller.figures import plot_sweep
+    from pendubot_controller.figures import clean, plot_sweep, write_report
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cases = [replace(base, key=f'{base.key}_{name}_{v:g}', label=f'{name} = {v:g}', **{name: v})
              for v in values]
     trajs = run_cases(cases, duration, out_dir, in_process=not graph, csv=False)
-    results = [_clean(case_metrics(c, trajs[c.key])) for c in cases]
+    results = [clean(case_metrics(c, trajs[c.key])) for c in cases]
     stem = f'sweep_{name}' + ('' if base == SWEEP_BASE else f'_{base.key}')
     plot_sweep(out_dir / f'{stem}.png', name, list(values), results, base.label)
     source = (f"Sweep of {name} around '{base.label}', "

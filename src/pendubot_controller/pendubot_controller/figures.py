@@ -1,14 +1,16 @@
-"""Figures of the experiment (matplotlib, Agg backend: no display needed).
+"""Figures and tables of the experiment (matplotlib, Agg backend: no display needed).
 
 `plot_cases` draws one joint angle of several runs like the thesis's figures 4.3-4.5: the
 whole run on top, the balance phase enlarged below, angles in degrees, time in seconds,
 the target as a line and the swing-up/balance switch of each run marked. `plot_sweep`
-draws the metrics of a sweep against the swept value.
+draws the metrics of a sweep against the swept value. `write_report` writes the metrics
+as markdown tables (``metrics.md``) and JSON.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+import json
 import math
 from pathlib import Path
 
@@ -124,3 +126,65 @@ def plot_sweep(path: Path | str, name: str, values: Sequence[float],
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# ------------------------------------------------------------------------------ tables
+def _fmt(value: float | None, digits: int = 3) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return '—'
+    return f'{value:.{digits}g}' if abs(value) < 1e4 else f'{value:.3e}'
+
+
+#: (column title, metrics key, significant digits) of the tables in metrics.md
+TABLE_Q1 = (('catch [s]', 'catch_s', 3), ('q1 e_ss [rad]', 'q1_ss_error_rad', 3),
+            ('q1 e_ss [deg]', 'q1_ss_error_deg', 3), ('q1 peak [deg]', 'q1_peak_deg', 3),
+            ('q1 overshoot [deg]', 'q1_overshoot_deg', 3), ('[%]', 'q1_overshoot_pct', 3),
+            ('q1 osc.', 'q1_oscillations', 3), ('q1 2% band [deg]', 'q1_band_deg', 2),
+            ('q1 settling [s]', 'q1_settling_s', 3), ('q1 wander [deg]', 'q1_wander_deg', 2),
+            ('q1 within 2 deg [s]', 'q1_reach_s', 3), ('IAE q1 [rad s]', 'q1_iae_rad_s', 3))
+TABLE_Q2 = (('q2 e_ss [deg]', 'q2_ss_error_deg', 3), ('q2 peak [deg]', 'q2_peak_deg', 3),
+            ('q2 overshoot [deg]', 'q2_overshoot_deg', 3), ('[%]', 'q2_overshoot_pct', 3),
+            ('q2 osc.', 'q2_oscillations', 3), ('q2 2% band [deg]', 'q2_band_deg', 2),
+            ('q2 settling [s]', 'q2_settling_s', 3), ('q2 wander [deg]', 'q2_wander_deg', 2),
+            ('q2 within 2 deg [s]', 'q2_reach_s', 3), ('IAE q2 [rad s]', 'q2_iae_rad_s', 3),
+            ('V rms [V]', 'voltage_rms_v', 3), ('V peak [V]', 'voltage_peak_v', 3))
+
+
+def markdown_table(rows: Sequence[tuple[str, dict]], columns: Sequence[tuple[str, str, int]],
+                   first: str = 'case') -> str:
+    """A markdown table: one row per (name, metrics), the given columns."""
+    head = f'| {first} | ' + ' | '.join(c[0] for c in columns) + ' |'
+    rule = '|---|' + '---:|' * len(columns)
+    body = [f'| {name} | ' + ' | '.join(_fmt(m[key], d) for _, key, d in columns) + ' |'
+            for name, m in rows]
+    return '\n'.join([head, rule, *body])
+
+
+def write_report(out_dir: Path, rows: Sequence[tuple[str, dict]], title: str,
+                 source: str, stem: str = 'metrics', first: str = 'case',
+                 missing: dict[str, dict[str, int]] | None = None) -> None:
+    """``<stem>.md`` (both tables, how they were made) and ``<stem>.json``.
+
+    missing: per run, samples whose encoders / joint_states message the recording lacks.
+    """
+    from pendubot_controller import metrics
+
+    lost = ''
+    if missing:
+        lost = ('## Recording\n\nSamples without their message in the recording (the '
+                'metrics use true_state and controller_state only, which are complete):\n\n'
+                + '\n'.join(f'- {name}: ' + ', '.join(f'{t} {n}' for t, n in m.items())
+                            for name, m in missing.items()) + '\n\n')
+    text = (f'# {title}\n\n{source}\n\n' + markdown_table(rows, TABLE_Q1, first) + '\n\n'
+            + markdown_table(rows, TABLE_Q2, first) + '\n\n— : not settled / not defined.\n\n'
+            + lost + '## Definitions\n' + metrics.__doc__.split('\n', 1)[1])
+    (out_dir / f'{stem}.md').write_text(text)
+    (out_dir / f'{stem}.json').write_text(json.dumps(
+        {'source': source, 'runs': {name: clean(m) for name, m in rows},
+         **({'missing_samples': missing} if missing else {})}, indent=2,
+        allow_nan=False) + '\n')
+
+
+def clean(m: dict) -> dict:
+    """A metrics dict with nan as None (JSON has no nan)."""
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}

@@ -310,10 +310,6 @@ class Recorder(Node):
             return 0.0
         return (self.last_stamp_ns - self.first_stamp_ns) * 1e-9
 
-    def samples_recorded(self) -> int:
-        """Samples for which every sample topic has been recorded (lockstep counting)."""
-        return min(self.counts.get(t, 0) for t in SAMPLE_TOPICS)
-
 
 # ------------------------------------------------------------------------------ reading
 def read_messages(path: str | Path,
