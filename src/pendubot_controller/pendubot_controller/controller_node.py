@@ -5,7 +5,9 @@ output plus the disturbance) and one ``controller_state`` message (phase, mode, 
 sigma/zeta; see pendubot_msgs_py.controller_state). The supervisor's settings are ROS
 parameters of the same names, changeable while it runs; a refused value changes nothing.
 When estimates stop for ``estimate_timeout`` the controller commands 0 V and, once they
-return, recovers from hanging (settle, then a fresh swing-up).
+return, recovers from hanging (settle, then a fresh swing-up). Malformed or absurd
+estimates (beyond the plausibility bounds of node_tools) and stamps going backwards are
+dropped and counted; they never reach the supervisor.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import fields
 import math
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
@@ -32,10 +35,13 @@ from pendubot_msgs_py.names import (
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import (
+    MAX_ANGLE,
+    MAX_RATE,
     WALL_CLOCK,
     Diagnostics,
     HeldPublisher,
     RejectCounter,
+    check_within,
     spin_node,
 )
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
@@ -74,7 +80,10 @@ SUPERVISOR_PARAMETERS = [
               'before a new swing-up [s]', float_range=(1e-3, 600.0)),
 ]
 PARAMETERS = SUPERVISOR_PARAMETERS + [
-    ParamSpec('estimate_timeout', 0.05, 'no joint_states for this long [s, node clock]: '
+    # 0.2 s, not less: on a busy machine a node is sometimes held up for 50-70 ms, and a
+    # hiccup taken for lost estimates drops a balanced arm. The amplifier's own watchdog
+    # (the sim's command_timeout) has applied 0 V long before.
+    ParamSpec('estimate_timeout', 0.2, 'no joint_states for this long [s, node clock]: '
               'command 0 V and recover when estimates return', float_range=(1e-3, 60.0)),
 ]
 SETTING_NAMES = {f.name for f in fields(SupervisorSettings)}
@@ -89,8 +98,9 @@ def validate_settings(values: Mapping[str, ParamValue]) -> None:
 class PendubotController(Node):
     """Swing-up, balance with the selected integrator mode, fall and loss recovery."""
 
-    def __init__(self) -> None:
-        super().__init__(CONTROLLER_NODE)
+    def __init__(self, **node_kw: Any) -> None:
+        """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
+        super().__init__(CONTROLLER_NODE, **node_kw)
         self.params = ParameterBank(self, PARAMETERS, validate_settings, self._apply)
         self.supervisor = Supervisor(SupervisorSettings(
             **{k: v for k, v in self.params.values.items() if k in SETTING_NAMES}), NOMINAL)
@@ -107,6 +117,7 @@ class PendubotController(Node):
         self.samples = 0
         self.stale = False
         self._last_receive_ns = None
+        self._last_check_ns = None
         if lockstep:
             self.create_timer(0.02, self.voltage_pub.flush, clock=WALL_CLOCK)
         self.create_timer(0.01, self._check_estimates)
@@ -121,6 +132,8 @@ class PendubotController(Node):
     def _on_estimate(self, msg: JointState) -> None:
         try:
             stamp_ns, x = parse_joint_states(msg)
+            check_within(x[0::2], MAX_ANGLE, 'joint_states position')
+            check_within(x[1::2], MAX_RATE, 'joint_states velocity')
             if self.stamps.check(stamp_ns, JOINT_STATES_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('estimate clock restarted: recovering from hanging')
                 self.supervisor.notify_estimates_lost()
@@ -139,10 +152,17 @@ class PendubotController(Node):
 
     def _check_estimates(self) -> None:
         """Stop driving when estimates stop; recover from hanging when they return."""
-        if self._last_receive_ns is None or self.stale:
+        now = self.get_clock().now().nanoseconds
+        timeout = self.params['estimate_timeout']
+        # A check running late means this process was held up: the executor runs timers
+        # before subscriptions, so estimates that came meanwhile are still queued. Judge
+        # at the next check, after they have been taken.
+        held_up = self._last_check_ns is not None and (now - self._last_check_ns) * 1e-9 > timeout
+        self._last_check_ns = now
+        if self._last_receive_ns is None or self.stale or held_up:
             return
-        age = (self.get_clock().now().nanoseconds - self._last_receive_ns) * 1e-9
-        if age > self.params['estimate_timeout']:
+        age = (now - self._last_receive_ns) * 1e-9
+        if age > timeout:
             self.stale = True
             self.supervisor.notify_estimates_lost()
             self.voltage_pub.publish(make_voltage(0.0))

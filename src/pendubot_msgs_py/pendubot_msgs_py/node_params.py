@@ -6,7 +6,8 @@ raises ``ValueError`` with a reason a person understands. `ParameterBank` declar
 with a ``ParameterDescriptor`` (description, range, read-only, choices in the
 description), refuses a change in the on-set callback (``successful=False`` and the
 reason; nothing changes) and, after a successful set, refreshes its cached values and
-calls the node's ``apply`` with the changes.
+calls the node's ``apply`` with the changes. ``use_sim_time`` cannot change after start-up:
+the lab's nodes choose their loop behaviour (lockstep or not) from it when they start.
 """
 
 from __future__ import annotations
@@ -93,6 +94,7 @@ class ParameterBank:
         self._validate = validate
         self._apply = apply
         self.values: dict[str, ParamValue] = {}
+        self.use_sim_time = node.get_parameter('use_sim_time').value
         for spec in specs:
             param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
             self.values[spec.name] = self._coerce(spec, param.value)
@@ -119,7 +121,10 @@ class ParameterBank:
             for p in params:
                 spec = self._specs.get(p.name)
                 if spec is None:
-                    continue  # e.g. use_sim_time: ROS handles it
+                    if p.name == 'use_sim_time' and p.value != self.use_sim_time:
+                        raise ValueError('use_sim_time is fixed at start-up: the node chose '
+                                         'its clock and loop behaviour from it')
+                    continue  # e.g. start_type_description_service: ROS handles it
                 if spec.read_only:
                     raise ValueError(f'{p.name} is read-only (set it at start-up)')
                 value = self._coerce(spec, p.value)

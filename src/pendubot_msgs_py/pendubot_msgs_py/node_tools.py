@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -15,10 +15,31 @@ from rclpy.publisher import Publisher
 
 from .names import DIAGNOSTICS_TOPIC
 from .qos import DIAGNOSTICS_QOS
+from .validation import MessageError
 
 #: Steady clock for timers that wait on discovery (a wall-clock process) even when the
 #: node runs on simulated time, which stands still while the loop is not closed.
 WALL_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
+
+#: Plausibility bounds of the loop messages. An angle beyond MAX_ANGLE [rad] (159,000
+#: turns), a rate beyond MAX_RATE [rad/s] or an applied voltage beyond MAX_VOLTAGE [V] is
+#: no reading of this arm; such finite but absurd values would overflow the observer's and
+#: the laws' arithmetic, so the nodes drop them like malformed messages.
+MAX_ANGLE = 1e6
+MAX_RATE = 1e6
+MAX_VOLTAGE = 1e3
+
+
+def within(values: Iterable[float], bound: float) -> bool:
+    """Whether every value is a number in [-bound, bound] (False for nan)."""
+    return all(abs(v) <= bound for v in values)
+
+
+def check_within(values: Iterable[float], bound: float, what: str) -> None:
+    """Raise MessageError unless every value is in [-bound, bound]."""
+    values = list(values)
+    if not within(values, bound):
+        raise MessageError(f'{what} must be within +/-{bound:g}, got {values!r}')
 
 
 class RejectCounter:

@@ -3,13 +3,16 @@
 Answers every valid ``encoders`` message with one ``joint_states`` message carrying the
 estimated angles and velocities, stamped with the encoder sample's stamp. The applied
 voltage (``effort[0]``) drives the observer's model term. Invalid messages (wrong names or
-lengths, non-finite values, a stamp going backwards) are dropped, counted and reported on
-``/diagnostics``; the estimate is never touched by them.
+lengths, non-finite or absurd values, a stamp going backwards) are dropped, counted and
+reported on ``/diagnostics``; the estimate is never touched by them. An estimate that runs
+away (beyond the plausibility bounds of node_tools) restarts the observer at the
+measurement.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -18,11 +21,16 @@ from pendubot_msgs_py.conversions import make_joint_states, parse_encoders
 from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, OBSERVER_NODE
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import (
+    MAX_ANGLE,
+    MAX_RATE,
+    MAX_VOLTAGE,
     WALL_CLOCK,
     Diagnostics,
     HeldPublisher,
     RejectCounter,
+    check_within,
     spin_node,
+    within,
 )
 from pendubot_msgs_py.qos import LOOP_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
@@ -41,8 +49,9 @@ PARAMETERS = [
 class PendubotObserver(Node):
     """Velocity estimation from encoder angles and the applied voltage."""
 
-    def __init__(self) -> None:
-        super().__init__(OBSERVER_NODE)
+    def __init__(self, **node_kw: Any) -> None:
+        """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
+        super().__init__(OBSERVER_NODE, **node_kw)
         self.params = ParameterBank(self, PARAMETERS, apply=self._apply)
         self.observer = HighGainObserver(NOMINAL, self.params['epsilon'],
                                          max_gap=self.params['max_gap'])
@@ -54,6 +63,7 @@ class PendubotObserver(Node):
             self.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS), hold=lockstep)
         self.create_subscription(JointState, ENCODERS_TOPIC, self._on_encoders, LOOP_QOS)
         self.samples = 0
+        self.restarts = 0
         if lockstep:
             self.create_timer(0.02, self.estimates_pub.flush, clock=WALL_CLOCK)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -67,6 +77,8 @@ class PendubotObserver(Node):
     def _on_encoders(self, msg: JointState) -> None:
         try:
             stamp_ns, y, voltage = parse_encoders(msg)
+            check_within(y, MAX_ANGLE, 'encoders position')
+            check_within((voltage,), MAX_VOLTAGE, 'encoders effort[0] (applied voltage)')
             if self.stamps.check(stamp_ns, ENCODERS_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('encoder clock restarted: restarting the observer')
                 self.observer.estimate = None
@@ -74,6 +86,14 @@ class PendubotObserver(Node):
         except (MessageError, ValueError) as err:
             self.rejects.reject(ENCODERS_TOPIC, str(err))
             return
+        if not (within(x[0::2], MAX_ANGLE) and within(x[1::2], MAX_RATE)):
+            # A jump in the readings (or an absurd voltage) made the estimate run away:
+            # start again at the measurement rather than pass it on or keep it.
+            self.restarts += 1
+            self.get_logger().warning(
+                f'estimate ran away ({self.restarts} times so far): restarting the observer '
+                'at the measurement', throttle_duration_sec=2.0)
+            x = self.observer.reset(stamp_ns * 1e-9, (y[0], y[1]))
         self.samples += 1
         self.estimates_pub.publish(make_joint_states(stamp_ns, x))
 
@@ -82,6 +102,7 @@ class PendubotObserver(Node):
         self.diagnostics.publish(
             'estimating' if est is not None else 'waiting for encoders',
             {'samples': self.samples, 'epsilon': self.observer.epsilon,
+             'restarts': self.restarts,
              **({'q1dot': est[1], 'q2dot': est[3]} if est else {}),
              **self.rejects.as_values()})
 

@@ -5,18 +5,20 @@ at the sample, stamp = sample time), ``true_state`` and, in lockstep, ``/clock``
 subscribes ``motor_voltage``.
 
 - ``realtime``: a timer at ``rate_hz`` steps the arm with the last command held (0 V once
-  no command came for ``command_timeout``), like the hardware's D/A card.
+  no command came for ``command_timeout`` of sample time), like the hardware's D/A card.
 - ``lockstep``: once ``encoders`` has a subscriber and ``motor_voltage`` a publisher, the
   sim publishes sample 0; every ``motor_voltage`` message is applied over [t_k, t_k+1] and
   answered with sample k+1. Once the loop has answered, an answer missing for
   ``lockstep_timeout`` (wall clock) is replaced by 0 V with a warning, so the loop never
-  freezes; before the first answer the sim waits (and says so every 5 s).
+  freezes; before the first answer the sim waits longer, ``lockstep_start_timeout`` (and
+  says so every 5 s).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 import math
+from typing import Any
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -60,6 +62,9 @@ PARAMETERS = [
               'long [s]', float_range=(0.001, 60.0)),
     ParamSpec('lockstep_timeout', 2.0, 'lockstep: wall-clock wait for an answer before '
               'applying 0 V and going on [s]', float_range=(0.01, 3600.0)),
+    ParamSpec('lockstep_start_timeout', 60.0, 'lockstep: wall-clock wait for the answer to '
+              'step 0 (the loop may still be being discovered) before applying 0 V and going '
+              'on [s]', float_range=(0.01, 3600.0)),
     ParamSpec('hidden_torque', 0.0, 'plant-side torque disturbance at the motor, unknown to '
               'the observer and controller [V]', float_range=(-20.0, 20.0)),
     ParamSpec('wait_for_true_state_subscribers', 0, 'lockstep: also wait for this many '
@@ -71,8 +76,9 @@ PARAMETERS = [
 class PendubotSim(Node):
     """The arm: integrates the model and samples it, in real time or in lockstep."""
 
-    def __init__(self) -> None:
-        super().__init__(SIM_NODE)
+    def __init__(self, **node_kw: Any) -> None:
+        """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
+        super().__init__(SIM_NODE, **node_kw)
         self.params = ParameterBank(self, PARAMETERS, apply=self._apply)
         p = self.params
         self.lockstep = p['clock_mode'] == 'lockstep'
@@ -97,7 +103,7 @@ class PendubotSim(Node):
         self.watchdog_events = 0
         self.unexpected_commands = 0
         self._commands_since_tick = 0
-        self._last_command_time = None
+        self._last_command_stamp = None  # realtime: sample time [ns] of the last command
         self._timed_out = False
         self._sent_time = None
         self._next_start_warning = 5.0
@@ -153,10 +159,13 @@ class PendubotSim(Node):
             self.t_ns = now
             self._publish_sample()
             return
-        if self._last_command_time is not None:
+        if self._last_command_stamp is not None:
             if self._commands_since_tick == 0:
                 self.late_samples += 1
-            if now - self._last_command_time > self.params['command_timeout'] * 1e9:
+            # Measured in sample time, not on the wall clock: when this process itself was
+            # held up, this tick runs before the commands queued meanwhile are taken, and
+            # the arm's time stood still with it.
+            if self.t_ns - self._last_command_stamp > self.params['command_timeout'] * 1e9:
                 if not self._timed_out:
                     self._timed_out = True
                     self.watchdog_events += 1
@@ -184,20 +193,23 @@ class PendubotSim(Node):
     def _check_answer(self) -> None:
         """Lockstep watchdog: never wait for ever for an answer.
 
-        It arms with the first answer: until then the loop is still being discovered
-        (a slow start must not turn step 0 into 0 V and break determinism).
+        Step 0 is waited for much longer (``lockstep_start_timeout``): until it is answered
+        the loop is still being discovered (a slow start must not turn step 0 into 0 V and
+        break determinism), but a loop that never answers it (e.g. a restarted sim whose
+        earlier clock the others still follow) must not freeze the sim either.
         """
         if not self.started or self._sent_time is None:
             return
         waited = (self.get_clock().now().nanoseconds - self._sent_time) * 1e-9
+        timeout = self.params['lockstep_timeout']
         if self.k == 0:
-            if waited > self._next_start_warning:
+            timeout = self.params['lockstep_start_timeout']
+            if waited > self._next_start_warning and waited <= timeout:
                 self._next_start_warning += 5.0
                 self.get_logger().warning(
                     f'step 0 published {waited:.0f} s ago and not answered yet: is a '
                     'controller answering joint_states?')
-            return
-        if waited > self.params['lockstep_timeout']:
+        if waited > timeout:
             self.watchdog_events += 1
             self.get_logger().warning(
                 f'no motor_voltage answer to step {self.k} within {waited:.2f} s: '
@@ -225,7 +237,7 @@ class PendubotSim(Node):
             return
         self.command = command
         self._commands_since_tick += 1
-        self._last_command_time = self.get_clock().now().nanoseconds
+        self._last_command_stamp = self.t_ns
         if self._timed_out:
             self._timed_out = False
             self.get_logger().info('motor_voltage resumed')

@@ -1,0 +1,259 @@
+"""Fuzzing the nodes' message handlers in-process: nothing escapes, bad input changes nothing.
+
+Each node is constructed in this process on an rclpy Context of its own (nothing spins);
+the hypothesis-generated messages go straight to its ``_on_*`` handler. For every message
+an oracle written from the interface (spec section 8) says whether it must be accepted;
+a refused one must be counted (``RejectCounter``) and leave the node's state exactly as it
+was, an accepted one must move the node on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+import math
+
+from builtin_interfaces.msg import Time
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from pendubot_controller.controller_node import PendubotController
+from pendubot_msgs_py.conversions import make_encoders
+from pendubot_msgs_py.names import (
+    ENCODERS_TOPIC,
+    JOINT_NAMES,
+    JOINT_STATES_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
+)
+from pendubot_observer.observer_node import PendubotObserver
+from pendubot_sim.sim_node import PendubotSim
+
+DT_NS = 2_000_000
+NS = 1_000_000_000
+FUZZ = settings(max_examples=150, deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                       HealthCheck.too_slow])
+
+# --------------------------------------------------------------------------- strategies
+any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
+sane_float = st.floats(-4.0, 4.0, allow_nan=False)
+#: Mostly right (so that accepted messages drive the state on), often wrong.
+names = st.one_of(st.just(list(JOINT_NAMES)), st.just(list(JOINT_NAMES)),
+                  st.sampled_from([['elbow', 'shoulder'], ['shoulder'], [],
+                                   ['shoulder', 'elbow', 'wrist'], ['Shoulder', 'elbow']]),
+                  st.lists(st.text(max_size=6), max_size=3))
+
+
+big_float = st.floats(-2e6, 2e6)
+#: Angles near hanging and near the balance target: the supervisor's phases need them.
+poses = st.sampled_from([(-math.pi / 2, 0.0), (math.radians(75), math.radians(15))]).flatmap(
+    lambda q: st.tuples(st.floats(q[0] - 0.05, q[0] + 0.05),
+                        st.floats(q[1] - 0.05, q[1] + 0.05)).map(list))
+
+
+def vectors(length: int) -> st.SearchStrategy[list[float]]:
+    """Length-``length`` lists of plausible numbers mostly, anything at times."""
+    return st.one_of(st.lists(sane_float, min_size=length, max_size=length),
+                     poses if length == 2 else st.nothing(),
+                     st.lists(st.floats(-0.2, 0.2), min_size=length, max_size=length),
+                     st.lists(big_float, min_size=length, max_size=length),
+                     st.lists(any_float, min_size=length, max_size=length),
+                     st.lists(any_float, max_size=5))
+
+
+#: How the stamp relates to the last accepted one: next sample, same, earlier, anything.
+stamp_kinds = st.one_of(st.sampled_from(['next', 'next', 'next', 'same', 'back', 'zero']),
+                        st.tuples(st.integers(-2**31, 2**31 - 1), st.integers(0, 2**32 - 1)))
+
+
+@st.composite
+def joint_states(draw: st.DrawFn, encoders: bool) -> tuple[object, JointState]:
+    msg = JointState()
+    msg.name = draw(names)
+    msg.position = draw(vectors(2))
+    if encoders:
+        msg.velocity = draw(st.one_of(st.just([]), vectors(2)))
+        msg.effort = draw(st.one_of(st.lists(sane_float, min_size=2, max_size=2), vectors(2),
+                                    st.tuples(st.floats(-2e3, 2e3), st.just(0.0)).map(list)))
+    else:
+        msg.velocity = draw(vectors(2))
+        msg.effort = draw(st.one_of(st.just([]), vectors(2)))
+    return draw(stamp_kinds), msg
+
+
+def set_stamp(msg: JointState, kind: object, last_ns: int | None) -> None:
+    base = 5 * NS if last_ns is None else last_ns
+    if isinstance(kind, tuple):
+        msg.header.stamp = Time()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = kind
+        return
+    stamp_ns = {'next': base + DT_NS, 'same': base, 'back': max(base - 7 * DT_NS, 0),
+                'zero': 0}[kind]
+    msg.header.stamp = Time(sec=stamp_ns // NS, nanosec=stamp_ns % NS)
+
+
+def stamp_ns_of(msg: JointState) -> int | None:
+    """The stamp if it is a valid time (nanosec < 1e9, not negative), else None."""
+    s = msg.header.stamp
+    ns = s.sec * NS + s.nanosec
+    return ns if s.nanosec < NS and ns >= 0 else None
+
+
+def within(values: object, bound: float) -> bool:
+    return all(math.isfinite(v) and abs(v) <= bound for v in values)
+
+
+def interface_ok(msg: JointState, encoders: bool) -> bool:
+    """Whether the message follows the interface and is plausible, stamp order aside.
+
+    Plausible: angles within 1e6 rad, rates within 1e6 rad/s, the applied voltage within
+    1e3 V (node_tools.MAX_*), so that the arithmetic downstream stays finite.
+    """
+    if list(msg.name) != list(JOINT_NAMES) or stamp_ns_of(msg) is None:
+        return False
+    if len(msg.position) != 2 or not within(msg.position, 1e6):
+        return False
+    if encoders:
+        return (len(msg.effort) == 2 and within(msg.effort[:1], 1e3)
+                and len(msg.velocity) in (0, 2))
+    return len(msg.velocity) == 2 and within(msg.velocity, 1e6) and len(msg.effort) in (0, 2)
+
+
+# ------------------------------------------------------------------------------ nodes
+@pytest.fixture(scope='module')
+def context() -> Iterator[Context]:
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        yield ctx
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
+@contextmanager
+def fresh(kind: type, context: Context, **params: object) -> Iterator:
+    """A new node for one example (hypothesis reuses fixtures across examples)."""
+    overrides = [Parameter(k, value=v) for k, v in params.items()]
+    node = kind(context=context, namespace='fuzz_handlers', start_parameter_services=False,
+                parameter_overrides=overrides)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+
+
+def observer_state(node: PendubotObserver) -> tuple:
+    o = node.observer
+    return (o.estimate, o._last_y, o._last_t, node.stamps.last_ns, node.samples)
+
+
+def controller_state(node: PendubotController) -> tuple:
+    s = node.supervisor
+    law = s.law
+    return (s.phase, s.last_u_law, s._settled_since, s._last_t, s.catches, s.falls,
+            law.mode, law.integrator_state(), node.stamps.last_ns, node.samples,
+            node.last_command, node._last_receive_ns)
+
+
+def sim_state(node: PendubotSim) -> tuple:
+    return (node.plant.x, node.k, node.t_ns, node.applied, node.command,
+            node._commands_since_tick, node._last_command_stamp, node._sent_time)
+
+
+# ------------------------------------------------------------------------------ tests
+def feed_joint_states(node, handler, topic: str, messages: list, encoders: bool,
+                      state) -> None:
+    """Feed messages to a JointState handler, checking each against the oracle."""
+    last_ns = node.stamps.last_ns
+    for kind, msg in messages:
+        set_stamp(msg, kind, last_ns)
+        stamp = stamp_ns_of(msg)
+        in_order = interface_ok(msg, encoders) and (last_ns is None or stamp > last_ns)
+        before, samples = state(node), node.samples
+        dropped = node.rejects.counts[topic]
+        handler(msg)
+        dropped_now = node.rejects.counts[topic] - dropped
+        if in_order:
+            assert dropped_now == 0, f'a valid message was dropped: {msg}'
+            assert node.samples == samples + 1
+            assert node.stamps.last_ns == stamp
+            last_ns = stamp
+        else:
+            # Ten backwards stamps in a row may restart the clock (test_stamp_guard);
+            # these runs are too short and too mixed for that.
+            assert dropped_now == 1, f'a bad message was not counted: {msg}'
+            assert state(node) == before, f'a dropped message changed the state: {msg}'
+
+
+@FUZZ
+@given(st.lists(joint_states(encoders=True), min_size=1, max_size=25))
+def test_observer_drops_bad_encoders_and_keeps_its_estimate(context: Context,
+                                                            messages: list) -> None:
+    with fresh(PendubotObserver, context) as node:
+        feed_joint_states(node, node._on_encoders, ENCODERS_TOPIC, messages, True,
+                          observer_state)
+        est = node.observer.estimate
+        assert est is None or np.all(np.isfinite(est)), 'the estimate ran away'
+        assert est is None or max(map(abs, est)) <= 1e6
+
+
+@FUZZ
+@given(st.lists(joint_states(encoders=False), min_size=1, max_size=25))
+def test_controller_drops_bad_estimates_and_keeps_its_state(context: Context,
+                                                            messages: list) -> None:
+    with fresh(PendubotController, context, disturbance_voltage=-1.6) as node:
+        feed_joint_states(node, node._on_estimate, JOINT_STATES_TOPIC, messages, False,
+                          controller_state)
+        assert node.last_command is None or math.isfinite(node.last_command.voltage)
+
+
+@FUZZ
+@given(st.sampled_from(['realtime', 'lockstep']),
+       st.lists(st.one_of(sane_float, any_float, st.floats(-2e3, 2e3)), min_size=1,
+                max_size=40))
+def test_sim_drops_bad_commands_and_keeps_its_state(context: Context, clock_mode: str,
+                                                     commands: list[float]) -> None:
+    with fresh(PendubotSim, context, clock_mode=clock_mode) as sim:
+        sim.started = sim.lockstep  # as if the loop had closed: every command steps the arm
+        limit = sim.params['max_command']
+        for value in commands:
+            before = sim_state(sim)
+            dropped = sim.rejects.counts[MOTOR_VOLTAGE_TOPIC]
+            sim._on_voltage(Float64(data=value))
+            dropped_now = sim.rejects.counts[MOTOR_VOLTAGE_TOPIC] - dropped
+            if math.isfinite(value) and abs(value) <= limit:
+                assert dropped_now == 0
+                if sim.lockstep:
+                    assert sim.k == before[1] + 1
+                    assert sim.applied == max(-10.0, min(10.0, value))
+                else:
+                    assert sim.command == value
+            else:
+                assert dropped_now == 1, f'{value!r} V was not refused'
+                assert sim_state(sim) == before, f'a refused {value!r} V changed the sim'
+
+
+def test_a_jump_in_the_readings_restarts_the_observer_instead_of_running_away(
+        context: Context) -> None:
+    """Finding of the fuzzing above: an encoder reading of 1e153 rad (finite, so valid by
+    the message checks) made the estimate overflow to inf, and every later sample was
+    then refused: the observer was dead for good. Now readings beyond 1e6 rad are dropped,
+    and an estimate that still runs away restarts the observer at the measurement."""
+    with fresh(PendubotObserver, context) as node:
+        node._on_encoders(make_encoders(DT_NS, (0.0, 0.0), 0.0))
+        node._on_encoders(make_encoders(2 * DT_NS, (1e153, 0.0), 0.0))
+        assert node.rejects.counts[ENCODERS_TOPIC] == 1
+        node._on_encoders(make_encoders(3 * DT_NS, (5e5, 0.0), 0.0))  # plausible, a jump
+        assert node.restarts == 1
+        assert node.observer.estimate == (5e5, 0.0, 0.0, 0.0)
+        for k in range(4, 10):
+            node._on_encoders(make_encoders(k * DT_NS, (0.01 * k, 0.0), 0.5))
+        assert node.samples == 8 and node.restarts == 2
+        assert max(map(abs, node.observer.estimate)) < 10.0
