@@ -10,8 +10,10 @@ that dies loses at most the chunk in progress. `close` writes the summary and fo
 `Recorder` is the node: it subscribes to `RECORDED_TOPICS` with ``RECORD_QOS`` as raw
 (serialised) messages, so nothing is decoded while recording. In lockstep the sim may wait
 for ``true_state`` subscribers before step 0 (``wait_for_true_state_subscribers``); the
-recorder subscribes to ``true_state`` last, once the other sample topics have publishers,
-so every topic is recorded from step 0.
+recorder joins in stages (see `Recorder`) and subscribes to ``true_state`` last, so every
+topic is recorded from step 0. ``true_state`` and ``controller_state`` have deep publisher
+queues and arrive complete; the loop topics' publishers keep 10 messages, so a recorder
+that stalls for ~0.1 s loses some of those (counted by `sample_table` as ``nan``).
 
 `read_messages` reads a file back in file order, also a file cut short by a crash (up to
 its last complete record); `sample_table` joins the per-sample topics into one row per
