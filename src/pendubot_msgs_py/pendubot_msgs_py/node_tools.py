@@ -4,14 +4,17 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping
+import os
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rclpy.task import Future
 
 from .names import DIAGNOSTICS_TOPIC
 from .qos import DIAGNOSTICS_QOS
@@ -106,16 +109,63 @@ class HeldPublisher:
             self.publisher.publish(msg)
 
 
+#: Environment variable that selects the executor of `spin_node`, one of `EXECUTORS`.
+EXECUTOR_ENV = 'PENDUBOT_EXECUTOR'
+#: ``events``: rclpy's experimental EventsExecutor, the default (a lockstep step through the
+#: graph takes half the time, a real-time node a third of the CPU; see the README's
+#: performance section); ``single``: the SingleThreadedExecutor that ``rclpy.spin`` uses.
+EXECUTORS = ('events', 'single')
+#: [s] `spin_until_shutdown` spins the EventsExecutor in slices of this length.
+SPIN_SLICE = 0.5
+
+
+def make_executor(name: str | None = None) -> Executor:
+    """The executor ``name``; by default the one ``$PENDUBOT_EXECUTOR`` names, else ``events``."""
+    name = name or os.environ.get(EXECUTOR_ENV) or EXECUTORS[0]
+    if name == 'events':
+        return EventsExecutor()
+    if name == 'single':
+        return SingleThreadedExecutor()
+    raise ValueError(f'{EXECUTOR_ENV} must be one of {", ".join(EXECUTORS)}, got {name!r}')
+
+
+def spin_until_shutdown(executor: Executor) -> None:
+    """Spin ``executor`` until the default context shuts down (Ctrl-C, SIGTERM).
+
+    The EventsExecutor of the rclpy 7.1.6 wheels busy-loops without dispatching anything
+    when spun without a timeout, so it is spun in slices of `SPIN_SLICE` seconds; a signal
+    still stops it at once (rclpy's signal handler wakes it).
+    """
+    if isinstance(executor, SingleThreadedExecutor):
+        executor.spin()
+        return
+    while rclpy.ok():
+        executor.spin_until_future_complete(Future(), timeout_sec=SPIN_SLICE)
+
+
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
-    """A node's main: init, spin until Ctrl-C or shutdown, then destroy and shut down."""
+    """A node's main: init, spin until Ctrl-C or shutdown, then destroy and shut down.
+
+    The executor is `make_executor`'s. A signal shuts the context down from rclpy's signal
+    thread, possibly while a callback runs; what that callback then raises (e.g. publishing
+    on the invalid context) is part of stopping, not a failure.
+    """
     rclpy.init(args=args)
     node = None
+    executor = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        executor = make_executor()
+        executor.add_node(node)
+        spin_until_shutdown(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
