@@ -117,7 +117,8 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    rclpy.init(args=['--ros-args', '-r', f'__ns:={args.namespace}'] if args.namespace
+    rclpy.init(args=['--ros-args', '-r', f"__ns:=/{args.namespace.lstrip('/')}"]
+               if args.namespace
                else None, domain_id=args.domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     monitor = StatusMonitor()
