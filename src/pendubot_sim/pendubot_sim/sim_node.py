@@ -1,8 +1,10 @@
 """pendubot_sim: the simulated arm, its amplifier and encoders as a ROS 2 node.
 
 Publishes ``encoders`` (quantised angles, the voltage applied over the interval that ended
-at the sample, stamp = sample time), ``true_state`` and, in lockstep, ``/clock``;
-subscribes ``motor_voltage``.
+at the sample, stamp = sample time), ``true_state`` (built only while someone subscribes)
+and, in lockstep, ``/clock``; subscribes ``motor_voltage``. Its ``/diagnostics`` report the
+loop latency, ``encoders`` publish to the arrival of the answering command, median and 99th
+percentile over the last second.
 
 - ``realtime``: a timer at ``rate_hz`` steps the arm with the last command held (0 V once
   no command came for ``command_timeout`` of sample time), like the hardware's D/A card.
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 import math
+import time
 from typing import Any
 
 from rclpy.node import Node
@@ -107,6 +110,8 @@ class PendubotSim(Node):
         self._timed_out = False
         self._sent_time = None
         self._next_start_warning = 5.0
+        self._unanswered_since_ns: int | None = None  # monotonic: oldest unanswered sample
+        self._latencies_ns: list[int] = []  # loop latencies since the last diagnostics
         if self.lockstep:
             self._start_timer = self.create_timer(0.02, self._try_start)
             self._watchdog = self.create_timer(0.02, self._check_answer)
@@ -136,13 +141,16 @@ class PendubotSim(Node):
 
     # ------------------------------------------------------------------ sampling
     def _publish_sample(self) -> None:
-        stamp = ns_to_stamp(self.t_ns)
-        if self.clock_pub is not None:
-            self.clock_pub.publish(Clock(clock=stamp))
+        """Publish sample k: ``encoders`` first (the loop waits for it), then ``/clock``."""
         x = self.plant.x
-        self.encoders_pub.publish(
-            make_encoders(self.t_ns, self.encoders.read(x[0], x[2]), self.applied))
-        self.true_state_pub.publish(make_true_state(self.t_ns, x))
+        msg = make_encoders(self.t_ns, self.encoders.read(x[0], x[2]), self.applied)
+        if self._unanswered_since_ns is None:
+            self._unanswered_since_ns = time.monotonic_ns()
+        self.encoders_pub.publish(msg)
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=ns_to_stamp(self.t_ns)))
+        if self.true_state_pub.get_subscription_count() > 0:  # nobody listening: not built
+            self.true_state_pub.publish(make_true_state(self.t_ns, x))
 
     def _advance(self, command: float) -> None:
         dt_ns = self._dt_ns()
@@ -173,6 +181,7 @@ class PendubotSim(Node):
                         f"no motor_voltage for {self.params['command_timeout']:g} s: "
                         'applying 0 V until commands resume')
                 self.command = 0.0
+                self._unanswered_since_ns = None
         self._commands_since_tick = 0
         self._advance(self.command)
 
@@ -221,6 +230,7 @@ class PendubotSim(Node):
         self._sent_time = self.get_clock().now().nanoseconds
 
     def _on_voltage(self, msg: Float64) -> None:
+        arrival_ns = time.monotonic_ns()
         try:
             command = parse_voltage(msg)
             if abs(command) > self.params['max_command']:
@@ -229,6 +239,9 @@ class PendubotSim(Node):
         except MessageError as err:
             self.rejects.reject(MOTOR_VOLTAGE_TOPIC, str(err))
             return
+        if self._unanswered_since_ns is not None:
+            self._latencies_ns.append(arrival_ns - self._unanswered_since_ns)
+            self._unanswered_since_ns = None
         if self.lockstep:
             if not self.started:
                 self.unexpected_commands += 1
@@ -249,7 +262,24 @@ class PendubotSim(Node):
             {'clock_mode': self.params['clock_mode'], 'step': self.k,
              'sim_time_s': self.t_ns * 1e-9, 'q1': x[0], 'q2': x[2],
              'applied_voltage': self.applied, 'late_samples': self.late_samples,
-             'watchdog_events': self.watchdog_events, **self.rejects.as_values()})
+             'watchdog_events': self.watchdog_events, **self._latency_values(),
+             **self.rejects.as_values()})
+
+    def _latency_values(self) -> dict[str, float | int]:
+        """Loop latency [us] over the last diagnostics period; starts a new period.
+
+        A sample's latency is the monotonic time from its ``encoders`` publish to the arrival
+        of the next valid ``motor_voltage``. An answer that comes after later samples counts
+        from the oldest unanswered one, so a late answer shows its whole delay.
+        """
+        latencies, self._latencies_ns = sorted(self._latencies_ns), []
+        n = len(latencies)
+        if n == 0:
+            return {'loop_latency_samples': 0, 'loop_latency_us_median': math.nan,
+                    'loop_latency_us_p99': math.nan}
+        return {'loop_latency_samples': n,
+                'loop_latency_us_median': latencies[n // 2] * 1e-3,
+                'loop_latency_us_p99': latencies[min(n - 1, int(0.99 * n))] * 1e-3}
 
 
 def main(args: list[str] | None = None) -> None:
