@@ -1,9 +1,11 @@
 """pendubot_controller: the swing-up/balance supervisor as a ROS 2 node.
 
 Answers every valid ``joint_states`` message with one ``motor_voltage`` command (the law's
-output plus the disturbance) and one ``controller_state`` message (phase, mode, u_law,
-sigma/zeta; see pendubot_msgs_py.controller_state). The supervisor's settings are ROS
-parameters of the same names, changeable while it runs; a refused value changes nothing.
+output plus the disturbance) and, while anyone subscribes, one ``controller_state``
+message (phase, mode, u_law, sigma/zeta; see pendubot_msgs_py.controller_state; building
+it is the costliest part of an answer, so it is skipped with no reader). The supervisor's
+settings are ROS parameters of the same names, changeable while it runs; a refused value
+changes nothing.
 When estimates stop for ``estimate_timeout`` the controller commands 0 V and, once they
 return, recovers from hanging (settle, then a fresh swing-up). Malformed or absurd
 estimates (beyond the plausibility bounds of node_tools) and stamps going backwards are
@@ -141,14 +143,15 @@ class PendubotController(Node):
         except (MessageError, ValueError) as err:
             self.rejects.reject(JOINT_STATES_TOPIC, str(err))
             return
+        self.voltage_pub.publish(make_voltage(cmd.voltage))  # first: the loop waits for it
         self._last_receive_ns = self.get_clock().now().nanoseconds
         self.stale = False
         self.samples += 1
         self.last_command = cmd
-        self.voltage_pub.publish(make_voltage(cmd.voltage))
-        self.state_pub.publish(make_controller_state(
-            stamp_ns, cmd.phase, cmd.mode, cmd.u_law, cmd.voltage, cmd.disturbance,
-            cmd.sigma, cmd.zeta))
+        if self.state_pub.get_subscription_count() > 0:  # nobody listening: not built
+            self.state_pub.publish(make_controller_state(
+                stamp_ns, cmd.phase, cmd.mode, cmd.u_law, cmd.voltage, cmd.disturbance,
+                cmd.sigma, cmd.zeta))
 
     def _check_estimates(self) -> None:
         """Stop driving when estimates stop; recover from hanging when they return."""
