@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping
 import os
+import signal
+import threading
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -14,6 +16,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from .names import DIAGNOSTICS_TOPIC
@@ -115,8 +118,8 @@ EXECUTOR_ENV = 'PENDUBOT_EXECUTOR'
 #: graph takes half the time, a real-time node a third of the CPU; see the README's
 #: performance section); ``single``: the SingleThreadedExecutor that ``rclpy.spin`` uses.
 EXECUTORS = ('events', 'single')
-#: [s] `spin_until_shutdown` spins the EventsExecutor in slices of this length.
-SPIN_SLICE = 0.5
+#: [s] `spin_until_stopped` spins in slices of this length: a signal stops a node within it.
+SPIN_SLICE = 0.1
 
 
 def make_executor(name: str | None = None) -> Executor:
@@ -129,40 +132,41 @@ def make_executor(name: str | None = None) -> Executor:
     raise ValueError(f'{EXECUTOR_ENV} must be one of {", ".join(EXECUTORS)}, got {name!r}')
 
 
-def spin_until_shutdown(executor: Executor) -> None:
-    """Spin ``executor`` until the default context shuts down (Ctrl-C, SIGTERM).
+def spin_until_stopped(executor: Executor, stop: threading.Event) -> None:
+    """Spin ``executor`` in slices of `SPIN_SLICE` s until ``stop`` is set or ROS shuts down.
 
-    The EventsExecutor of the rclpy 7.1.6 wheels busy-loops without dispatching anything
-    when spun without a timeout, so it is spun in slices of `SPIN_SLICE` seconds; a signal
-    still stops it at once (rclpy's signal handler wakes it).
+    Slices, because the EventsExecutor of the rclpy 7.1.6 wheels busy-loops without
+    dispatching anything when spun without a timeout, and because a signal handler of this
+    process runs only between them (or within a callback).
     """
     if isinstance(executor, SingleThreadedExecutor):
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_SLICE)
         return
-    while rclpy.ok():
+    while not stop.is_set() and rclpy.ok():
         executor.spin_until_future_complete(Future(), timeout_sec=SPIN_SLICE)
 
 
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
-    """A node's main: init, spin until Ctrl-C or shutdown, then destroy and shut down.
+    """A node's main: init, spin until SIGINT or SIGTERM, then destroy and shut down.
 
-    The executor is `make_executor`'s. A signal shuts the context down from rclpy's signal
-    thread, possibly while a callback runs; what that callback then raises (e.g. publishing
-    on the invalid context) is part of stopping, not a failure.
+    The executor is `make_executor`'s. A signal only asks the spin loop to stop: rclpy's own
+    handlers would shut the context down from another thread while a callback may still be
+    publishing on it (an error at every stop with the EventsExecutor), so they are not used.
     """
-    rclpy.init(args=args)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = None
     try:
         node = make_node()
         executor = make_executor()
         executor.add_node(node)
-        spin_until_shutdown(executor)
+        spin_until_stopped(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception:
-        if rclpy.ok():
-            raise
     finally:
         if executor is not None:
             executor.shutdown()
