@@ -12,7 +12,7 @@ from rcl_interfaces.msg import Parameter as RclParameter
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -30,7 +30,12 @@ class GraphRun:
     """A running graph plus a probe node recording true_state and controller_state.
 
     In lockstep the sim waits for the probe's true_state subscription, so the recording
-    starts at step 0.
+    starts at step 0; like the Recorder, the probe subscribes to true_state only once the
+    controller's controller_state publisher is matched, so that topic too is complete from
+    step 0 (discovery between two processes can take seconds). The probe spins the
+    EventsExecutor (in slices, see ``node_tools.spin_until_stopped``): with the
+    SingleThreadedExecutor's cost per message it falls behind a lockstep graph (two
+    recorded messages per step) and loses samples.
     """
 
     def __init__(self, opts: GraphOptions, order: tuple[str, ...] = NODES,
@@ -48,14 +53,27 @@ class GraphRun:
         rclpy.init(context=self.context)
         self.node = Node('graph_test_probe', context=self.context,
                          namespace=self.graph.opts.namespace or None)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
+        controller = self.node.create_subscription(
+            DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_controller, RECORD_QOS)
+        lockstep = self.graph.opts.clock == 'lockstep'
+        if not lockstep:
+            self._subscribe_true_state()
+        self.graph.start(self.start_delay)
+        if lockstep:
+            try:
+                self.spin_until(lambda: controller.get_publisher_count() > 0, 60,
+                                'the controller_state publisher')
+            except BaseException:
+                self.__exit__()
+                raise
+            self._subscribe_true_state()
+        return self
+
+    def _subscribe_true_state(self) -> None:
         self.node.create_subscription(JointState, TRUE_STATE_TOPIC, self._on_true_state,
                                       RECORD_QOS)
-        self.node.create_subscription(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
-                                      self._on_controller, RECORD_QOS)
-        self.graph.start(self.start_delay)
-        return self
 
     def __exit__(self, *exc: object) -> None:
         self.codes = self.graph.stop()
@@ -78,7 +96,7 @@ class GraphRun:
                 raise AssertionError(f'node(s) died while waiting for {what}: {dead}')
             if time.monotonic() > deadline:
                 raise AssertionError(f'timed out after {timeout} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.05)
+            self.executor.spin_until_future_complete(Future(), timeout_sec=0.05)
 
     def _await(self, future: Future, what: str, timeout: float = 20.0) -> object:
         self.spin_until(future.done, timeout, what)
