@@ -2,6 +2,9 @@
 """Benchmarks of the Pendubot lab emulator, one subcommand per section.
 
     scripts/bench.py ring [--quick] [--repeats N] [--json PATH]   # transport limit
+    scripts/bench.py lockstep ...    # full graph in lockstep, and its ratio to the ring
+    scripts/bench.py realtime ...    # real-time graph at 500 Hz and 1 kHz
+    scripts/bench.py inprocess ...   # the closed loop without ROS
     scripts/bench.py all  [--quick] ...                             # every section
 
 Every section prints a table and stores its results under ``sections.<name>`` in one JSON
@@ -111,9 +114,19 @@ def write_json(path: Path, results: dict[str, SectionResult]) -> None:
 
 def load_sections() -> dict[str, Section]:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import bench_ring  # next to this script
+    import bench_graph  # next to this script
+    import bench_inprocess
+    import bench_ring
 
-    registered = [Section('ring', bench_ring.HELP, bench_ring.add_arguments, bench_ring.run)]
+    registered = [
+        Section('ring', bench_ring.HELP, bench_ring.add_arguments, bench_ring.run),
+        Section('lockstep', bench_graph.LOCKSTEP_HELP, bench_graph.add_lockstep_arguments,
+                bench_graph.run_lockstep),
+        Section('realtime', bench_graph.REALTIME_HELP, bench_graph.add_realtime_arguments,
+                bench_graph.run_realtime),
+        Section('inprocess', bench_inprocess.SECTION_HELP,
+                bench_inprocess.add_section_arguments, bench_inprocess.run_section),
+    ]
     return {section.name: section for section in registered}
 
 

@@ -130,6 +130,37 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+# --- the section of scripts/bench.py --------------------------------------------------------
+
+SECTION_HELP = 'closed loop in one process, no ROS (real-time factor)'
+SECTION_COLUMNS = [
+    ('rate_hz', 'rate Hz'), ('duration_s', 'simulated s'), ('repeats', 'runs'),
+    ('real_time_factor', 'x real time (median)'), ('real_time_factor_best', 'best'),
+    ('us_per_sample', 'us/sample'), ('samples_per_s', 'samples/s'),
+    ('goal_real_time_factor', 'goal'), ('meets_goal', 'goal met'),
+]
+
+
+def add_section_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--duration', type=float,
+                        help='simulated seconds per run (default 60, quick 5)')
+    parser.add_argument('--rate', type=float, default=500.0, help='sample rate [Hz]')
+
+
+def run_section(args: argparse.Namespace) -> dict:
+    """The ``inprocess`` section: `measure_inprocess` of the thesis run."""
+    duration = args.duration or (QUICK_DURATION if args.quick else 60.0)
+    repeats = args.repeats or (1 if args.quick else 3)
+    load = os.getloadavg()[0]
+    result = measure_inprocess(duration, args.rate, repeats)
+    result['load_1min'] = load
+    notes = [f"thesis run: {result['mode']} (mu {result['mu']}), d = "
+             f"{result['disturbance_v']} V, catch at {result['catch_time_s']} s; "
+             f'load average (1 min) at the start: {load:.2f}']
+    config = {'duration_s': duration, 'repeats': repeats, 'quick': args.quick}
+    return {'columns': SECTION_COLUMNS, 'rows': [result], 'config': config, 'notes': notes}
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     result = measure_inprocess(args.duration, args.rate, args.repeats, args.mode, args.mu,
