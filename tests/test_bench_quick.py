@@ -1,36 +1,94 @@
-"""Smoke test of ``scripts/bench.py ring --quick``: it runs and reports sane numbers.
+"""Smoke test of ``scripts/bench.py all --quick``: every section runs and reports sane numbers.
 
 Speed is not asserted: it depends on the machine and on what else runs on it.
 """
 
 import json
 import math
+import os
 from pathlib import Path
 import subprocess
 import sys
 
+import pytest
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
+EXECUTORS = ('events', 'single')
 
 
-def test_ring_quick_writes_sane_json(tmp_path):
-    out = tmp_path / 'bench.json'
+def finite_positive(value: object) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+
+
+@pytest.fixture(scope='module')
+def bench(tmp_path_factory) -> dict:
+    """The JSON of one quick run of every section, and its printed tables."""
+    out = tmp_path_factory.mktemp('bench') / 'bench.json'
     done = subprocess.run(
-        [sys.executable, str(REPO_ROOT / 'scripts' / 'bench.py'), 'ring', '--quick',
+        [sys.executable, str(REPO_ROOT / 'scripts' / 'bench.py'), 'all', '--quick',
          '--json', str(out)],
-        capture_output=True, text=True, timeout=300,
+        capture_output=True, text=True, timeout=540,
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    assert 'steps/s' in done.stdout
-
     data = json.loads(out.read_text())
-    assert data['meta']['rmw']
-    ring = data['sections']['ring']
-    assert ring['config']['quick'] is True
+    data['stdout'] = done.stdout
+    return data
+
+
+def test_every_section_prints_a_table_and_records_the_machine(bench: dict) -> None:
+    assert bench['meta']['rmw'] and bench['meta']['cpus'] >= 1
+    assert set(bench['sections']) == {'ring', 'lockstep', 'realtime', 'inprocess'}
+    for name in bench['sections']:
+        assert f'== {name}: ' in bench['stdout']
+        assert bench['sections'][name]['config']['quick'] is True
+
+
+def test_ring_runs_every_executor_and_qos(bench: dict) -> None:
+    ring = bench['sections']['ring']
     combos = {(row['executor'], row['reliability'], row['depth']) for row in ring['rows']}
-    assert combos == {(e, r, d) for e in ('single', 'events')
+    assert combos == {(e, r, d) for e in EXECUTORS
                       for r in ('reliable', 'best_effort') for d in (1, 10)}
     for row in ring['rows']:
         assert row['failed_runs'] == 0, row['runs']
-        assert math.isfinite(row['steps_per_s']) and row['steps_per_s'] > 0
+        assert finite_positive(row['steps_per_s'])
         assert 0 < row['round_trip_us_median'] <= row['round_trip_us_max']
         assert all(run['steps'] == ring['config']['steps'] for run in row['runs'])
+
+
+def test_lockstep_compares_the_graph_with_the_ring_per_executor(bench: dict) -> None:
+    rows = bench['sections']['lockstep']['rows']
+    assert {(row['loop'], row['executor']) for row in rows} == {
+        (loop, e) for loop in ('ring', 'graph') for e in EXECUTORS}
+    rings = {row['executor']: row for row in rows if row['loop'] == 'ring'}
+    for row in rows:
+        assert row['failed_runs'] == 0, row['runs']
+        assert finite_positive(row['steps_per_s'])
+        assert row['real_time_factor'] == pytest.approx(row['steps_per_s'] / 500.0)
+        assert 0 < row['round_trip_us_median'] <= row['round_trip_us_p99']
+        if row['loop'] == 'graph':
+            ring = rings[row['executor']]
+            assert row['ratio_to_ring'] == pytest.approx(row['steps_per_s']
+                                                         / ring['steps_per_s'])
+            for node in ('sim', 'observer', 'controller'):
+                assert 0 < row[f'cpu_pendubot_{node}'] < os.cpu_count()
+            assert finite_positive(row['cpu_us_per_step'])
+
+
+def test_realtime_reports_rate_late_samples_latency_and_cpu(bench: dict) -> None:
+    rows = bench['sections']['realtime']['rows']
+    assert sorted(row['rate_hz'] for row in rows) == [500.0, 1000.0]
+    for row in rows:
+        assert row['failed_runs'] == 0, row['runs']
+        assert 0 < row['achieved_hz'] <= 1.05 * row['rate_hz']
+        assert 0 <= row['late_percent'] <= 100
+        assert row['meets_goal'] in ('yes', 'no')
+        assert 0 < row['latency_us_median'] <= row['latency_us_p99']
+        for node in ('sim', 'observer', 'controller'):
+            assert 0 < row[f'cpu_pendubot_{node}'] < os.cpu_count()
+
+
+def test_inprocess_reports_the_real_time_factor(bench: dict) -> None:
+    (row,) = bench['sections']['inprocess']['rows']
+    assert finite_positive(row['real_time_factor'])
+    assert row['samples'] == round(row['duration_s'] * row['rate_hz']) + 1
+    assert row['catch_time_s'] is not None
