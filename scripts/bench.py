@@ -6,6 +6,7 @@
     scripts/bench.py realtime ...    # real-time graph at 500 Hz and 1 kHz
     scripts/bench.py inprocess ...   # the closed loop without ROS
     scripts/bench.py all  [--quick] ...                             # every section
+    scripts/bench.py all --baseline TREE   # and the nodes of an older checkout, interleaved
 
 Every section prints a table and stores its results under ``sections.<name>`` in one JSON
 file (default ``out/bench.json``; other sections already in the file are kept), together
@@ -136,6 +137,10 @@ def main(argv: list[str] | None = None) -> int:
     common.add_argument('--quick', action='store_true', help='small runs, for a smoke test')
     common.add_argument('--repeats', type=int, help='runs per configuration (median reported)')
     common.add_argument('--json', type=Path, default=DEFAULT_JSON, help='results file')
+    common.add_argument(
+        '--baseline', type=Path, metavar='TREE',
+        help='lockstep, realtime: also run the nodes of another checkout of this repository '
+             '(e.g. `git worktree add TREE <commit>`), interleaved, for before/after numbers')
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='section', required=True)
     for section in sections.values():
@@ -148,6 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.section == 'all':
             shared = ['--quick'] * args.quick + ['--json', str(args.json)]
             shared += [] if args.repeats is None else ['--repeats', str(args.repeats)]
+            shared += [] if args.baseline is None else ['--baseline', str(args.baseline)]
             section_args = parser.parse_args([name] + shared)
         elif args.section == name:
             section_args = args

@@ -260,10 +260,6 @@ def add_graph_arguments(parser: argparse.ArgumentParser, executors_help: str) ->
     """Options the lockstep and realtime sections share."""
     parser.add_argument('--executors', nargs='+', choices=EXECUTORS, help=executors_help)
     parser.add_argument('--warmup', type=float, help='[s] after the first step (3, quick 1)')
-    parser.add_argument(
-        '--baseline', type=Path, metavar='TREE',
-        help='also run the nodes of another checkout (e.g. `git worktree add TREE <commit>`) '
-             'with the SingleThreadedExecutor, interleaved, for before/after numbers')
 
 
 def add_lockstep_arguments(parser: argparse.ArgumentParser) -> None:
