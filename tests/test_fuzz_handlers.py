@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 import math
+import time
 
 from builtin_interfaces.msg import Time
 from hypothesis import HealthCheck, given, settings
@@ -175,7 +176,8 @@ def feed_joint_states(node, handler, topic: str, messages: list, encoders: bool,
     for kind, msg in messages:
         set_stamp(msg, kind, last_ns)
         stamp = stamp_ns_of(msg)
-        in_order = interface_ok(msg, encoders) and (last_ns is None or stamp > last_ns)
+        in_order = (interface_ok(msg, encoders) and (last_ns is None or stamp > last_ns)
+                    and stamp <= time.time_ns() + 10**9)  # not from the future
         before, samples = state(node), node.samples
         dropped = node.rejects.counts[topic]
         handler(msg)

@@ -8,8 +8,8 @@ settings are ROS parameters of the same names, changeable while it runs; a refus
 changes nothing.
 When estimates stop for ``estimate_timeout`` the controller commands 0 V and, once they
 return, recovers from hanging (settle, then a fresh swing-up). Malformed or absurd
-estimates (beyond the plausibility bounds of node_tools) and stamps going backwards are
-dropped and counted; they never reach the supervisor.
+estimates (beyond the plausibility bounds of node_tools) and stamps going backwards or far
+ahead of the node's clock are dropped and counted; they never reach the supervisor.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ from pendubot_msgs_py.node_tools import (
     Diagnostics,
     HeldPublisher,
     RejectCounter,
+    check_not_ahead,
     check_within,
     spin_node,
 )
@@ -136,6 +137,7 @@ class PendubotController(Node):
             stamp_ns, x = parse_joint_states(msg)
             check_within(x[0::2], MAX_ANGLE, 'joint_states position')
             check_within(x[1::2], MAX_RATE, 'joint_states velocity')
+            check_not_ahead(self, stamp_ns, JOINT_STATES_TOPIC)
             if self.stamps.check(stamp_ns, JOINT_STATES_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('estimate clock restarted: recovering from hanging')
                 self.supervisor.notify_estimates_lost()
@@ -157,9 +159,8 @@ class PendubotController(Node):
         """Stop driving when estimates stop; recover from hanging when they return."""
         now = self.get_clock().now().nanoseconds
         timeout = self.params['estimate_timeout']
-        # A check running late means this process was held up: the executor runs timers
-        # before subscriptions, so estimates that came meanwhile are still queued. Judge
-        # at the next check, after they have been taken.
+        # A check running late means this process was held up: estimates that came
+        # meanwhile may still be queued behind this check. Judge at the next check.
         held_up = self._last_check_ns is not None and (now - self._last_check_ns) * 1e-9 > timeout
         self._last_check_ns = now
         if self._last_receive_ns is None or self.stale or held_up:

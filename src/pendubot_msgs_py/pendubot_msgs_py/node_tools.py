@@ -36,6 +36,20 @@ MAX_RATE = 1e6
 MAX_VOLTAGE = 1e3
 
 
+#: A sample stamp more than this far ahead of a node's own clock [ns] belongs to no sample
+#: taken yet: a well-formed message from elsewhere, which would otherwise make the node drop
+#: the real samples after it as going backwards.
+MAX_STAMP_LEAD_NS = 1_000_000_000
+
+
+def check_not_ahead(node: Node, stamp_ns: int, what: str) -> None:
+    """Raise MessageError if stamp_ns is more than MAX_STAMP_LEAD_NS ahead of node's clock."""
+    lead = stamp_ns - node.get_clock().now().nanoseconds
+    if lead > MAX_STAMP_LEAD_NS:
+        raise MessageError(f'{what} stamp {stamp_ns} ns is {lead * 1e-9:.3f} s ahead of this '
+                           "node's clock")
+
+
 def within(values: Iterable[float], bound: float) -> bool:
     """Whether every value is a number in [-bound, bound] (False for nan)."""
     return all(abs(v) <= bound for v in values)

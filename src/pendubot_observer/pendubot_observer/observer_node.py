@@ -3,10 +3,10 @@
 Answers every valid ``encoders`` message with one ``joint_states`` message carrying the
 estimated angles and velocities, stamped with the encoder sample's stamp. The applied
 voltage (``effort[0]``) drives the observer's model term. Invalid messages (wrong names or
-lengths, non-finite or absurd values, a stamp going backwards) are dropped, counted and
-reported on ``/diagnostics``; the estimate is never touched by them. An estimate that runs
-away (beyond the plausibility bounds of node_tools) restarts the observer at the
-measurement.
+lengths, non-finite or absurd values, a stamp going backwards or far ahead of the node's
+clock) are dropped, counted and reported on ``/diagnostics``; the estimate is never touched
+by them. An estimate that runs away (beyond the plausibility bounds of node_tools) restarts
+the observer at the measurement.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from pendubot_msgs_py.node_tools import (
     Diagnostics,
     HeldPublisher,
     RejectCounter,
+    check_not_ahead,
     check_within,
     spin_node,
     within,
@@ -79,6 +80,7 @@ class PendubotObserver(Node):
             stamp_ns, y, voltage = parse_encoders(msg)
             check_within(y, MAX_ANGLE, 'encoders position')
             check_within((voltage,), MAX_VOLTAGE, 'encoders effort[0] (applied voltage)')
+            check_not_ahead(self, stamp_ns, ENCODERS_TOPIC)
             if self.stamps.check(stamp_ns, ENCODERS_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('encoder clock restarted: restarting the observer')
                 self.observer.estimate = None

@@ -171,8 +171,8 @@ class PendubotSim(Node):
             if self._commands_since_tick == 0:
                 self.late_samples += 1
             # Measured in sample time, not on the wall clock: when this process itself was
-            # held up, this tick runs before the commands queued meanwhile are taken, and
-            # the arm's time stood still with it.
+            # held up, the arm's time stood still with it, and the commands that came
+            # meanwhile may still be queued behind this tick.
             if self.t_ns - self._last_command_stamp > self.params['command_timeout'] * 1e9:
                 if not self._timed_out:
                     self._timed_out = True
