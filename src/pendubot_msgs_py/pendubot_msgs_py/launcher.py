@@ -3,6 +3,9 @@
 `GraphOptions` says how the graph runs; `node_commands` turns it into the three command
 lines (console scripts with ``--ros-args``); `GraphProcesses` starts, watches and stops
 them (SIGINT, then SIGTERM, then SIGKILL; never longer than ``stop_timeout`` in all).
+A lockstep rig in a namespace keeps its simulated time to itself: ``/clock`` is remapped
+to ``<namespace>/clock`` for its three nodes (a node of your own that joins such a rig
+with ``use_sim_time`` needs ``-r /clock:=clock`` too).
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import sys
 import time
 
 from .isolation import localhost_only_env
-from .names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+from .names import CLOCK_TOPIC, CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
 NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)
 
@@ -34,6 +37,10 @@ class GraphOptions:
     domain_id: int | None = None
     ros_args: list[str] = field(default_factory=list)
     node_params: dict[str, dict[str, object]] = field(default_factory=dict)
+    #: Niceness of the node processes (None: inherited). A real-time rig on a busy machine
+    #: keeps its pace with e.g. -10, as a lab PC runs its control loop at a raised
+    #: priority; a negative value needs the privilege (else the nodes run as usual).
+    nice: int | None = None
 
 
 def _param(name: str, value: object) -> list[str]:
@@ -61,6 +68,14 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
             args += _param(name, value)
         if opts.namespace:
             args += ['-r', f'__ns:={opts.namespace}']
+            if lockstep:
+                # Simulated time is the rig's own: two lockstep rigs in one domain must not
+                # both drive (and follow) the one /clock.
+                args += ['-r', f'{CLOCK_TOPIC}:=clock']
+        if opts.nice is not None:
+            # Set before the process starts, so that every thread it creates (the DDS
+            # threads too) inherits it.
+            args = [shutil.which('nice') or 'nice', '-n', str(int(opts.nice))] + args
         commands[node] = args + list(opts.ros_args)
     return commands
 
