@@ -99,6 +99,9 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
                         help="ROS_DOMAIN_ID (default: the environment's)")
     parser.add_argument('--restart', action='store_true',
                         help='restart a node that died instead of stopping the graph')
+    parser.add_argument('--nice', type=int, default=None,
+                        help='niceness of the nodes, e.g. -10 to keep real time on a busy '
+                        'machine (negative values need the privilege)')
     parser.add_argument('--quiet', action='store_true', help='no live status line')
     return parser.parse_args(argv), ros_args
 
@@ -108,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     opts = GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
                         disturbance=args.disturbance, rate=args.rate,
                         namespace=args.namespace, domain_id=args.domain_id,
-                        ros_args=ros_args)
+                        ros_args=ros_args, nice=args.nice)
     graph = GraphProcesses(opts)
     stopping = {'why': None}
 

@@ -1,0 +1,301 @@
+"""Shared pieces of the fault tests (this module holds no tests itself).
+
+`FaultRun` is a `graph_harness.GraphRun` that also keeps the newest ``/diagnostics`` status
+of every node, can record ``encoders`` and ``motor_voltage``, writes the nodes' output to a
+log file, and kills, stops and restarts single nodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import os
+from pathlib import Path
+import re
+import signal
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from graph_harness import GraphRun
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from pendubot_controller.closed_loop import Trajectory
+from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_msgs_py.names import (
+    CONTROLLER_STATE_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    ENCODERS_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
+    SIM_NODE,
+)
+from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, RECORD_QOS
+
+DT_NS = 2_000_000  # the sample period at 500 Hz [ns]
+#: Words that must never appear in a node's output.
+CRASH_WORDS = re.compile(r'Traceback|Exception|Error:|Segmentation')
+
+
+def realtime(**kw: object) -> GraphOptions:
+    """The thesis experiment in real time: conditional integrator, -1.6 V disturbance.
+
+    The nodes run at niceness -10, as a lab PC runs its control loop at a raised priority:
+    these tests are about faults made on purpose, not about what other jobs on a busy
+    machine do to a 2 ms loop.
+    """
+    kw.setdefault('mode', 'conditional')
+    kw.setdefault('disturbance', -1.6)
+    kw.setdefault('nice', -10)
+    return GraphOptions(clock='realtime', **kw)
+
+
+def value(text: str) -> object:
+    """A diagnostics value as a number or bool where it is one."""
+    if text in ('True', 'False'):
+        return text == 'True'
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+class FaultRun(GraphRun):
+    """A graph under test with diagnostics, optional loop-topic recording and a log file.
+
+    record_loop: also record (stamp_ns, effort[0]) of ``encoders`` and (wall time,
+    voltage) of ``motor_voltage``; record_controller: record ``controller_state`` (a
+    lockstep loop may run faster than a probe takes two messages a step on a busy machine,
+    and the sim's reliable writer keeps only the last 2000). setup(node): called with the
+    probe node before the graph starts (e.g. to create a test client that the lockstep sim
+    waits for). autostart=False: start the graph later, with `start`.
+    """
+
+    def __init__(self, opts: GraphOptions, log_path: Path, order: tuple[str, ...] = NODES,
+                 start_delay: float = 0.0, record_loop: bool = False,
+                 record_controller: bool = True,
+                 setup: Callable[[Node], None] | None = None, autostart: bool = True) -> None:
+        super().__init__(opts, order, start_delay)
+        self.log_path = log_path
+        self._log = open(log_path, 'w')  # noqa: SIM115 (closed in __exit__)
+        self.graph = GraphProcesses(self.graph.opts, order, stdout=self._log)
+        self.record_loop = record_loop
+        self.record_controller = record_controller
+        self.autostart = autostart
+        self.setup = setup
+        self.diagnostics: dict[str, DiagnosticStatus] = {}
+        self.encoders: list[tuple[int, float]] = []
+        self.sim_snapshots: list[tuple[int, float, float]] = []  # (step, q1, q2)
+        ns = (opts.namespace or '').strip('/')
+        self._sim_name = '/' + '/'.join(p for p in (ns, SIM_NODE) if p)
+        self.voltages: list[tuple[float, float]] = []
+
+    def __enter__(self) -> FaultRun:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=self.graph.opts.domain_id)
+        self.node = Node('fault_test_probe', context=self.context,
+                         namespace=self.graph.opts.namespace or None)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        sub = self.node.create_subscription
+        self._controller_sub = None
+        if self.record_controller:
+            self._controller_sub = sub(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
+                                       self._on_controller, RECORD_QOS)
+        sub(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, DIAGNOSTICS_QOS)
+        if self.record_loop:
+            sub(JointState, ENCODERS_TOPIC, self._on_encoders, RECORD_QOS)
+            sub(Float64, MOTOR_VOLTAGE_TOPIC, self._on_voltage, RECORD_QOS)
+        if self.setup is not None:
+            self.setup(self.node)
+        # As GraphRun: in lockstep, true_state (which the sim waits for) only once
+        # controller_state is matched, so that both are complete from step 0.
+        self._staged = self.graph.opts.clock == 'lockstep' and self.record_controller
+        if not self._staged:
+            self._subscribe_true_state()
+        if self.autostart:
+            try:
+                self.start()
+            except BaseException:
+                self.__exit__()
+                raise
+        return self
+
+    def start(self) -> None:
+        """Start the graph (done by __enter__ unless autostart=False)."""
+        self.graph.start(self.start_delay)
+        if self._staged:
+            self.spin_until(lambda: self._controller_sub.get_publisher_count() > 0, 60,
+                            'the controller_state publisher')
+            self._subscribe_true_state()
+
+    def spin_a_little(self, seconds: float = 0.01) -> None:
+        """Spin the probe for up to `seconds`, taking whatever has come."""
+        self.executor.spin_until_future_complete(Future(), timeout_sec=seconds)
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            super().__exit__(*exc)
+        finally:
+            self._log.close()
+
+    # ---------------------------------------------------------------- recording
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.name] = status
+            if status.name == self._sim_name:
+                v = {kv.key: kv.value for kv in status.values}
+                if {'step', 'q1', 'q2'} <= v.keys():
+                    self.sim_snapshots.append((int(v['step']), float(v['q1']), float(v['q2'])))
+
+    def _on_encoders(self, msg: JointState) -> None:
+        stamp = msg.header.stamp
+        self.encoders.append((stamp.sec * 1_000_000_000 + stamp.nanosec, msg.effort[0]))
+
+    def _on_voltage(self, msg: Float64) -> None:
+        self.voltages.append((time.monotonic(), msg.data))
+
+    def status(self, node: str) -> DiagnosticStatus | None:
+        """Newest /diagnostics status of a node of this graph (by its base name)."""
+        ns = (self.graph.opts.namespace or '').strip('/')
+        return self.diagnostics.get('/' + '/'.join(p for p in (ns, node) if p))
+
+    def diag(self, node: str) -> dict[str, object]:
+        """Newest /diagnostics values of a node, as numbers where they are numbers."""
+        status = self.status(node)
+        return {} if status is None else {kv.key: value(kv.value) for kv in status.values}
+
+    def wait_diag(self, node: str, done: Callable[[dict[str, object]], bool], timeout: float,
+                  what: str) -> dict[str, object]:
+        self.spin_until(lambda: done(self.diag(node)), timeout, what)
+        return self.diag(node)
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin the probe for a while (wall clock), failing early if a node died."""
+        deadline = time.monotonic() + seconds
+        self.spin_until(lambda: time.monotonic() > deadline, seconds + 5, 'time to pass')
+
+    def spin_allowing_dead(self, seconds: float) -> None:
+        """Spin the probe for a while although a node is dead (on purpose)."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.spin_a_little(0.02)
+
+    def wait_allowing_dead(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
+            self.spin_a_little(0.02)
+
+    # ---------------------------------------------------------------- faults
+    def kill(self, node: str, sig: signal.Signals = signal.SIGKILL) -> int:
+        """Send sig to a node; for a deadly signal wait until it has exited (its code)."""
+        proc = self.graph.procs[node]
+        os.kill(proc.pid, sig)
+        if sig in (signal.SIGSTOP, signal.SIGCONT):
+            return 0
+        return proc.wait(timeout=10)
+
+    def restart(self, node: str) -> None:
+        self.graph.start_node(node)
+
+    def alive(self) -> dict[str, int]:
+        """pid of every node that is running."""
+        return {n: p.pid for n, p in self.graph.procs.items() if p.poll() is None}
+
+    def log(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+
+def assert_no_crash_in(log: str) -> None:
+    bad = [line for line in log.splitlines() if CRASH_WORDS.search(line)]
+    assert not bad, 'a node reported an exception:\n' + '\n'.join(bad[:20])
+
+
+def balanced_for(run: GraphRun, since_ns: int) -> float:
+    """Seconds of uninterrupted balance up to the newest controller state, from since_ns."""
+    newest = first = None
+    for c in reversed(run.controller):
+        if c['stamp_ns'] < since_ns or c['phase'] != 'balance':
+            break
+        newest = c['stamp_ns'] if newest is None else newest
+        first = c['stamp_ns']
+    return 0.0 if newest is None else (newest - first) * 1e-9
+
+
+def wait_balanced(run: GraphRun, since_ns: int, seconds: float, timeout: float) -> None:
+    """Wait for `seconds` of uninterrupted balance after since_ns.
+
+    On a loaded machine a real-time arm now and then falls (a node held up for longer than
+    command_timeout) and the supervisor catches it again; this waits for that too.
+    """
+    run.spin_until(lambda: balanced_for(run, since_ns) >= seconds, timeout,
+                   f'{seconds} s of balance')
+
+
+def phases_after(run: GraphRun, t0_ns: int) -> list[str]:
+    """The controller's phases (each run of equal phases once) from stamp t0_ns on."""
+    out: list[str] = []
+    for c in run.controller:
+        if c['stamp_ns'] >= t0_ns and (not out or out[-1] != c['phase']):
+            out.append(c['phase'])
+    return out
+
+
+def phases_start(run: GraphRun, t0_ns: int, phase: str) -> int:
+    """Stamp of the first controller state in `phase` from t0_ns on."""
+    return next(c['stamp_ns'] for c in run.controller
+                if c['stamp_ns'] >= t0_ns and c['phase'] == phase)
+
+
+def first_balance_after(run: GraphRun, t0_ns: int) -> int:
+    """Stamp of the first balance sample from t0_ns on."""
+    return phases_start(run, t0_ns, 'balance')
+
+
+def assert_follows(run: GraphRun, ref: Trajectory, what: str, tol: float = 1e-9,
+                   min_share: float = 0.25) -> int:
+    """Every recorded true_state sample equals the in-process loop's at its stamp.
+
+    Compared by stamp, so that samples a busy probe missed do not count against the graph;
+    returns how many were compared (at least min_share of the reference).
+    """
+    stamps = np.array([s for s, _ in run.states], dtype=np.int64)
+    x = np.array([x for _, x in run.states])
+    k = stamps // DT_NS
+    inside = k < len(ref.t)
+    assert np.all(stamps == k * DT_NS), 'a stamp off the sample grid'
+    assert inside.sum() >= min_share * len(ref.t), \
+        f'only {inside.sum()} of {len(ref.t)} samples seen'
+    assert np.all(np.diff(stamps) > 0), 'stamps not increasing'
+    err = np.max(np.abs(x[inside] - ref.x[k[inside]]))
+    assert err <= tol, f'{what}: the graph left the in-process loop by {err:.3g}'
+    return int(inside.sum())
+
+
+def assert_diagnostics_follow(run: FaultRun, ref: Trajectory, what: str) -> int:
+    """The sim's /diagnostics snapshots (step, q1, q2) equal the in-process loop's exactly.
+
+    A check independent of the probe keeping up with a fast lockstep loop: the values are
+    printed with repr, so they round-trip. Returns how many snapshots past step 0 were
+    compared.
+    """
+    compared = 0
+    for step, q1, q2 in run.sim_snapshots:
+        if 0 < step < len(ref.t):
+            assert (q1, q2) == (ref.x[step, 0], ref.x[step, 2]), f'{what}: step {step}'
+            compared += 1
+    return compared
+
+
+def seconds_seen(run: FaultRun, cap: float = 30.0) -> float:
+    """Simulated seconds up to the newest sample or sim snapshot seen (at most cap)."""
+    steps = [step for step, _, _ in run.sim_snapshots] + [run.states[-1][0] // DT_NS]
+    return min(max(steps) * DT_NS * 1e-9, cap)

@@ -1,0 +1,148 @@
+"""Bad messages into the running graph: dropped, counted on /diagnostics, nothing poisoned.
+
+While a lockstep graph swings up and balances, a test node publishes malformed, non-finite,
+absurd and out-of-order messages on all three loop topics. Every one of them must be
+counted by the node it reaches (``dropped_<topic>`` on /diagnostics), and the loop must go
+on exactly as if they had never been sent: the trajectory equals the in-process loop.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+import time
+
+from builtin_interfaces.msg import Time
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from test_faults_harness import (
+    FaultRun,
+    assert_diagnostics_follow,
+    assert_follows,
+    assert_no_crash_in,
+    seconds_seen,
+)
+
+from pendubot_controller.closed_loop import LoopConfig, simulate
+from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_msgs_py.conversions import make_encoders, make_joint_states
+from pendubot_msgs_py.launcher import GraphOptions
+from pendubot_msgs_py.names import (
+    CONTROLLER_NODE,
+    ENCODERS_TOPIC,
+    JOINT_STATES_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
+    OBSERVER_NODE,
+    SIM_NODE,
+)
+from pendubot_msgs_py.qos import LOOP_QOS
+
+NAN, INF = float('nan'), float('inf')
+
+
+def edited(msg: JointState, **fields: object) -> JointState:
+    for name, value in fields.items():
+        setattr(msg, name, value)
+    return msg
+
+
+def bad_encoders() -> list[JointState]:
+    """Each breaks one rule of the encoders message; stamp 0 is long past."""
+    good = lambda: make_encoders(10**9, (-1.5, 0.1), 0.5)  # noqa: E731
+    return [
+        edited(good(), position=[0.1]),
+        edited(good(), name=['shoulder', 'wrist']),
+        edited(good(), position=[NAN, 0.0]),
+        make_encoders(0, (-1.5, 0.1), 0.5),  # stamp going backwards
+        edited(good(), effort=[INF, 0.0]),
+        edited(good(), position=[1e9, 0.0]),  # finite but absurd
+        edited(good(), header=edited(good().header, stamp=Time(sec=1, nanosec=2 * 10**9))),
+        make_encoders(10**15, (-1.5, 0.1), 0.5),  # well formed, from far in the future
+    ]
+
+
+def bad_estimates() -> list[JointState]:
+    good = lambda: make_joint_states(10**9, (1.3, 0.0, 0.26, 0.0))  # noqa: E731
+    return [
+        edited(good(), velocity=[0.0]),
+        edited(good(), name=['elbow', 'shoulder']),
+        edited(good(), velocity=[NAN, 0.0]),
+        make_joint_states(0, (1.3, 0.0, 0.26, 0.0)),  # stamp going backwards
+        edited(good(), velocity=[1e9, 0.0]),
+        make_joint_states(10**15, (1.3, 0.0, 0.26, 0.0)),  # from far in the future
+    ]
+
+
+BAD_VOLTAGES = [NAN, INF, -INF, 5000.0]  # beyond max_command (1000 V)
+ROUNDS = 12
+
+
+class Vandal:
+    """Publishes bad messages on the loop topics, one per topic at a time, in turn.
+
+    Paced (one per topic per call, a call every 5 ms or so): a flood faster than a node
+    takes its messages would overflow the keep-last(10) loop queues, and the next message
+    lost could be a good one (then the lockstep sim waits lockstep_timeout and goes on with 0 V).
+    """
+
+    def __init__(self, node: Node) -> None:
+        self.pubs = {t: node.create_publisher(kind, t, LOOP_QOS) for t, kind in (
+            (ENCODERS_TOPIC, JointState), (JOINT_STATES_TOPIC, JointState),
+            (MOTOR_VOLTAGE_TOPIC, Float64))}
+        self.todo = {ENCODERS_TOPIC: bad_encoders() * ROUNDS,
+                     JOINT_STATES_TOPIC: bad_estimates() * ROUNDS,
+                     MOTOR_VOLTAGE_TOPIC: [Float64(data=v) for v in BAD_VOLTAGES] * ROUNDS}
+        self.sent = dict.fromkeys(self.pubs, 0)
+
+    def ready(self) -> bool:
+        return all(p.get_subscription_count() > 0 for p in self.pubs.values())
+
+    def done(self) -> bool:
+        return not any(self.todo.values())
+
+    def publish_next(self) -> None:
+        for topic, todo in self.todo.items():
+            if todo:
+                self.pubs[topic].publish(todo.pop(0))
+                self.sent[topic] += 1
+
+
+def test_bad_messages_are_dropped_counted_and_change_nothing_in_lockstep(
+        tmp_path: Path) -> None:
+    opts = GraphOptions(clock='lockstep', mode='conditional', disturbance=-1.6)
+    with FaultRun(opts, tmp_path / 'nodes.log', record_controller=False) as run:
+        vandal = Vandal(run.node)
+        run.spin_until(lambda: vandal.ready() and len(run.states) > 20, 60,
+                       'the loop running and the vandal matched')
+        began = run.sim_time()
+        next_at = 0.0
+        while not vandal.done():
+            if time.monotonic() >= next_at:
+                vandal.publish_next()
+                next_at = time.monotonic() + 0.005
+            run.spin_a_little(0.005)
+        ended = run.sim_time()
+        expected = {OBSERVER_NODE: ('dropped_encoders', vandal.sent[ENCODERS_TOPIC]),
+                    CONTROLLER_NODE: ('dropped_joint_states', vandal.sent[JOINT_STATES_TOPIC]),
+                    SIM_NODE: ('dropped_motor_voltage', vandal.sent[MOTOR_VOLTAGE_TOPIC])}
+        for node, (key, n) in expected.items():
+            run.wait_diag(node, lambda d, key=key, n=n: d.get(key) == n, 60,
+                          f'{node} to report {n} {key}')
+        seconds = ended + 1.0
+        run.run_for(seconds, timeout=90)
+        run.wait_diag(CONTROLLER_NODE, lambda d: d.get('samples', 0) > seconds * 500, 30,
+                      'the controller diagnostics')
+        assert run.status(CONTROLLER_NODE).message == 'balance'
+        log = run.log()
+    ref = simulate(LoopConfig(duration=seconds_seen(run), supervisor=SupervisorSettings(
+        integrator_mode='conditional', disturbance_voltage=-1.6)))
+    compared = assert_follows(run, ref, 'with bad messages', min_share=0.1)
+    assert assert_diagnostics_follow(run, ref, 'with bad messages') >= 1
+    # Throttled: far fewer warnings than dropped messages.
+    warnings = log.count('dropped a message on')
+    total = sum(n for _, n in expected.values())
+    assert 3 <= warnings < total / 4, f'{warnings} warnings for {total} drops'
+    assert began < ended, 'the bad messages were not sent while the loop ran'
+    print(f'\nbad messages: {total} sent between t = {began:.2f} and {ended:.2f} s, all counted, '
+          f'{warnings} (throttled) warnings, trajectory unchanged ({compared} samples)')
+    assert_no_crash_in(log)
