@@ -216,10 +216,14 @@ def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: f
             summary = span_summary(probe.graph, start, end, window)
     except RuntimeError as err:
         return {'completed': False, 'error': f'{err}; output: {probe.output[-1500:]}'}
-    bad = {node: code for node, code in probe.codes.items() if code != 0}
-    if bad or 'Traceback' in probe.output:
-        summary.update(completed=False,
-                       error=f'exit codes {probe.codes}; output: {probe.output[-1500:]}')
+    summary['clean_stop'] = (all(code == 0 for code in probe.codes.values())
+                             and 'Traceback' not in probe.output)
+    if not summary['clean_stop']:
+        summary['error'] = f'exit codes {probe.codes}; output: {probe.output[-1500:]}'
+        # This tree's nodes must stop cleanly; a baseline's may not (an older spin_node
+        # could die of a callback publishing on the context a signal had shut down), which
+        # leaves its measurement, taken before the stop, valid.
+        summary['completed'] = nodes.src is not None
     return summary
 
 
@@ -359,8 +363,15 @@ def load_note(loads: list[float]) -> str:
 
 
 def failure_notes(rows: list[dict], label_key: str) -> list[str]:
-    return [f"failed {row[label_key]}/{row['executor']}: {failed.get('error', '')[-300:]}"
-            for row in rows for failed in row['runs'] if not failed.get('completed')]
+    notes = [f"failed {row[label_key]}/{row['executor']}: {failed.get('error', '')[-300:]}"
+             for row in rows for failed in row['runs'] if not failed.get('completed')]
+    for row in rows:
+        unclean = sum(1 for run in row['runs']
+                      if run.get('completed') and not run.get('clean_stop', True))
+        if unclean:
+            notes.append(f"{row[label_key]}/{row['executor']}: a node died at the stop in "
+                         f"{unclean} of {len(row['runs'])} runs (after the measurement)")
+    return notes
 
 
 # --- section realtime ------------------------------------------------------------------------
