@@ -21,6 +21,7 @@ three roles for every executor/QoS combination and reports. The sim prints one J
 import argparse
 import itertools
 import json
+import os
 from pathlib import Path
 import signal
 import statistics
@@ -331,8 +332,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         for e, r, d in itertools.product(args.executors, args.reliabilities, args.depths)
     ]
     runs: list[list[dict]] = [[] for _ in configs]
+    loads = []
     for repeat in range(repeats):  # interleaved, so slow drifts of the machine hit all alike
         for config, config_runs in zip(configs, runs, strict=True):
+            loads.append(os.getloadavg()[0])
             summary = run_ring(config, steps, warmup, env)
             config_runs.append(summary)
             state = f"{summary['steps_per_s']:.0f} steps/s" if summary['completed'] else 'FAILED'
@@ -344,12 +347,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "'lost': steps resent after 0.2 s without an answer (a message lost on the way).",
         'events: spun in 1 s timed slices; its untimed spin busy-loops in the rclpy 7.1.6 '
         'wheels.',
+        f'load average (1 min) at the runs: median {statistics.median(loads):.2f}, '
+        f'range {min(loads):.2f}-{max(loads):.2f} ({os.cpu_count()} cores)',
     ]
     for row in rows:
         for failed in (r for r in row['runs'] if not r.get('completed')):
             notes.append(f"failed {row['executor']}/{row['reliability']}/{row['depth']}: "
                          f"{failed.get('error', '')[-300:]}")
-    config = {'repeats': repeats, 'steps': steps, 'warmup': warmup, 'quick': quick}
+    config = {'repeats': repeats, 'steps': steps, 'warmup': warmup, 'quick': quick,
+              'load_1min': loads}
     return {'columns': COLUMNS, 'rows': rows, 'config': config, 'notes': notes}
 
 
