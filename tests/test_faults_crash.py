@@ -44,6 +44,11 @@ def assert_safe(run: FaultRun, victim: str, killed_at: float) -> None:
         assert all(v == 0.0 for _, v in run.encoders[-200:]), 'the motor is still driven'
 
 
+def caught_again(phases: list[str]) -> bool:
+    """Whether a fresh swing-up has ended in balance."""
+    return 'swing_up' in phases and 'balance' in phases[phases.index('swing_up'):]
+
+
 @pytest.mark.parametrize('victim', NODES)
 def test_kill_9_one_node_while_balancing_and_restart_it(victim: str, tmp_path: Path) -> None:
     with FaultRun(realtime(), tmp_path / 'nodes.log', record_loop=True) as run:
@@ -58,7 +63,7 @@ def test_kill_9_one_node_while_balancing_and_restart_it(victim: str, tmp_path: P
         restart_ns = run.states[-1][0]
         restarted_at = time.monotonic()
         run.restart(victim)
-        run.spin_until(lambda: 'balance' in phases_after(run, restart_ns), 120,
+        run.spin_until(lambda: caught_again(phases_after(run, restart_ns)), 120,
                        'balance again')
         recovery = time.monotonic() - restarted_at
         wait_balanced(run, restart_ns, 2.0, 120)
