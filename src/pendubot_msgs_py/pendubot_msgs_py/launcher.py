@@ -67,7 +67,7 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         for name, value in merged.items():
             args += _param(name, value)
         if opts.namespace:
-            args += ['-r', f'__ns:={opts.namespace}']
+            args += ['-r', f"__ns:=/{opts.namespace.lstrip('/')}"]
             if lockstep:
                 # Simulated time is the rig's own: two lockstep rigs in one domain must not
                 # both drive (and follow) the one /clock.
