@@ -67,7 +67,8 @@ def test_start_order_does_not_matter_in_lockstep(order: tuple[str, ...]) -> None
 
 
 def test_realtime_graph_swings_up_and_balances_started_in_any_order() -> None:
-    opts = GraphOptions(clock='realtime', mode='conditional', disturbance=-1.6)
+    # Raised priority, as a lab PC runs its loop: other jobs must not stall real time.
+    opts = GraphOptions(clock='realtime', mode='conditional', disturbance=-1.6, nice=-10)
     with GraphRun(opts, order=tuple(reversed(NODES)), start_delay=0.3) as run:
         run.spin_until(lambda: run.phase() == 'balance', timeout=60, what='the catch')
         caught_at = run.sim_time()

@@ -27,6 +27,8 @@ from pendubot_sim.model import NOMINAL, PendubotParams, accelerations
 
 DEFAULT_EPSILON = 0.008
 DEFAULT_ALPHA = (2.0, 1.0)
+#: Sample intervals whose exact map is kept; more distinct ones start the cache afresh.
+MAX_CACHED_INTERVALS = 64
 
 
 def observer_coefficients(dt: float, eps: float,
@@ -77,6 +79,8 @@ class HighGainObserver:
         key = round(dt, 12)
         coeffs = self._coefficients.get(key)
         if coeffs is None:
+            if len(self._coefficients) >= MAX_CACHED_INTERVALS:  # irregular stamps
+                self._coefficients.clear()
             coeffs = tuple(observer_coefficients(dt, self.epsilon, self.alpha).ravel())
             self._coefficients[key] = coeffs
         return coeffs
