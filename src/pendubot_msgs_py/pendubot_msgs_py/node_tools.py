@@ -128,9 +128,9 @@ class HeldPublisher:
 
 #: Environment variable that selects the executor of `spin_node`, one of `EXECUTORS`.
 EXECUTOR_ENV = 'PENDUBOT_EXECUTOR'
-#: ``events``: rclpy's experimental EventsExecutor, the default (a lockstep step through the
-#: graph takes half the time, a real-time node a third of the CPU; see the README's
-#: performance section); ``single``: the SingleThreadedExecutor that ``rclpy.spin`` uses.
+#: ``events``: rclpy's experimental EventsExecutor, the default (the lockstep graph runs
+#: 2.5-3x as fast, a real-time node needs 30-60 % of the CPU; see the README's performance
+#: section); ``single``: the SingleThreadedExecutor that ``rclpy.spin`` uses.
 EXECUTORS = ('events', 'single')
 #: [s] `spin_until_stopped` spins in slices of this length: a signal stops a node within it.
 SPIN_SLICE = 0.1
@@ -166,7 +166,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
 
     The executor is `make_executor`'s. A signal only asks the spin loop to stop: rclpy's own
     handlers would shut the context down from another thread while a callback may still be
-    publishing on it (an error at every stop with the EventsExecutor), so they are not used.
+    publishing on it (the node then dies with an error, at about every second stop with the
+    EventsExecutor), so they are not used.
     """
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
