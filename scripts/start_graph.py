@@ -34,18 +34,30 @@ MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class StatusMonitor(Node):
-    """Keeps the newest controller state and true state for the status line."""
+    """Keeps the newest controller state and true state for the status line.
 
-    def __init__(self) -> None:
+    With ``staged``, it subscribes to ``true_state`` only once the controller's
+    ``controller_state`` publisher is matched (call `join` regularly): a lockstep sim that
+    waits for this ``true_state`` subscriber then starts with both topics seen from step 0.
+    """
+
+    def __init__(self, staged: bool = False) -> None:
         super().__init__('pendubot_status_monitor')
         self.state: dict | None = None
         self.x: tuple[float, ...] | None = None
         self.first_stamp_ns: int | None = None
         self.stamp_ns = 0
-        self.create_subscription(DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_state,
-                                 MONITOR_QOS)
-        self.create_subscription(JointState, TRUE_STATE_TOPIC, self._on_true_state,
-                                 MONITOR_QOS)
+        self._state_sub = self.create_subscription(
+            DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_state, MONITOR_QOS)
+        self._true_state_sub = None
+        if not staged:
+            self.join()
+
+    def join(self) -> None:
+        """Subscribe to true_state, once controller_state is matched (no-op after that)."""
+        if self._true_state_sub is None and self._state_sub.get_publisher_count() > 0:
+            self._true_state_sub = self.create_subscription(
+                JointState, TRUE_STATE_TOPIC, self._on_true_state, MONITOR_QOS)
 
     def _on_state(self, msg: DiagnosticStatus) -> None:
         try:
@@ -108,10 +120,15 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
 
 def main(argv: list[str] | None = None) -> int:
     args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
+    lockstep = args.clock == 'lockstep'
+    # In lockstep the sim waits for the monitor's true_state subscription, so --duration and
+    # the status line count from step 0 however fast the loop runs.
     opts = GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
                         disturbance=args.disturbance, rate=args.rate,
                         namespace=args.namespace, domain_id=args.domain_id,
-                        ros_args=ros_args, nice=args.nice)
+                        ros_args=ros_args, nice=args.nice,
+                        node_params={'pendubot_sim': {'wait_for_true_state_subscribers': 1}}
+                        if lockstep else {})
     graph = GraphProcesses(opts)
     stopping = {'why': None}
 
@@ -124,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
                if args.namespace
                else None, domain_id=args.domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
-    monitor = StatusMonitor()
+    monitor = StatusMonitor(staged=lockstep)
     graph.start()
     print(f"started {', '.join(f'{n} (pid {p})' for n, p in graph.pids().items())}",
           flush=True)
@@ -133,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         while stopping['why'] is None:
             rclpy.spin_once(monitor, timeout_sec=0.05)
+            monitor.join()
             if args.restart:
                 for node, code in graph.restart_dead().items():
                     print(f'\n{node} died (exit code {code}); restarted it '
