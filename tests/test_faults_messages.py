@@ -75,6 +75,15 @@ def bad_estimates() -> list[JointState]:
 
 BAD_VOLTAGES = [NAN, INF, -INF, 5000.0]  # beyond max_command (1000 V)
 ROUNDS = 12
+# topic: (node that takes it, its drop counter on /diagnostics)
+TARGETS = {ENCODERS_TOPIC: (OBSERVER_NODE, 'dropped_encoders'),
+           JOINT_STATES_TOPIC: (CONTROLLER_NODE, 'dropped_joint_states'),
+           MOTOR_VOLTAGE_TOPIC: (SIM_NODE, 'dropped_motor_voltage')}
+
+
+def drops(run: FaultRun, topic: str) -> int:
+    node, key = TARGETS[topic]
+    return int(run.diag(node).get(key, 0))
 
 
 class Vandal:
@@ -97,6 +106,34 @@ class Vandal:
     def ready(self) -> bool:
         return all(p.get_subscription_count() > 0 for p in self.pubs.values())
 
+    def make_contact(self, run: FaultRun, timeout: float = 60) -> dict[str, int]:
+        """Make sure every target node takes this vandal's messages; its drop counts then.
+
+        A publisher sees a subscription matched before that subscription has matched the
+        publisher (discovery goes both ways), and what is sent in between can be lost. So one
+        always-bad message per topic is sent, again every 0.5 s, until its node has counted a
+        drop; then the counts are read once they have stopped moving: the baseline that each
+        message sent from now on must add exactly one to.
+        """
+        contact = {ENCODERS_TOPIC: bad_encoders()[0],
+                   JOINT_STATES_TOPIC: bad_estimates()[0],
+                   MOTOR_VOLTAGE_TOPIC: Float64(data=NAN)}
+        waiting = set(TARGETS)
+        deadline = time.monotonic() + timeout
+        while waiting:
+            assert time.monotonic() < deadline, f'no drop counted from the vandal on {waiting}'
+            for topic in waiting:
+                self.pubs[topic].publish(contact[topic])
+            run.spin_for(0.5)
+            waiting = {t for t in waiting if drops(run, t) == 0}
+        while True:
+            before = {t: drops(run, t) for t in TARGETS}
+            t0 = run.sim_time()
+            run.spin_until(lambda t0=t0: run.sim_time() > t0 + 2.5, 60, 'two diagnostics periods')
+            after = {t: drops(run, t) for t in TARGETS}
+            if after == before:
+                return after
+
     def done(self) -> bool:
         return not any(self.todo.values())
 
@@ -114,6 +151,7 @@ def test_bad_messages_are_dropped_counted_and_change_nothing_in_lockstep(
         vandal = Vandal(run.node)
         run.spin_until(lambda: vandal.ready() and len(run.states) > 20, 60,
                        'the loop running and the vandal matched')
+        baseline = vandal.make_contact(run)
         began = run.sim_time()
         next_at = 0.0
         while not vandal.done():
@@ -122,10 +160,8 @@ def test_bad_messages_are_dropped_counted_and_change_nothing_in_lockstep(
                 next_at = time.monotonic() + 0.005
             run.spin_a_little(0.005)
         ended = run.sim_time()
-        expected = {OBSERVER_NODE: ('dropped_encoders', vandal.sent[ENCODERS_TOPIC]),
-                    CONTROLLER_NODE: ('dropped_joint_states', vandal.sent[JOINT_STATES_TOPIC]),
-                    SIM_NODE: ('dropped_motor_voltage', vandal.sent[MOTOR_VOLTAGE_TOPIC])}
-        for node, (key, n) in expected.items():
+        for topic, (node, key) in TARGETS.items():
+            n = baseline[topic] + vandal.sent[topic]
             run.wait_diag(node, lambda d, key=key, n=n: d.get(key) == n, 60,
                           f'{node} to report {n} {key}')
         seconds = ended + 1.0
@@ -140,7 +176,7 @@ def test_bad_messages_are_dropped_counted_and_change_nothing_in_lockstep(
     assert assert_diagnostics_follow(run, ref, 'with bad messages') >= 1
     # Throttled: far fewer warnings than dropped messages.
     warnings = log.count('dropped a message on')
-    total = sum(n for _, n in expected.values())
+    total = sum(vandal.sent.values())
     assert 3 <= warnings < total / 4, f'{warnings} warnings for {total} drops'
     assert began < ended, 'the bad messages were not sent while the loop ran'
     print(f'\nbad messages: {total} sent between t = {began:.2f} and {ended:.2f} s, all counted, '
