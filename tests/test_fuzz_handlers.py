@@ -10,18 +10,16 @@ was, an accepted one must move the node on.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from contextlib import contextmanager
 import math
 import time
 
 from builtin_interfaces.msg import Time
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from inprocess_nodes import fresh, rclpy_context
 import numpy as np
 import pytest
-import rclpy
 from rclpy.context import Context
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -130,24 +128,8 @@ def interface_ok(msg: JointState, encoders: bool) -> bool:
 # ------------------------------------------------------------------------------ nodes
 @pytest.fixture(scope='module')
 def context() -> Iterator[Context]:
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
+    with rclpy_context() as ctx:
         yield ctx
-    finally:
-        rclpy.shutdown(context=ctx)
-
-
-@contextmanager
-def fresh(kind: type, context: Context, **params: object) -> Iterator:
-    """A new node for one example (hypothesis reuses fixtures across examples)."""
-    overrides = [Parameter(k, value=v) for k, v in params.items()]
-    node = kind(context=context, namespace='fuzz_handlers', start_parameter_services=False,
-                parameter_overrides=overrides)
-    try:
-        yield node
-    finally:
-        node.destroy_node()
 
 
 def observer_state(node: PendubotObserver) -> tuple:
@@ -198,7 +180,7 @@ def feed_joint_states(node, handler, topic: str, messages: list, encoders: bool,
 @given(st.lists(joint_states(encoders=True), min_size=1, max_size=25))
 def test_observer_drops_bad_encoders_and_keeps_its_estimate(context: Context,
                                                             messages: list) -> None:
-    with fresh(PendubotObserver, context) as node:
+    with fresh(PendubotObserver, context, 'fuzz_handlers') as node:
         feed_joint_states(node, node._on_encoders, ENCODERS_TOPIC, messages, True,
                           observer_state)
         est = node.observer.estimate
@@ -210,7 +192,7 @@ def test_observer_drops_bad_encoders_and_keeps_its_estimate(context: Context,
 @given(st.lists(joint_states(encoders=False), min_size=1, max_size=25))
 def test_controller_drops_bad_estimates_and_keeps_its_state(context: Context,
                                                             messages: list) -> None:
-    with fresh(PendubotController, context, disturbance_voltage=-1.6) as node:
+    with fresh(PendubotController, context, 'fuzz_handlers', disturbance_voltage=-1.6) as node:
         feed_joint_states(node, node._on_estimate, JOINT_STATES_TOPIC, messages, False,
                           controller_state)
         assert node.last_command is None or math.isfinite(node.last_command.voltage)
@@ -222,7 +204,7 @@ def test_controller_drops_bad_estimates_and_keeps_its_state(context: Context,
                 max_size=40))
 def test_sim_drops_bad_commands_and_keeps_its_state(context: Context, clock_mode: str,
                                                      commands: list[float]) -> None:
-    with fresh(PendubotSim, context, clock_mode=clock_mode) as sim:
+    with fresh(PendubotSim, context, 'fuzz_handlers', clock_mode=clock_mode) as sim:
         sim.started = sim.lockstep  # as if the loop had closed: every command steps the arm
         limit = sim.params['max_command']
         for value in commands:
@@ -248,7 +230,7 @@ def test_a_jump_in_the_readings_restarts_the_observer_instead_of_running_away(
     the message checks) made the estimate overflow to inf, and every later sample was
     then refused: the observer was dead for good. Now readings beyond 1e6 rad are dropped,
     and an estimate that still runs away restarts the observer at the measurement."""
-    with fresh(PendubotObserver, context) as node:
+    with fresh(PendubotObserver, context, 'fuzz_handlers') as node:
         node._on_encoders(make_encoders(DT_NS, (0.0, 0.0), 0.0))
         node._on_encoders(make_encoders(2 * DT_NS, (1e153, 0.0), 0.0))
         assert node.rejects.counts[ENCODERS_TOPIC] == 1

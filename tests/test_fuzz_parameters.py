@@ -10,13 +10,12 @@ built from the ParamSpecs says which batches must pass.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 import math
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from inprocess_nodes import fresh, rclpy_context
 import pytest
-import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
@@ -118,21 +117,8 @@ def expected_ok(specs: list[ParamSpec], validate: Callable | None, current: dict
 
 @pytest.fixture(scope='module')
 def context() -> Iterator[Context]:
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
+    with rclpy_context() as ctx:
         yield ctx
-    finally:
-        rclpy.shutdown(context=ctx)
-
-
-@contextmanager
-def fresh(kind: type, context: Context) -> Iterator[Node]:
-    node = kind(context=context, namespace='fuzz_parameters', start_parameter_services=False)
-    try:
-        yield node
-    finally:
-        node.destroy_node()
 
 
 def all_values(node: Node) -> dict:
@@ -146,7 +132,7 @@ def test_on_set_callback_refuses_with_a_reason_and_never_raises(
         context: Context, which: str, data: st.DataObject) -> None:
     kind, specs, validate = NODES[which]
     batch = data.draw(batches(specs))
-    with fresh(kind, context) as node:
+    with fresh(kind, context, 'fuzz_parameters') as node:
         before = (dict(node.params.values), all_values(node), node_state(node))
         result = node.params._on_set([Parameter(n, value=v) for n, v in batch])
         # The callback alone sees no ROS type check: an int for a float is coerced, and
@@ -171,7 +157,7 @@ def test_setting_parameters_changes_all_or_nothing(context: Context, which: str,
     kind, specs, validate = NODES[which]
     batch = data.draw(batches(specs))
     params = [Parameter(n, value=v) for n, v in batch]
-    with fresh(kind, context) as node:
+    with fresh(kind, context, 'fuzz_parameters') as node:
         before = (dict(node.params.values), all_values(node), node_state(node))
         ok = expected_ok(specs, validate, node.params.values, batch)
         try:
@@ -210,7 +196,7 @@ def test_a_sequence_of_changes_keeps_the_node_consistent(context: Context, which
                                                          data: st.DataObject) -> None:
     """Many single changes in a row, as a parameter service sees them, one per request."""
     kind, specs, validate = NODES[which]
-    with fresh(kind, context) as node:
+    with fresh(kind, context, 'fuzz_parameters') as node:
         for _ in range(data.draw(st.integers(1, 12))):
             name, value = data.draw(batches(specs))[0]
             ok = expected_ok(specs, validate, node.params.values, [(name, value)])
