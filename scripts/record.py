@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-import signal
 import sys
 import time
 
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from pendubot_msgs_py.node_tools import SignalStop
 from pendubot_msgs_py.recorder import McapRecordWriter, Recorder, export_csv
 
 
@@ -40,23 +40,17 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    stop = {'why': None}
-
-    def request_stop(signum: int, _frame: object) -> None:
-        stop['why'] = signal.Signals(signum).name
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
+    stop = SignalStop()
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     writer = McapRecordWriter(args.output, metadata={'namespace': args.namespace})
     recorder = Recorder(writer, namespace=args.namespace)
     print(f'recording to {args.output}', flush=True)
     last_print = 0.0
     try:
-        while stop['why'] is None:
+        while stop.why is None:
             rclpy.spin_once(recorder, timeout_sec=0.05)
             if args.duration > 0 and recorder.sim_time() >= args.duration:
-                stop['why'] = 'duration reached'
+                stop.request('duration reached')
             if time.monotonic() - last_print > 2.0:
                 last_print = time.monotonic()
                 print(f't={recorder.sim_time():8.2f} s  messages={writer.message_count}',
@@ -65,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         recorder.destroy_node()
         writer.close()
         rclpy.try_shutdown()
-    print(f"stopped ({stop['why']}): {writer.message_count} messages in {args.output}",
+    print(f'stopped ({stop.why}): {writer.message_count} messages in {args.output}',
           flush=True)
     if not args.no_csv:
         csv_path = args.output.with_suffix('.csv')

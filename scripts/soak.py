@@ -28,7 +28,6 @@ import argparse
 import json
 import math
 from pathlib import Path
-import signal
 import sys
 import time
 from typing import Any
@@ -49,6 +48,7 @@ from pendubot_msgs_py.names import (
     OBSERVER_NODE,
     SIM_NODE,
 )
+from pendubot_msgs_py.node_tools import SignalStop
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 
 #: The parameter changes, in turn: sane values a lab user would try while balancing.
@@ -232,13 +232,7 @@ def upright_error(q1: float, q2: float) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    stop = {'why': None}
-
-    def request_stop(signum: int, _frame: object) -> None:
-        stop['why'] = signal.Signals(signum).name
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
+    stop = SignalStop()
     log_path = args.log or args.json.with_suffix('.log')
     log_path.parent.mkdir(parents=True, exist_ok=True)
     opts = GraphOptions(clock='realtime', mode='conditional', disturbance=-1.6,
@@ -260,15 +254,15 @@ def main(argv: list[str] | None = None) -> int:
             deadline = time.monotonic() + args.catch_timeout
             while monitor.diag[CONTROLLER_NODE].get('message') != 'balance':
                 rclpy.spin_once(monitor, timeout_sec=0.1)
-                if stop['why'] or graph.dead() or time.monotonic() > deadline:
-                    raise RuntimeError(f"no catch: {stop['why'] or graph.dead() or 'timeout'}")
+                if stop.why or graph.dead() or time.monotonic() > deadline:
+                    raise RuntimeError(f"no catch: {stop.why or graph.dead() or 'timeout'}")
             print(f'caught: soaking for {args.minutes:g} min', flush=True)
             start = time.monotonic()
             end = start + args.minutes * 60.0
             next_sample = start
             next_change = start + args.change_every if args.change_every > 0 else math.inf
             change = 0
-            while stop['why'] is None:
+            while stop.why is None:
                 now = time.monotonic()
                 if now >= next_change:
                     monitor.change(*CHANGES[change % len(CHANGES)])
@@ -291,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
             codes = graph.stop()
             monitor.destroy_node()
             rclpy.try_shutdown()
-    print(f'stopped ({stop["why"] or "done"}): exit codes {codes}', flush=True)
+    print(f'stopped ({stop.why or "done"}): exit codes {codes}', flush=True)
     if len(samples) < 2:
         print('too few samples for a report', file=sys.stderr)
         return 1

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 import time
 
@@ -29,6 +28,7 @@ from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.conversions import parse_true_state
 from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
 from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, TRUE_STATE_TOPIC
+from pendubot_msgs_py.node_tools import SignalStop
 
 MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
@@ -130,13 +130,7 @@ def main(argv: list[str] | None = None) -> int:
                         node_params={'pendubot_sim': {'wait_for_true_state_subscribers': 1}}
                         if lockstep else {})
     graph = GraphProcesses(opts)
-    stopping = {'why': None}
-
-    def request_stop(signum: int, _frame: object) -> None:
-        stopping['why'] = signal.Signals(signum).name
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
+    stopping = SignalStop()
     rclpy.init(args=['--ros-args', '-r', f"__ns:=/{args.namespace.lstrip('/')}"]
                if args.namespace
                else None, domain_id=args.domain_id,
@@ -148,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     exit_code = 0
     last_print = 0.0
     try:
-        while stopping['why'] is None:
+        while stopping.why is None:
             rclpy.spin_once(monitor, timeout_sec=0.05)
             monitor.join()
             if args.restart:
@@ -162,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
                 exit_code = 1
                 break
             if args.duration > 0 and monitor.elapsed() >= args.duration:
-                stopping['why'] = 'duration reached'
+                stopping.request('duration reached')
             now = time.monotonic()
             if not args.quiet and now - last_print > 0.25:
                 last_print = now
@@ -172,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         codes = graph.stop()
         monitor.destroy_node()
         rclpy.try_shutdown()
-    print(f"\nstopped ({stopping['why'] or 'a node died'}): "
+    print(f"\nstopped ({stopping.why or 'a node died'}): "
           f'exit codes {codes}', flush=True)
     return exit_code
 

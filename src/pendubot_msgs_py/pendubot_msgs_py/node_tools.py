@@ -146,6 +146,31 @@ def make_executor(name: str | None = None) -> Executor:
     raise ValueError(f'{EXECUTOR_ENV} must be one of {", ".join(EXECUTORS)}, got {name!r}')
 
 
+class SignalStop(threading.Event):
+    """An Event that SIGINT and SIGTERM set, for a loop that polls it and ends cleanly.
+
+    Installs the handlers when made. ``why`` says what asked to stop: the signal's name or
+    the reason given to `request`; None while running. rclpy's own handlers are not wanted
+    with it (``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``): they would
+    shut the context down from another thread while a callback may still be using it.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.why: str | None = None
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self._on_signal)
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        self.request(signal.Signals(signum).name)
+
+    def request(self, why: str) -> None:
+        """Ask the loop to stop, for the reason ``why`` (the first reason given stays)."""
+        if self.why is None:
+            self.why = why
+        self.set()
+
+
 def spin_until_stopped(executor: Executor, stop: threading.Event) -> None:
     """Spin ``executor`` in slices of `SPIN_SLICE` s until ``stop`` is set or ROS shuts down.
 
@@ -169,9 +194,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     publishing on it (the node then dies with an error, at about every second stop with the
     EventsExecutor), so they are not used.
     """
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+    stop = SignalStop()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = None
