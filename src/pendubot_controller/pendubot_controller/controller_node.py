@@ -39,12 +39,11 @@ from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import (
     MAX_ANGLE,
     MAX_RATE,
-    WALL_CLOCK,
     Diagnostics,
-    HeldPublisher,
     RejectCounter,
     check_not_ahead,
     check_within,
+    loop_answer_publisher,
     spin_node,
 )
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
@@ -110,9 +109,7 @@ class PendubotController(Node):
         self.rejects = RejectCounter(self)
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
-        lockstep = self.get_parameter('use_sim_time').value
-        self.voltage_pub = HeldPublisher(
-            self.create_publisher(Float64, MOTOR_VOLTAGE_TOPIC, LOOP_QOS), hold=lockstep)
+        self.voltage_pub = loop_answer_publisher(self, Float64, MOTOR_VOLTAGE_TOPIC)
         self.state_pub = self.create_publisher(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
                                                RECORD_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_estimate, LOOP_QOS)
@@ -121,8 +118,6 @@ class PendubotController(Node):
         self.stale = False
         self._last_receive_ns = None
         self._last_check_ns = None
-        if lockstep:
-            self.create_timer(0.02, self.voltage_pub.flush, clock=WALL_CLOCK)
         self.create_timer(0.01, self._check_estimates)
         self.create_timer(1.0, self._publish_diagnostics)
 

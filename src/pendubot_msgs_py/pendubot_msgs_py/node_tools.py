@@ -20,7 +20,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from .names import DIAGNOSTICS_TOPIC
-from .qos import DIAGNOSTICS_QOS
+from .qos import DIAGNOSTICS_QOS, LOOP_QOS
 from .validation import MessageError
 
 #: Steady clock for timers that wait on discovery (a wall-clock process) even when the
@@ -124,6 +124,19 @@ class HeldPublisher:
         if self.pending is not None and self.publisher.get_subscription_count() > 0:
             msg, self.pending = self.pending, None
             self.publisher.publish(msg)
+
+
+def loop_answer_publisher(node: Node, msg_type: type, topic: str) -> HeldPublisher:
+    """The publisher of a node's answer in the loop (``LOOP_QOS``).
+
+    With ``use_sim_time`` (lockstep) it holds an answer that finds no subscriber and sends it
+    from a `WALL_CLOCK` timer once one is matched; in real time it publishes directly.
+    """
+    lockstep = bool(node.get_parameter('use_sim_time').value)
+    answer = HeldPublisher(node.create_publisher(msg_type, topic, LOOP_QOS), hold=lockstep)
+    if lockstep:
+        node.create_timer(0.02, answer.flush, clock=WALL_CLOCK)
+    return answer
 
 
 #: Environment variable that selects the executor of `spin_node`, one of `EXECUTORS`.

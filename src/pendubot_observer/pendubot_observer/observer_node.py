@@ -24,12 +24,11 @@ from pendubot_msgs_py.node_tools import (
     MAX_ANGLE,
     MAX_RATE,
     MAX_VOLTAGE,
-    WALL_CLOCK,
     Diagnostics,
-    HeldPublisher,
     RejectCounter,
     check_not_ahead,
     check_within,
+    loop_answer_publisher,
     spin_node,
     within,
 )
@@ -59,14 +58,10 @@ class PendubotObserver(Node):
         self.rejects = RejectCounter(self)
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
-        lockstep = self.get_parameter('use_sim_time').value
-        self.estimates_pub = HeldPublisher(
-            self.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS), hold=lockstep)
+        self.estimates_pub = loop_answer_publisher(self, JointState, JOINT_STATES_TOPIC)
         self.create_subscription(JointState, ENCODERS_TOPIC, self._on_encoders, LOOP_QOS)
         self.samples = 0
         self.restarts = 0
-        if lockstep:
-            self.create_timer(0.02, self.estimates_pub.flush, clock=WALL_CLOCK)
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
