@@ -11,8 +11,11 @@ The sim sends step ``k + 1`` only after the answer to step ``k`` arrived (lockst
 steps per second measured here bound what any lockstep run of the real graph can reach.
 Messages are built and parsed with ``pendubot_msgs_py.conversions`` as the real nodes do.
 The step index travels in ``position[0]`` and comes back as the voltage, so the sim can tell
-a fresh answer from a stale one. If no answer arrives within ``--retry-timeout`` the sim
-sends step ``k`` again and counts a retry (a lost message, possible with best effort).
+a fresh answer from a stale one. With ``--clock`` the ring follows the whole lockstep
+protocol: the sim also publishes ``/clock`` after each ``encoders`` message and the other two
+run on it (``use_sim_time``), as the graph's observer and controller do. If no answer
+arrives within ``--retry-timeout`` the sim sends step ``k`` again and counts a retry (a lost
+message, possible with best effort).
 
 Run as ``bench_ring.py --role {sim,observer,controller} ...``; ``bench.py ring`` starts the
 three roles for every executor/QoS combination and reports. The sim prints one JSON line.
@@ -36,8 +39,10 @@ from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -50,7 +55,14 @@ from pendubot_msgs_py.conversions import (
     parse_voltage,
 )
 from pendubot_msgs_py.isolation import claim_free_domain_id, localhost_only_env
-from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC
+from pendubot_msgs_py.names import (
+    CLOCK_TOPIC,
+    ENCODERS_TOPIC,
+    JOINT_STATES_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
+)
+from pendubot_msgs_py.qos import LOOP_DEPTH
+from pendubot_msgs_py.stamps import ns_to_stamp
 
 EXECUTORS = ('single', 'events')
 RELIABILITIES = ('reliable', 'best_effort')
@@ -68,8 +80,9 @@ def ring_qos(depth: int, reliability: str) -> QoSProfile:
 class RingObserver(Node):
     """Answers every ``encoders`` message with one ``joint_states`` message."""
 
-    def __init__(self, qos: QoSProfile, context: Context) -> None:
-        super().__init__('ring_observer', context=context)
+    def __init__(self, qos: QoSProfile, context: Context, sim_time: bool = False) -> None:
+        super().__init__('ring_observer', context=context,
+                         parameter_overrides=[Parameter('use_sim_time', value=sim_time)])
         self._pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, qos)
         self.create_subscription(JointState, ENCODERS_TOPIC, self._on_encoders, qos)
 
@@ -81,8 +94,9 @@ class RingObserver(Node):
 class RingController(Node):
     """Answers every ``joint_states`` message with one ``motor_voltage`` message."""
 
-    def __init__(self, qos: QoSProfile, context: Context) -> None:
-        super().__init__('ring_controller', context=context)
+    def __init__(self, qos: QoSProfile, context: Context, sim_time: bool = False) -> None:
+        super().__init__('ring_controller', context=context,
+                         parameter_overrides=[Parameter('use_sim_time', value=sim_time)])
         self._pub = self.create_publisher(Float64, MOTOR_VOLTAGE_TOPIC, qos)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states, qos)
 
@@ -95,7 +109,8 @@ class RingSim(Node):
     """Drives the ring in lockstep and times ``steps`` round trips after ``warmup`` ones."""
 
     def __init__(
-        self, qos: QoSProfile, context: Context, steps: int, warmup: int, retry_timeout: float
+        self, qos: QoSProfile, context: Context, steps: int, warmup: int, retry_timeout: float,
+        clock: bool = False,
     ) -> None:
         super().__init__('ring_sim', context=context)
         self.done = Future()
@@ -111,6 +126,7 @@ class RingSim(Node):
         self.retries = 0
         self.stale = 0
         self._pub = self.create_publisher(JointState, ENCODERS_TOPIC, qos)
+        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if clock else None
         self._sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC, self._on_voltage, qos)
         self.create_timer(0.02, self._supervise)
 
@@ -118,6 +134,8 @@ class RingSim(Node):
         self._k = k
         self._sent_ns = time.perf_counter_ns()
         self._pub.publish(make_encoders(k * SAMPLE_PERIOD_NS, (float(k), 0.0), 0.0))
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=ns_to_stamp(k * SAMPLE_PERIOD_NS)))
 
     def _supervise(self) -> None:
         """Start once both loop ends are matched; resend a step whose answer was lost."""
@@ -197,17 +215,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--warmup', type=int, default=500, help='untimed first steps (sim)')
     parser.add_argument('--retry-timeout', type=float, default=0.2, help='[s] (sim)')
     parser.add_argument('--run-timeout', type=float, default=120.0, help='[s] (sim)')
+    parser.add_argument('--clock', action='store_true',
+                        help='the sim publishes /clock, the others run on it')
     args, ros_args = parser.parse_known_args(argv)
 
     context = Context()
     rclpy.init(args=ros_args, context=context)
     qos = ring_qos(args.depth, args.reliability)
     if args.role == 'sim':
-        node = RingSim(qos, context, args.steps, args.warmup, args.retry_timeout)
+        node = RingSim(qos, context, args.steps, args.warmup, args.retry_timeout, args.clock)
     elif args.role == 'observer':
-        node = RingObserver(qos, context)
+        node = RingObserver(qos, context, args.clock)
     else:
-        node = RingController(qos, context)
+        node = RingController(qos, context, args.clock)
     executor = make_executor(args.executor, context)
     executor.add_node(node)
     status = 0
@@ -236,6 +256,7 @@ HELP = 'lockstep ring sim -> observer -> controller -> sim, bare transport (step
 ROLE_SCRIPT = Path(__file__).resolve()
 COLUMNS = [
     ('executor', 'executor'), ('reliability', 'reliability'), ('depth', 'depth'),
+    ('clock', '/clock'),
     ('steps_per_s', 'steps/s (median)'), ('steps_per_s_min', 'min'),
     ('steps_per_s_max', 'max'), ('round_trip_us_median', 'round trip us (median)'),
     ('round_trip_us_p99', 'p99 us'), ('round_trip_us_max', 'max us'),
@@ -261,7 +282,7 @@ def run_ring(config: dict[str, Any], steps: int, warmup: int, env: dict[str, str
     base = [
         sys.executable, str(ROLE_SCRIPT), '--executor', config['executor'],
         '--depth', str(config['depth']), '--reliability', config['reliability'],
-    ]
+    ] + (['--clock'] if config.get('clock') else [])
     run_timeout = 30.0 + steps / 100.0
     with tempfile.TemporaryFile('w+') as err:
         peers = [
@@ -328,9 +349,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     warmup = args.warmup if args.warmup is not None else (50 if quick else 500)
     env = localhost_only_env(claim_free_domain_id())
     configs = [
-        {'executor': e, 'reliability': r, 'depth': d}
+        {'executor': e, 'reliability': r, 'depth': d, 'clock': False}
         for e, r, d in itertools.product(args.executors, args.reliabilities, args.depths)
     ]
+    # The whole lockstep protocol (/clock too) on the graph's executor and QoS.
+    configs += [{'executor': e, 'reliability': 'reliable', 'depth': LOOP_DEPTH, 'clock': True}
+                for e in args.executors]
     runs: list[list[dict]] = [[] for _ in configs]
     loads = []
     for repeat in range(repeats):  # interleaved, so slow drifts of the machine hit all alike
@@ -345,6 +369,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     notes = [
         f'{repeats} run(s) per configuration, {steps} timed steps after {warmup} warm-up steps;',
         "'lost': steps resent after 0.2 s without an answer (a message lost on the way).",
+        "'/clock' yes: the sim also publishes /clock each step and the others use_sim_time "
+        '(the whole lockstep protocol, as the graph runs it).',
         'events: spun in 1 s timed slices; its untimed spin busy-loops in the rclpy 7.1.6 '
         'wheels.',
         f'load average (1 min) at the runs: median {statistics.median(loads):.2f}, '
@@ -352,7 +378,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     ]
     for row in rows:
         for failed in (r for r in row['runs'] if not r.get('completed')):
-            notes.append(f"failed {row['executor']}/{row['reliability']}/{row['depth']}: "
+            notes.append(f"failed {row['executor']}/{row['reliability']}/{row['depth']}"
+                         f"{'/clock' if row['clock'] else ''}: "
                          f"{failed.get('error', '')[-300:]}")
     config = {'repeats': repeats, 'steps': steps, 'warmup': warmup, 'quick': quick,
               'load_1min': loads}

@@ -45,9 +45,11 @@ def test_every_section_prints_a_table_and_records_the_machine(bench: dict) -> No
 
 def test_ring_runs_every_executor_and_qos(bench: dict) -> None:
     ring = bench['sections']['ring']
-    combos = {(row['executor'], row['reliability'], row['depth']) for row in ring['rows']}
-    assert combos == {(e, r, d) for e in EXECUTORS
-                      for r in ('reliable', 'best_effort') for d in (1, 10)}
+    combos = {(row['executor'], row['reliability'], row['depth'], row['clock'])
+              for row in ring['rows']}
+    assert combos == {(e, r, d, False) for e in EXECUTORS
+                      for r in ('reliable', 'best_effort') for d in (1, 10)} | {
+        (e, 'reliable', 10, True) for e in EXECUTORS}  # the whole protocol, with /clock
     for row in ring['rows']:
         assert row['failed_runs'] == 0, row['runs']
         assert finite_positive(row['steps_per_s'])
