@@ -5,6 +5,7 @@
     scripts/bench.py lockstep ...    # full graph in lockstep, and its ratio to the ring
     scripts/bench.py realtime ...    # real-time graph at 500 Hz and 1 kHz
     scripts/bench.py inprocess ...   # the closed loop without ROS
+    scripts/bench.py breakdown ...   # what each lab node adds to a lockstep step
     scripts/bench.py all  [--quick] ...                             # every section
     scripts/bench.py all --baseline TREE   # and the nodes of an older checkout, interleaved
 
@@ -115,7 +116,8 @@ def write_json(path: Path, results: dict[str, SectionResult]) -> None:
 
 def load_sections() -> dict[str, Section]:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import bench_graph  # next to this script
+    import bench_breakdown  # next to this script
+    import bench_graph
     import bench_inprocess
     import bench_ring
 
@@ -127,6 +129,8 @@ def load_sections() -> dict[str, Section]:
                 bench_graph.run_realtime),
         Section('inprocess', bench_inprocess.SECTION_HELP,
                 bench_inprocess.add_section_arguments, bench_inprocess.run_section),
+        Section('breakdown', bench_breakdown.HELP, bench_breakdown.add_arguments,
+                bench_breakdown.run),
     ]
     return {section.name: section for section in registered}
 

@@ -39,7 +39,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from pendubot_msgs_py.isolation import claim_free_domain_id, localhost_only_env
-from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
+from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_msgs_py.names import DIAGNOSTICS_TOPIC, SIM_NODE
 from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, LOOP_DEPTH
@@ -103,9 +103,12 @@ class GraphProbe:
     rates and CPU shares over any span of reports follow from two of them.
     """
 
-    def __init__(self, opts: GraphOptions, nodes: NodeSet) -> None:
+    def __init__(self, opts: GraphOptions, nodes: NodeSet, order: tuple[str, ...] = NODES,
+                 start_delay: float = 0.0) -> None:
+        """order: the nodes to start, in this order, ``start_delay`` s apart."""
         self.log = tempfile.TemporaryFile('w+')
-        self.graph = GraphProcesses(opts, stdout=self.log.fileno())
+        self.graph = GraphProcesses(opts, order, stdout=self.log.fileno())
+        self._start_delay = start_delay
         self.graph.env[EXECUTOR_ENV] = nodes.executor
         if nodes.src is not None:
             self.graph.env['PYTHONPATH'] = os.pathsep.join(
@@ -123,7 +126,7 @@ class GraphProbe:
         self.executor.add_node(self.node)
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
                                       DIAGNOSTICS_QOS)
-        self.graph.start()
+        self.graph.start(self._start_delay)
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -274,15 +274,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--depths', nargs='+', type=int, default=[1, 10])
 
 
+def role_command(config: dict[str, Any]) -> list[str]:
+    """Command line of a ring role for ``config`` (add ``--role`` and its options)."""
+    return [
+        sys.executable, str(ROLE_SCRIPT), '--executor', config['executor'],
+        '--depth', str(config['depth']), '--reliability', config['reliability'],
+    ] + (['--clock'] if config.get('clock') else [])
+
+
 def run_ring(config: dict[str, Any], steps: int, warmup: int, env: dict[str, str]) -> dict:
     """Start observer, controller and sim for one run; return the sim's summary.
 
     On failure the summary has ``completed: False`` and an ``error`` with the roles' stderr.
     """
-    base = [
-        sys.executable, str(ROLE_SCRIPT), '--executor', config['executor'],
-        '--depth', str(config['depth']), '--reliability', config['reliability'],
-    ] + (['--clock'] if config.get('clock') else [])
+    base = role_command(config)
     run_timeout = 30.0 + steps / 100.0
     with tempfile.TemporaryFile('w+') as err:
         peers = [

@@ -37,7 +37,7 @@ def bench(tmp_path_factory) -> dict:
 
 def test_every_section_prints_a_table_and_records_the_machine(bench: dict) -> None:
     assert bench['meta']['rmw'] and bench['meta']['cpus'] >= 1
-    assert set(bench['sections']) == {'ring', 'lockstep', 'realtime', 'inprocess'}
+    assert set(bench['sections']) == {'ring', 'lockstep', 'realtime', 'inprocess', 'breakdown'}
     for name in bench['sections']:
         assert f'== {name}: ' in bench['stdout']
         assert bench['sections'][name]['config']['quick'] is True
@@ -94,3 +94,20 @@ def test_inprocess_reports_the_real_time_factor(bench: dict) -> None:
     assert finite_positive(row['real_time_factor'])
     assert row['samples'] == round(row['duration_s'] * row['rate_hz']) + 1
     assert row['catch_time_s'] is not None
+
+
+def test_breakdown_gives_each_node_its_share_of_a_step(bench: dict) -> None:
+    section = bench['sections']['breakdown']
+    rows = {row['loop']: row for row in section['rows']}
+    assert set(rows) == {'bare ring', 'lab sim + stand-ins', 'lab sim + lab observer',
+                         'lab sim + lab controller', 'full graph'}
+    for row in rows.values():
+        assert row['failed_runs'] == 0, row['runs']
+        assert finite_positive(row['steps_per_s'])
+        assert row['us_per_step'] == pytest.approx(1e6 / row['steps_per_s'])
+    assert {row.get('node') for row in rows.values()} == {
+        None, 'sim', 'observer', 'controller', 'all three'}
+    parts = [row['adds_us_per_step'] for row in rows.values()
+             if row.get('node') in ('sim', 'observer', 'controller')]
+    assert section['config']['predicted_us_per_step'] == pytest.approx(
+        rows['bare ring']['us_per_step'] + sum(parts))

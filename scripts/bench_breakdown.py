@@ -1,0 +1,166 @@
+"""Breakdown benchmark: what each of the lab's nodes adds to one lockstep step.
+
+The lockstep graph runs with its observer, its controller or both replaced by the bare
+ring's roles (``bench_ring.py`` with ``--clock``: they take the message, build the answer
+and publish it, on ``/clock`` time like the lab's nodes, and compute nothing), driven by the
+lab's sim. Next to them runs the bare ring with ``/clock`` (the ring's sim too). A node's
+cost per step is the step time with it minus the step time with its stand-in:
+
+    sim        = (lab sim, ring observer, ring controller) - bare ring
+    observer   = (lab sim, lab observer, ring controller)  - (lab sim, ring, ring)
+    controller = (lab sim, ring observer, lab controller)  - (lab sim, ring, ring)
+
+and the sum of the parts is compared with the full graph. In these runs the ring
+controller echoes the estimated q1 as the voltage, so the sim's ``max_command`` is raised
+(the arm spins; that costs the sim nothing). Steps per second are measured as in the
+lockstep section, from the sim's ``/diagnostics`` after a warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+from typing import Any
+
+from bench_graph import (
+    THESIS_RUN,
+    GraphProbe,
+    NodeSet,
+    load_note,
+    prepare_domain,
+    progress,
+    span_summary,
+)
+import bench_ring
+
+from pendubot_msgs_py.isolation import localhost_only_env
+from pendubot_msgs_py.launcher import GraphOptions
+from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+from pendubot_msgs_py.node_tools import EXECUTORS
+from pendubot_msgs_py.qos import LOOP_DEPTH
+
+HELP = "what each lab node adds to a lockstep step, against the ring's stand-ins"
+#: The ring configuration the stand-ins use: the graph's executor and QoS, on /clock time.
+STAND_IN = {'executor': EXECUTORS[0], 'reliability': 'reliable', 'depth': LOOP_DEPTH,
+            'clock': True}
+#: (label, observer, controller): which node is the lab's ('lab') or a stand-in ('ring').
+VARIANTS = (
+    ('lab sim + stand-ins', 'ring', 'ring'),
+    ('lab sim + lab observer', 'lab', 'ring'),
+    ('lab sim + lab controller', 'ring', 'lab'),
+    ('full graph', 'lab', 'lab'),
+)
+BARE_RING = 'bare ring'
+COLUMNS = [
+    ('loop', 'loop'), ('steps_per_s', 'steps/s (median)'), ('us_per_step', 'us/step'),
+    ('node', 'node'), ('adds_us_per_step', 'adds us/step'), ('failed_runs', 'failed runs'),
+]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--warmup', type=float, help='[s] after the first step (2, quick 1)')
+    parser.add_argument('--seconds', type=float, help='[s] measured per run (6, quick 2)')
+    parser.add_argument('--ring-steps', type=int, help='timed bare-ring steps (5000, quick 500)')
+
+
+def run_variant(observer: str, controller: str, warmup: float, seconds: float,
+                domain_id: int) -> dict[str, Any]:
+    """One lockstep run with the lab's sim and the given observer and controller."""
+    opts = GraphOptions(clock='lockstep', domain_id=domain_id, **THESIS_RUN, node_params={
+        SIM_NODE: {'max_command': 1e6, 'lockstep_start_timeout': 5.0}})
+    lab = tuple(node for node, kind in ((OBSERVER_NODE, observer), (CONTROLLER_NODE, controller))
+                if kind == 'lab')
+    roles = [role for role, kind in (('observer', observer), ('controller', controller))
+             if kind == 'ring']
+    env = localhost_only_env(domain_id)
+    # The stand-ins publish their answer at once (no held answer as the lab's nodes have),
+    # so the sim starts last, once they have been discovered.
+    stand_ins = [subprocess.Popen(bench_ring.role_command(STAND_IN) + ['--role', role], env=env,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                 for role in roles]
+    probe = GraphProbe(opts, NodeSet(EXECUTORS[0]), order=lab + (SIM_NODE,), start_delay=1.5)
+    try:
+        time.sleep(1.5)
+        with probe:
+            start, end, window = probe.measure(warmup, seconds)
+            return span_summary(probe.graph, start, end, window)
+    except RuntimeError as err:
+        return {'completed': False, 'error': str(err)}
+    finally:
+        for proc in stand_ins:
+            proc.terminate()
+        for proc in stand_ins:
+            try:
+                proc.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def row_of(loop: str, runs: list[dict]) -> dict[str, Any]:
+    rates = [run['steps_per_s'] for run in runs if run.get('completed')]
+    rate = statistics.median(rates) if rates else math.nan
+    return {'loop': loop, 'runs': runs, 'failed_runs': len(runs) - len(rates),
+            'steps_per_s': rate, 'us_per_step': 1e6 / rate if rates else math.nan}
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Every variant and the bare ring ``repeats`` times, interleaved; the differences."""
+    quick = args.quick
+    repeats = args.repeats or (1 if quick else 3)
+    warmup = args.warmup if args.warmup is not None else (1.0 if quick else 2.0)
+    seconds = args.seconds or (2.0 if quick else 6.0)
+    ring_steps = args.ring_steps or (500 if quick else 5000)
+    domain_id = prepare_domain()
+    runs: dict[str, list[dict]] = {label: [] for label in (BARE_RING, *(v[0] for v in VARIANTS))}
+    loads = []
+    for repeat in range(repeats):
+        loads.append(os.getloadavg()[0])
+        ring = bench_ring.run_ring(STAND_IN, ring_steps, ring_steps // 10,
+                                   localhost_only_env(domain_id))
+        runs[BARE_RING].append(ring)
+        state = f"{ring['steps_per_s']:.0f} steps/s" if ring.get('completed') else 'FAILED'
+        progress('breakdown', f'run {repeat + 1}/{repeats} {BARE_RING}: {state}')
+        for label, observer, controller in VARIANTS:
+            loads.append(os.getloadavg()[0])
+            result = run_variant(observer, controller, warmup, seconds, domain_id)
+            runs[label].append(result)
+            state = (f"{result['steps_per_s']:.0f} steps/s" if result.get('completed')
+                     else 'FAILED')
+            progress('breakdown', f'run {repeat + 1}/{repeats} {label}: {state}')
+    rows = {label: row_of(label, label_runs) for label, label_runs in runs.items()}
+    base = rows[VARIANTS[0][0]]['us_per_step']
+    parts = {
+        VARIANTS[0][0]: ('sim', base - rows[BARE_RING]['us_per_step']),
+        VARIANTS[1][0]: ('observer', rows[VARIANTS[1][0]]['us_per_step'] - base),
+        VARIANTS[2][0]: ('controller', rows[VARIANTS[2][0]]['us_per_step'] - base),
+    }
+    for label, (node, adds) in parts.items():
+        rows[label].update(node=node, adds_us_per_step=adds)
+    predicted = rows[BARE_RING]['us_per_step'] + sum(adds for _, adds in parts.values())
+    full = rows[VARIANTS[-1][0]]
+    full.update(node='all three', adds_us_per_step=full['us_per_step']
+                - rows[BARE_RING]['us_per_step'])
+    notes = [
+        f'{repeats} run(s) per row, interleaved; lockstep at 500 Hz, {seconds:g} s measured '
+        f'after {warmup:g} s; bare ring: {ring_steps} steps with /clock; stand-ins: the '
+        f"ring's roles on {STAND_IN['executor']}, LOOP_QOS, /clock time.",
+        f'sum of the parts: {predicted:.0f} us/step predicted, {full["us_per_step"]:.0f} '
+        'us/step measured for the full graph.',
+        load_note(loads),
+    ]
+    notes += [f"failed {row['loop']}: {failed.get('error', '')[-300:]}"
+              for row in rows.values() for failed in row['runs'] if not failed.get('completed')]
+    config = {'repeats': repeats, 'warmup_s': warmup, 'seconds': seconds,
+              'ring_steps': ring_steps, 'quick': quick, 'load_1min': loads,
+              'predicted_us_per_step': predicted}
+    return {'columns': COLUMNS, 'rows': list(rows.values()), 'config': config, 'notes': notes}
+
+
+if __name__ == '__main__':
+    sys.exit('run it as: scripts/bench.py breakdown')
