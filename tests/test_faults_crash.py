@@ -19,6 +19,7 @@ import pytest
 from test_faults_harness import (
     FaultRun,
     assert_no_crash_in,
+    assert_undriven_from,
     phases_after,
     realtime,
     wait_balanced,
@@ -38,10 +39,9 @@ def assert_safe(run: FaultRun, victim: str, killed_at: float) -> None:
         t, v = run.voltages[-1]
         assert v == 0.0 and t > killed_at, f'last command {v} V'
     if victim != SIM_NODE:
-        # The sim runs on and applies 0 V: the controller's 0 V or its own watchdog.
-        n = len(run.encoders)
-        run.wait_allowing_dead(lambda: len(run.encoders) > n + 200, 15, 'samples')
-        assert all(v == 0.0 for _, v in run.encoders[-200:]), 'the motor is still driven'
+        # The sim runs on and applies 0 V: the controller's 0 V (0.2 s without estimates)
+        # or its own watchdog (50 ms without commands), both long past.
+        assert_undriven_from(run, time.time_ns(), samples=200)
 
 
 def caught_again(phases: list[str]) -> bool:

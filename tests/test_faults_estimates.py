@@ -18,6 +18,7 @@ from graph_harness import upright_error
 from test_faults_harness import (
     FaultRun,
     assert_no_crash_in,
+    assert_undriven_from,
     first_balance_after,
     phases_after,
     realtime,
@@ -47,7 +48,7 @@ def test_controller_commands_0_v_on_stale_estimates_and_swings_up_afresh(
             n = len(run.voltages)
             run.spin_for(0.5)
             assert len(run.voltages) == n, 'the controller kept commanding without estimates'
-            assert all(v == 0.0 for _, v in run.encoders[-100:]), 'the motor is still driven'
+            assert_undriven_from(run, time.time_ns())  # the 0 V went out 0.5 s ago or more
             samples = run.diag(CONTROLLER_NODE)['samples']
         finally:
             run.kill(OBSERVER_NODE, signal.SIGCONT)

@@ -219,6 +219,19 @@ def assert_no_crash_in(log: str) -> None:
     assert not bad, 'a node reported an exception:\n' + '\n'.join(bad[:20])
 
 
+def assert_undriven_from(run: FaultRun, since_ns: int, samples: int = 100) -> None:
+    """Every sample stamped after since_ns shows 0 V applied (waits for ``samples`` of them).
+
+    since_ns: realtime sample time [ns], this machine's clock (``time.time_ns()``). Counted
+    by stamp, as the probe may take its encoders some way behind the loop on a busy machine.
+    """
+    run.wait_allowing_dead(
+        lambda: sum(s > since_ns for s, _ in run.encoders[-2 * samples:]) >= samples, 15,
+        f'{samples} samples after the motor should have stopped')
+    applied = [v for s, v in run.encoders if s > since_ns]
+    assert all(v == 0.0 for v in applied), 'the motor is still driven'
+
+
 def balanced_for(run: GraphRun, since_ns: int) -> float:
     """Seconds of uninterrupted balance up to the newest controller state, from since_ns."""
     newest = first = None
