@@ -72,8 +72,14 @@ def target():
         assert proc.stdout.readline().strip() == 'ready'
         yield TARGET
     finally:
+        # A plain rclpy.spin node with rclpy's own signal handling: on a busy machine it
+        # has been seen to outlast SIGTERM by more than 10 s; it is only the test's target.
         proc.terminate()
-        proc.wait(timeout=10)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 @pytest.fixture(scope='module')
