@@ -92,14 +92,7 @@ def run_variant(observer: str, controller: str, warmup: float, seconds: float,
     except RuntimeError as err:
         return {'completed': False, 'error': str(err)}
     finally:
-        for proc in stand_ins:
-            proc.terminate()
-        for proc in stand_ins:
-            try:
-                proc.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        bench_ring.stop_roles(stand_ins)
 
 
 def row_of(loop: str, runs: list[dict]) -> dict[str, Any]:

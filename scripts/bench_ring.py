@@ -282,6 +282,19 @@ def role_command(config: dict[str, Any]) -> list[str]:
     ] + (['--clock'] if config.get('clock') else [])
 
 
+def stop_roles(procs: list[subprocess.Popen]) -> None:
+    """Stop role processes: SIGTERM (SIGINT is ignored by children of background shells),
+    SIGKILL for any still running after 10 s."""
+    for proc in procs:
+        proc.send_signal(signal.SIGTERM)
+    for proc in procs:
+        try:
+            proc.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
 def run_ring(config: dict[str, Any], steps: int, warmup: int, env: dict[str, str]) -> dict:
     """Start observer, controller and sim for one run; return the sim's summary.
 
@@ -304,14 +317,7 @@ def run_ring(config: dict[str, Any], steps: int, warmup: int, env: dict[str, str
         except subprocess.TimeoutExpired:
             sim = None
         finally:
-            for peer in peers:  # SIGTERM: SIGINT is ignored by children of background shells
-                peer.send_signal(signal.SIGTERM)
-            for peer in peers:
-                try:
-                    peer.wait(timeout=10.0)
-                except subprocess.TimeoutExpired:
-                    peer.kill()
-                    peer.wait()
+            stop_roles(peers)
         err.seek(0)
         peer_err = err.read()
     try:
