@@ -150,3 +150,24 @@ class GraphRun:
 def upright_error(x: np.ndarray) -> float:
     """|q1 + q2 - pi/2| wrapped [rad]: how far link 2 is from upright."""
     return abs((x[0] + x[2] - math.pi / 2 + math.pi) % (2 * math.pi) - math.pi)
+
+
+def balanced_for(run: GraphRun, since_ns: int) -> float:
+    """Seconds of uninterrupted balance up to the newest controller state, from since_ns."""
+    newest = first = None
+    for c in reversed(run.controller):
+        if c['stamp_ns'] < since_ns or c['phase'] != 'balance':
+            break
+        newest = c['stamp_ns'] if newest is None else newest
+        first = c['stamp_ns']
+    return 0.0 if newest is None else (newest - first) * 1e-9
+
+
+def wait_balanced(run: GraphRun, since_ns: int, seconds: float, timeout: float) -> None:
+    """Wait for `seconds` of uninterrupted balance after since_ns.
+
+    On a loaded machine a real-time arm now and then falls (a node held up for longer than
+    command_timeout) and the supervisor catches it again; this waits for that too.
+    """
+    run.spin_until(lambda: balanced_for(run, since_ns) >= seconds, timeout,
+                   f'{seconds} s of balance')

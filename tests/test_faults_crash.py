@@ -13,7 +13,7 @@ from pathlib import Path
 import signal
 import time
 
-from graph_harness import upright_error
+from graph_harness import upright_error, wait_balanced
 import numpy as np
 import pytest
 from test_faults_harness import (
@@ -22,7 +22,6 @@ from test_faults_harness import (
     assert_undriven_from,
     phases_after,
     realtime,
-    wait_balanced,
 )
 from test_starter import alive, node_pids, read_until, start
 

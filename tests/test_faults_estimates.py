@@ -14,7 +14,7 @@ import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from graph_harness import upright_error
+from graph_harness import upright_error, wait_balanced
 from test_faults_harness import (
     FaultRun,
     assert_no_crash_in,
@@ -22,7 +22,6 @@ from test_faults_harness import (
     first_balance_after,
     phases_after,
     realtime,
-    wait_balanced,
 )
 
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE

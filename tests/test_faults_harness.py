@@ -232,27 +232,6 @@ def assert_undriven_from(run: FaultRun, since_ns: int, samples: int = 100) -> No
     assert all(v == 0.0 for v in applied), 'the motor is still driven'
 
 
-def balanced_for(run: GraphRun, since_ns: int) -> float:
-    """Seconds of uninterrupted balance up to the newest controller state, from since_ns."""
-    newest = first = None
-    for c in reversed(run.controller):
-        if c['stamp_ns'] < since_ns or c['phase'] != 'balance':
-            break
-        newest = c['stamp_ns'] if newest is None else newest
-        first = c['stamp_ns']
-    return 0.0 if newest is None else (newest - first) * 1e-9
-
-
-def wait_balanced(run: GraphRun, since_ns: int, seconds: float, timeout: float) -> None:
-    """Wait for `seconds` of uninterrupted balance after since_ns.
-
-    On a loaded machine a real-time arm now and then falls (a node held up for longer than
-    command_timeout) and the supervisor catches it again; this waits for that too.
-    """
-    run.spin_until(lambda: balanced_for(run, since_ns) >= seconds, timeout,
-                   f'{seconds} s of balance')
-
-
 def phases_after(run: GraphRun, t0_ns: int) -> list[str]:
     """The controller's phases (each run of equal phases once) from stamp t0_ns on."""
     out: list[str] = []

@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 import time
 
-from graph_harness import upright_error
+from graph_harness import balanced_for, upright_error, wait_balanced
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from test_faults_harness import (
@@ -19,10 +19,8 @@ from test_faults_harness import (
     assert_diagnostics_follow,
     assert_follows,
     assert_no_crash_in,
-    balanced_for,
     realtime,
     seconds_seen,
-    wait_balanced,
 )
 
 from pendubot_controller.closed_loop import LoopConfig, simulate

@@ -14,7 +14,7 @@ from pathlib import Path
 import signal
 import time
 
-from graph_harness import upright_error
+from graph_harness import upright_error, wait_balanced
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -26,7 +26,6 @@ from test_faults_harness import (
     phases_after,
     phases_start,
     realtime,
-    wait_balanced,
 )
 
 from pendubot_msgs_py.launcher import GraphOptions

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from graph_harness import GraphRun, upright_error
+from graph_harness import GraphRun, upright_error, wait_balanced
 import numpy as np
 import pytest
 
@@ -71,8 +71,5 @@ def test_realtime_graph_swings_up_and_balances_started_in_any_order() -> None:
     opts = GraphOptions(clock='realtime', mode='conditional', disturbance=-1.6, nice=-10)
     with GraphRun(opts, order=tuple(reversed(NODES)), start_delay=0.3) as run:
         run.spin_until(lambda: run.phase() == 'balance', timeout=60, what='the catch')
-        caught_at = run.sim_time()
-        run.spin_until(lambda: run.sim_time() > caught_at + 3.0, timeout=30,
-                       what='3 s of balance')
-        assert run.phase() == 'balance'
+        wait_balanced(run, 0, 3.0, 90)
         assert upright_error(run.states[-1][1]) < 0.2
