@@ -132,7 +132,7 @@ class PendubotController(Node):
             stamp_ns, x = parse_joint_states(msg)
             check_within(x[0::2], MAX_ANGLE, 'joint_states position')
             check_within(x[1::2], MAX_RATE, 'joint_states velocity')
-            check_not_ahead(self, stamp_ns, JOINT_STATES_TOPIC)
+            received_ns = check_not_ahead(self, stamp_ns, JOINT_STATES_TOPIC)
             if self.stamps.check(stamp_ns, JOINT_STATES_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('estimate clock restarted: recovering from hanging')
                 self.supervisor.notify_estimates_lost()
@@ -141,7 +141,7 @@ class PendubotController(Node):
             self.rejects.reject(JOINT_STATES_TOPIC, str(err))
             return
         self.voltage_pub.publish(make_voltage(cmd.voltage))  # first: the loop waits for it
-        self._last_receive_ns = self.get_clock().now().nanoseconds
+        self._last_receive_ns = received_ns
         self.stale = False
         self.samples += 1
         self.last_command = cmd

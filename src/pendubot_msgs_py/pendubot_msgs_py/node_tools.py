@@ -42,12 +42,17 @@ MAX_VOLTAGE = 1e3
 MAX_STAMP_LEAD_NS = 1_000_000_000
 
 
-def check_not_ahead(node: Node, stamp_ns: int, what: str) -> None:
-    """Raise MessageError if stamp_ns is more than MAX_STAMP_LEAD_NS ahead of node's clock."""
-    lead = stamp_ns - node.get_clock().now().nanoseconds
+def check_not_ahead(node: Node, stamp_ns: int, what: str) -> int:
+    """Raise MessageError if stamp_ns is more than MAX_STAMP_LEAD_NS ahead of node's clock.
+
+    Returns the node's clock reading [ns] it compared with (the message's arrival time).
+    """
+    now_ns = node.get_clock().now().nanoseconds
+    lead = stamp_ns - now_ns
     if lead > MAX_STAMP_LEAD_NS:
         raise MessageError(f'{what} stamp {stamp_ns} ns is {lead * 1e-9:.3f} s ahead of this '
                            "node's clock")
+    return now_ns
 
 
 def within(values: Iterable[float], bound: float) -> bool:
