@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.conversions import parse_true_state
 from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
-from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, TRUE_STATE_TOPIC
+from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, SIM_NODE, TRUE_STATE_TOPIC
 from pendubot_msgs_py.node_tools import SignalStop
 
 MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
                         disturbance=args.disturbance, rate=args.rate,
                         namespace=args.namespace, domain_id=args.domain_id,
                         ros_args=ros_args, nice=args.nice,
-                        node_params={'pendubot_sim': {'wait_for_true_state_subscribers': 1}}
+                        node_params={SIM_NODE: {'wait_for_true_state_subscribers': 1}}
                         if lockstep else {})
     graph = GraphProcesses(opts)
     stopping = SignalStop()
