@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.conversions import parse_true_state
 from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
-from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, TRUE_STATE_TOPIC
+from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, SIM_NODE, TRUE_STATE_TOPIC
 from pendubot_msgs_py.qos import RECORD_QOS
 
 
@@ -38,38 +38,57 @@ class GraphRun:
     recorded messages per step) and loses samples.
     """
 
+    #: Name of the probe node.
+    PROBE_NAME = 'graph_test_probe'
+
     def __init__(self, opts: GraphOptions, order: tuple[str, ...] = NODES,
-                 start_delay: float = 0.0) -> None:
+                 start_delay: float = 0.0, record_controller: bool = True,
+                 autostart: bool = True) -> None:
+        """record_controller: record ``controller_state`` (else true_state is joined at
+        once); autostart=False: start the graph later, with `start`."""
         if opts.clock == 'lockstep':
-            sim = opts.node_params.setdefault('pendubot_sim', {})
+            sim = opts.node_params.setdefault(SIM_NODE, {})
             sim.setdefault('wait_for_true_state_subscribers', 1)
         self.graph = GraphProcesses(opts, order)
         self.start_delay = start_delay
+        self.record_controller = record_controller
+        self.autostart = autostart
         self.states: list[tuple[int, np.ndarray]] = []
         self.controller: list[dict] = []
 
     def __enter__(self) -> GraphRun:
         self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = Node('graph_test_probe', context=self.context,
+        rclpy.init(context=self.context, domain_id=self.graph.opts.domain_id)
+        self.node = Node(self.PROBE_NAME, context=self.context,
                          namespace=self.graph.opts.namespace or None)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
-        controller = self.node.create_subscription(
-            DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_controller, RECORD_QOS)
-        lockstep = self.graph.opts.clock == 'lockstep'
-        if not lockstep:
+        self._controller_sub = None
+        if self.record_controller:
+            self._controller_sub = self.node.create_subscription(
+                DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_controller, RECORD_QOS)
+        self._subscribe_more()
+        self._staged = self.graph.opts.clock == 'lockstep' and self.record_controller
+        if not self._staged:
             self._subscribe_true_state()
-        self.graph.start(self.start_delay)
-        if lockstep:
+        if self.autostart:
             try:
-                self.spin_until(lambda: controller.get_publisher_count() > 0, 60,
-                                'the controller_state publisher')
+                self.start()
             except BaseException:
                 self.__exit__()
                 raise
-            self._subscribe_true_state()
         return self
+
+    def _subscribe_more(self) -> None:
+        """Hook: further subscriptions of the probe, made before the graph starts."""
+
+    def start(self) -> None:
+        """Start the graph (done by __enter__ unless autostart=False)."""
+        self.graph.start(self.start_delay)
+        if self._staged:
+            self.spin_until(lambda: self._controller_sub.get_publisher_count() > 0, 60,
+                            'the controller_state publisher')
+            self._subscribe_true_state()
 
     def _subscribe_true_state(self) -> None:
         self.node.create_subscription(JointState, TRUE_STATE_TOPIC, self._on_true_state,

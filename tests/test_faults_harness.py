@@ -17,9 +17,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from graph_harness import GraphRun
 import numpy as np
-import rclpy
-from rclpy.context import Context
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
@@ -28,7 +25,6 @@ from std_msgs.msg import Float64
 from pendubot_controller.closed_loop import Trajectory
 from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_msgs_py.names import (
-    CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
     ENCODERS_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
@@ -77,17 +73,17 @@ class FaultRun(GraphRun):
     waits for). autostart=False: start the graph later, with `start`.
     """
 
+    PROBE_NAME = 'fault_test_probe'
+
     def __init__(self, opts: GraphOptions, log_path: Path, order: tuple[str, ...] = NODES,
                  start_delay: float = 0.0, record_loop: bool = False,
                  record_controller: bool = True,
                  setup: Callable[[Node], None] | None = None, autostart: bool = True) -> None:
-        super().__init__(opts, order, start_delay)
+        super().__init__(opts, order, start_delay, record_controller, autostart)
         self.log_path = log_path
         self._log = open(log_path, 'w')  # noqa: SIM115 (closed in __exit__)
         self.graph = GraphProcesses(self.graph.opts, order, stdout=self._log)
         self.record_loop = record_loop
-        self.record_controller = record_controller
-        self.autostart = autostart
         self.setup = setup
         self.diagnostics: dict[str, DiagnosticStatus] = {}
         self.encoders: list[tuple[int, float]] = []
@@ -96,44 +92,14 @@ class FaultRun(GraphRun):
         self._sim_name = '/' + '/'.join(p for p in (ns, SIM_NODE) if p)
         self.voltages: list[tuple[float, float]] = []
 
-    def __enter__(self) -> FaultRun:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=self.graph.opts.domain_id)
-        self.node = Node('fault_test_probe', context=self.context,
-                         namespace=self.graph.opts.namespace or None)
-        self.executor = EventsExecutor(context=self.context)
-        self.executor.add_node(self.node)
+    def _subscribe_more(self) -> None:
         sub = self.node.create_subscription
-        self._controller_sub = None
-        if self.record_controller:
-            self._controller_sub = sub(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
-                                       self._on_controller, RECORD_QOS)
         sub(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, DIAGNOSTICS_QOS)
         if self.record_loop:
             sub(JointState, ENCODERS_TOPIC, self._on_encoders, RECORD_QOS)
             sub(Float64, MOTOR_VOLTAGE_TOPIC, self._on_voltage, RECORD_QOS)
         if self.setup is not None:
             self.setup(self.node)
-        # As GraphRun: in lockstep, true_state (which the sim waits for) only once
-        # controller_state is matched, so that both are complete from step 0.
-        self._staged = self.graph.opts.clock == 'lockstep' and self.record_controller
-        if not self._staged:
-            self._subscribe_true_state()
-        if self.autostart:
-            try:
-                self.start()
-            except BaseException:
-                self.__exit__()
-                raise
-        return self
-
-    def start(self) -> None:
-        """Start the graph (done by __enter__ unless autostart=False)."""
-        self.graph.start(self.start_delay)
-        if self._staged:
-            self.spin_until(lambda: self._controller_sub.get_publisher_count() > 0, 60,
-                            'the controller_state publisher')
-            self._subscribe_true_state()
 
     def spin_a_little(self, seconds: float = 0.01) -> None:
         """Spin the probe for up to `seconds`, taking whatever has come."""
