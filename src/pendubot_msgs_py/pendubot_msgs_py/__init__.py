@@ -7,6 +7,8 @@ The one place for the interface of spec section 8:
 * ``stamps``: exact ``builtin_interfaces/Time`` <-> integer nanoseconds.
 * ``conversions``: ``make_*``/``parse_*`` for ``encoders``, ``joint_states``, ``true_state``,
   ``motor_voltage``; ``controller_state``: the controller's per-step record.
+* ``wire``: ``encode_*``/``decode_*``, the same messages as serialized bytes (raw
+  subscriptions, no message objects): the loop nodes' message path.
 * ``validation``: ``MessageError`` and the checks the parsers use.
 * ``isolation``: localhost-only environments and per-run ROS domain ids.
 * ``param_client``: synchronous client of any node's parameter services.

@@ -18,11 +18,8 @@ array lengths, non-finite numbers, negative or malformed stamp. Fields a message
 by ``JointState`` convention but the interface does not use (``encoders`` velocity,
 ``joint_states`` effort) are ignored when empty or of length 2.
 
-Cost (rclpy 7.1.6, this project's 2-core machine): building a JointState takes about 4 us
-(a Float64 0.5 us), parsing one 1.5-3 us. Filling an existing JointState in place would
-save about 3.5 us per message, 1-2 % of one lockstep round trip through three processes
-(about 390 us with the SingleThreadedExecutor, 170 us with the EventsExecutor, see
-``scripts/bench.py ring``), so messages are simply built fresh.
+The lab's loop nodes do not build message objects at all: they take and send serialized
+bytes with ``wire``, whose ``decode_*`` accept exactly what the ``parse_*`` here accept.
 """
 
 from array import array

@@ -1,0 +1,151 @@
+"""The loop messages as serialized bytes: the lab nodes' message path (spec section 8).
+
+The nodes of the loop take their input with raw subscriptions and publish serialized bytes,
+so no Python message object is built or converted on the way: on this machine that is about
+a third of a lockstep step through three processes (see the README's performance section).
+On the wire nothing changes: the bytes are the CDR serialization of the same message types
+(``sensor_msgs/JointState``, ``std_msgs/Float64``, ``rosgraph_msgs/Clock``), read by any
+ROS 2 node.
+
+CDR (little endian, the encapsulation every ROS 2 middleware here writes) puts each value
+at a multiple of its size counted from the end of the 4-byte encapsulation header. For the
+layout the lab's nodes send (empty ``frame_id``, joint names ``JOINT_NAMES``, the arrays of
+``conversions``) that fixes every offset, so one ``struct`` format reads or writes a whole
+message. ``decode_*`` read such bytes directly and check what the ``conversions.parse_*``
+functions check; anything else (another layout a JointState may take, a big-endian
+sender, a value the checks refuse, bytes that are no message at all) goes through rclpy's
+deserializer and the ``parse_*`` function, which accepts or refuses it with its reason. Both
+ways give the same result for every input (tested).
+
+Shapes and units are those of ``conversions``: ``encoders`` ``(stamp_ns, (q1, q2), V)``,
+``joint_states`` and ``true_state`` ``(stamp_ns, (q1, q1dot, q2, q2dot))`` in ns, rad, rad/s,
+V; plain floats, not arrays.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from .conversions import parse_encoders, parse_joint_states, parse_voltage
+from .names import JOINT_NAMES
+from .stamps import MAX_STAMP_NS, NS_PER_S
+from .validation import MessageError
+
+__all__ = [
+    'encode_encoders', 'decode_encoders', 'encode_joint_states', 'decode_joint_states',
+    'encode_voltage', 'decode_voltage', 'encode_clock',
+]
+
+#: Encapsulation header: CDR, little endian, no options.
+CDR_LE = b'\x00\x01\x00\x00'
+_NAMES = tuple(name.encode() + b'\x00' for name in JOINT_NAMES)
+# header.stamp (sec, nanosec); frame_id (length 1: the terminating NUL, padded to 4 bytes);
+# name: count, then each string's length and bytes (with NUL), padded to 4 bytes.
+_HEAD = (f'<4s iI I x3x I I{len(_NAMES[0])}s{-len(_NAMES[0]) % 4}x '
+         f'I{len(_NAMES[1])}s{-len(_NAMES[1]) % 4}x ')
+_HEAD_VALUES = (1, 2, len(_NAMES[0]), _NAMES[0], len(_NAMES[1]), _NAMES[1])
+# The array layouts below assume the names end 8-aligned (offsets count after the header).
+assert (struct.calcsize(_HEAD) - len(CDR_LE)) % 8 == 0
+# Each double array: count (4 bytes), padding to the next multiple of 8 when not empty.
+#: ``encoders``: position [q1, q2], velocity [], effort [V, 0].
+_ENCODERS = struct.Struct(_HEAD + 'I4x 2d I I 2d')
+#: ``joint_states``, ``true_state``: position [q1, q2], velocity [q1dot, q2dot], effort [].
+_JOINT_STATES = struct.Struct(_HEAD + 'I4x 2d I4x 2d I')
+_FLOAT64 = struct.Struct('<4s d')
+_CLOCK = struct.Struct('<4s iI')
+
+
+def _split_stamp(stamp_ns: int) -> tuple[int, int]:
+    if not 0 <= stamp_ns <= MAX_STAMP_NS:
+        raise MessageError(f'stamp {stamp_ns} ns is outside 0..{MAX_STAMP_NS} ns')
+    return divmod(stamp_ns, NS_PER_S)
+
+
+def _deserialize(data: bytes, msg_type: type, what: str) -> object:
+    try:
+        return deserialize_message(data, msg_type)
+    except RuntimeError as err:  # rclpy's RMWError: not a serialized message of this type
+        raise MessageError(f'{what}: {len(data)} bytes that are no {msg_type.__name__} '
+                           f'message ({err})') from None
+
+
+def encode_encoders(stamp_ns: int, positions: tuple[float, float],
+                    applied_voltage: float) -> bytes:
+    """Serialized ``encoders`` message: as ``conversions.make_encoders``.
+
+    ``stamp_ns``: sample time [ns, integer >= 0]; ``positions``: quantised ``(q1, q2)`` [rad];
+    ``applied_voltage``: voltage applied over the interval that ended at this sample [V].
+    """
+    sec, nanosec = _split_stamp(stamp_ns)
+    q1, q2 = positions
+    return _ENCODERS.pack(CDR_LE, sec, nanosec, *_HEAD_VALUES, 2, q1, q2, 0, 2,
+                          applied_voltage, 0.0)
+
+
+def decode_encoders(data: bytes) -> tuple[int, tuple[float, float], float]:
+    """``(stamp_ns, (q1, q2), applied_voltage)`` of serialized ``encoders`` bytes.
+
+    Raises ``MessageError`` with the reason for bytes the interface refuses.
+    """
+    if len(data) >= _ENCODERS.size:
+        (head, sec, nanosec, *names, n_pos, q1, q2, n_vel, n_eff, volts, _) = \
+            _ENCODERS.unpack_from(data)
+        if (head == CDR_LE and tuple(names) == _HEAD_VALUES and n_pos == 2 and n_vel == 0
+                and n_eff == 2 and sec >= 0 and nanosec < NS_PER_S and math.isfinite(q1)
+                and math.isfinite(q2) and math.isfinite(volts)):
+            return sec * NS_PER_S + nanosec, (q1, q2), volts
+    stamp_ns, q, volts = parse_encoders(_deserialize(data, JointState, 'encoders'))
+    return stamp_ns, (float(q[0]), float(q[1])), volts
+
+
+def encode_joint_states(stamp_ns: int, x: tuple[float, float, float, float]) -> bytes:
+    """Serialized ``joint_states`` (or ``true_state``) message: as ``make_joint_states``.
+
+    ``x``: ``(q1, q1dot, q2, q2dot)`` [rad, rad/s] (any sequence of 4 floats).
+    """
+    sec, nanosec = _split_stamp(stamp_ns)
+    q1, q1dot, q2, q2dot = x
+    return _JOINT_STATES.pack(CDR_LE, sec, nanosec, *_HEAD_VALUES, 2, q1, q2, 2, q1dot, q2dot,
+                              0)
+
+
+def decode_joint_states(data: bytes, what: str = 'joint_states'
+                        ) -> tuple[int, tuple[float, float, float, float]]:
+    """``(stamp_ns, (q1, q1dot, q2, q2dot))`` of serialized ``joint_states`` bytes.
+
+    ``what`` names the topic in error messages. Raises ``MessageError`` with the reason.
+    """
+    if len(data) >= _JOINT_STATES.size:
+        (head, sec, nanosec, *names, n_pos, q1, q2, n_vel, w1, w2, n_eff) = \
+            _JOINT_STATES.unpack_from(data)
+        if (head == CDR_LE and tuple(names) == _HEAD_VALUES and n_pos == 2 and n_vel == 2
+                and n_eff == 0 and sec >= 0 and nanosec < NS_PER_S and math.isfinite(q1)
+                and math.isfinite(q2) and math.isfinite(w1) and math.isfinite(w2)):
+            return sec * NS_PER_S + nanosec, (q1, w1, q2, w2)
+    stamp_ns, x = parse_joint_states(_deserialize(data, JointState, what), what)
+    return stamp_ns, (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
+
+
+def encode_voltage(voltage: float) -> bytes:
+    """Serialized ``motor_voltage`` message carrying ``voltage`` [V]."""
+    return _FLOAT64.pack(CDR_LE, voltage)
+
+
+def decode_voltage(data: bytes) -> float:
+    """The command [V] of serialized ``motor_voltage`` bytes; ``MessageError`` if refused."""
+    if len(data) >= _FLOAT64.size:
+        head, voltage = _FLOAT64.unpack_from(data)
+        if head == CDR_LE and math.isfinite(voltage):
+            return voltage
+    return parse_voltage(_deserialize(data, Float64, 'motor_voltage'))
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """Serialized ``/clock`` message for the time ``stamp_ns`` [ns, integer >= 0]."""
+    sec, nanosec = _split_stamp(stamp_ns)
+    return _CLOCK.pack(CDR_LE, sec, nanosec)
