@@ -1,7 +1,8 @@
 """Fuzzing the nodes' message handlers in-process: nothing escapes, bad input changes nothing.
 
 Each node is constructed in this process on an rclpy Context of its own (nothing spins);
-the hypothesis-generated messages go straight to its ``_on_*`` handler. For every message
+the hypothesis-generated messages go straight to its ``_on_*`` handler, serialized as a raw
+subscription delivers them. For every message
 an oracle written from the interface (spec section 8) says whether it must be accepted;
 a refused one must be counted (``RejectCounter``) and leave the node's state exactly as it
 was, an accepted one must move the node on.
@@ -20,17 +21,18 @@ from inprocess_nodes import fresh, rclpy_context
 import numpy as np
 import pytest
 from rclpy.context import Context
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from pendubot_controller.controller_node import PendubotController
-from pendubot_msgs_py.conversions import make_encoders
 from pendubot_msgs_py.names import (
     ENCODERS_TOPIC,
     JOINT_NAMES,
     JOINT_STATES_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
 )
+from pendubot_msgs_py.wire import encode_encoders
 from pendubot_observer.observer_node import PendubotObserver
 from pendubot_sim.sim_node import PendubotSim
 
@@ -162,7 +164,7 @@ def feed_joint_states(node, handler, topic: str, messages: list, encoders: bool,
                     and stamp <= time.time_ns() + 10**9)  # not from the future
         before, samples = state(node), node.samples
         dropped = node.rejects.counts[topic]
-        handler(msg)
+        handler(serialize_message(msg))
         dropped_now = node.rejects.counts[topic] - dropped
         if in_order:
             assert dropped_now == 0, f'a valid message was dropped: {msg}'
@@ -210,7 +212,7 @@ def test_sim_drops_bad_commands_and_keeps_its_state(context: Context, clock_mode
         for value in commands:
             before = sim_state(sim)
             dropped = sim.rejects.counts[MOTOR_VOLTAGE_TOPIC]
-            sim._on_voltage(Float64(data=value))
+            sim._on_voltage(serialize_message(Float64(data=value)))
             dropped_now = sim.rejects.counts[MOTOR_VOLTAGE_TOPIC] - dropped
             if math.isfinite(value) and abs(value) <= limit:
                 assert dropped_now == 0
@@ -231,13 +233,36 @@ def test_a_jump_in_the_readings_restarts_the_observer_instead_of_running_away(
     then refused: the observer was dead for good. Now readings beyond 1e6 rad are dropped,
     and an estimate that still runs away restarts the observer at the measurement."""
     with fresh(PendubotObserver, context, 'fuzz_handlers') as node:
-        node._on_encoders(make_encoders(DT_NS, (0.0, 0.0), 0.0))
-        node._on_encoders(make_encoders(2 * DT_NS, (1e153, 0.0), 0.0))
+        node._on_encoders(encode_encoders(DT_NS, (0.0, 0.0), 0.0))
+        node._on_encoders(encode_encoders(2 * DT_NS, (1e153, 0.0), 0.0))
         assert node.rejects.counts[ENCODERS_TOPIC] == 1
-        node._on_encoders(make_encoders(3 * DT_NS, (5e5, 0.0), 0.0))  # plausible, a jump
+        node._on_encoders(encode_encoders(3 * DT_NS, (5e5, 0.0), 0.0))  # plausible, a jump
         assert node.restarts == 1
         assert node.observer.estimate == (5e5, 0.0, 0.0, 0.0)
         for k in range(4, 10):
-            node._on_encoders(make_encoders(k * DT_NS, (0.01 * k, 0.0), 0.5))
+            node._on_encoders(encode_encoders(k * DT_NS, (0.01 * k, 0.0), 0.5))
         assert node.samples == 8 and node.restarts == 2
         assert max(map(abs, node.observer.estimate)) < 10.0
+
+
+@FUZZ
+@given(st.lists(st.binary(max_size=120), min_size=1, max_size=10))
+def test_bytes_that_are_no_message_are_dropped_and_change_nothing(context: Context,
+                                                                  blobs: list[bytes]) -> None:
+    """What a raw subscription may deliver from a sender of another type or layout."""
+    with fresh(PendubotObserver, context, 'fuzz_handlers') as obs, \
+            fresh(PendubotController, context, 'fuzz_handlers') as ctl, \
+            fresh(PendubotSim, context, 'fuzz_handlers', clock_mode='lockstep') as sim:
+        sim.started = True
+        obs._on_encoders(encode_encoders(5 * NS, (-math.pi / 2, 0.0), 0.0))
+        for blob in blobs:
+            for node, handler, topic, state in (
+                    (obs, obs._on_encoders, ENCODERS_TOPIC, observer_state),
+                    (ctl, ctl._on_estimate, JOINT_STATES_TOPIC, controller_state),
+                    (sim, sim._on_voltage, MOTOR_VOLTAGE_TOPIC, sim_state)):
+                before, dropped = state(node), node.rejects.counts[topic]
+                handler(blob)
+                if node.rejects.counts[topic] == dropped:  # taken: it was a valid message
+                    assert state(node) != before
+                else:
+                    assert state(node) == before, f'refused bytes changed {topic}: {blob!r}'

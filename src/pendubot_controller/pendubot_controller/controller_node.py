@@ -1,7 +1,8 @@
 """pendubot_controller: the swing-up/balance supervisor as a ROS 2 node.
 
 Answers every valid ``joint_states`` message with one ``motor_voltage`` command (the law's
-output plus the disturbance) and, while anyone subscribes, one ``controller_state``
+output plus the disturbance; both taken and sent as serialized bytes, see
+pendubot_msgs_py.wire) and, while anyone subscribes, one ``controller_state``
 message (phase, mode, u_law, sigma/zeta; see pendubot_msgs_py.controller_state; building
 it is the costliest part of an answer, so it is skipped with no reader). The supervisor's
 settings are ROS parameters of the same names, changeable while it runs; a refused value
@@ -28,7 +29,6 @@ from pendubot_controller.gains import GAIN_SOURCES, gains_for
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import Supervisor, SupervisorSettings
 from pendubot_msgs_py.controller_state import make_controller_state
-from pendubot_msgs_py.conversions import make_voltage, parse_joint_states
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
     CONTROLLER_STATE_TOPIC,
@@ -49,6 +49,7 @@ from pendubot_msgs_py.node_tools import (
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MessageError
+from pendubot_msgs_py.wire import decode_joint_states, encode_voltage
 from pendubot_sim.model import NOMINAL
 
 _D = SupervisorSettings()
@@ -112,7 +113,8 @@ class PendubotController(Node):
         self.voltage_pub = loop_answer_publisher(self, Float64, MOTOR_VOLTAGE_TOPIC)
         self.state_pub = self.create_publisher(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
                                                RECORD_QOS)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_estimate, LOOP_QOS)
+        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_estimate, LOOP_QOS,
+                                 raw=True)
         self.last_command = None
         self.samples = 0
         self.stale = False
@@ -127,9 +129,10 @@ class PendubotController(Node):
             self.supervisor.configure(**settings)
             self.get_logger().info(f'settings changed: {settings}')
 
-    def _on_estimate(self, msg: JointState) -> None:
+    def _on_estimate(self, data: bytes) -> None:
+        """data: a serialized ``joint_states`` message."""
         try:
-            stamp_ns, x = parse_joint_states(msg)
+            stamp_ns, x = decode_joint_states(data)
             check_within(x[0::2], MAX_ANGLE, 'joint_states position')
             check_within(x[1::2], MAX_RATE, 'joint_states velocity')
             received_ns = check_not_ahead(self, stamp_ns, JOINT_STATES_TOPIC)
@@ -140,7 +143,7 @@ class PendubotController(Node):
         except (MessageError, ValueError) as err:
             self.rejects.reject(JOINT_STATES_TOPIC, str(err))
             return
-        self.voltage_pub.publish(make_voltage(cmd.voltage))  # first: the loop waits for it
+        self.voltage_pub.publish(encode_voltage(cmd.voltage))  # first: the loop waits for it
         self._last_receive_ns = received_ns
         self.stale = False
         self.samples += 1
@@ -164,7 +167,7 @@ class PendubotController(Node):
         if age > timeout:
             self.stale = True
             self.supervisor.notify_estimates_lost()
-            self.voltage_pub.publish(make_voltage(0.0))
+            self.voltage_pub.publish(encode_voltage(0.0))
             self.get_logger().warning(
                 f'no joint_states for {age:.3f} s: commanding 0 V; will settle and swing '
                 'up again when estimates return')

@@ -1,12 +1,13 @@
 """pendubot_observer: the high-gain observer as a ROS 2 node.
 
 Answers every valid ``encoders`` message with one ``joint_states`` message carrying the
-estimated angles and velocities, stamped with the encoder sample's stamp. The applied
-voltage (``effort[0]``) drives the observer's model term. Invalid messages (wrong names or
-lengths, non-finite or absurd values, a stamp going backwards or far ahead of the node's
-clock) are dropped, counted and reported on ``/diagnostics``; the estimate is never touched
-by them. An estimate that runs away (beyond the plausibility bounds of node_tools) restarts
-the observer at the measurement.
+estimated angles and velocities, stamped with the encoder sample's stamp (both taken and
+sent as serialized bytes, see pendubot_msgs_py.wire). The applied voltage (``effort[0]``)
+drives the observer's model term. Invalid messages (wrong names or lengths, non-finite or
+absurd values, a stamp going backwards or far ahead of the node's clock) are dropped,
+counted and reported on ``/diagnostics``; the estimate is never touched by them. An
+estimate that runs away (beyond the plausibility bounds of node_tools) restarts the
+observer at the measurement.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from typing import Any
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from pendubot_msgs_py.conversions import make_joint_states, parse_encoders
 from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, OBSERVER_NODE
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import (
@@ -35,6 +35,7 @@ from pendubot_msgs_py.node_tools import (
 from pendubot_msgs_py.qos import LOOP_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MessageError
+from pendubot_msgs_py.wire import decode_encoders, encode_joint_states
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
 from pendubot_sim.model import NOMINAL
 
@@ -59,7 +60,8 @@ class PendubotObserver(Node):
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
         self.estimates_pub = loop_answer_publisher(self, JointState, JOINT_STATES_TOPIC)
-        self.create_subscription(JointState, ENCODERS_TOPIC, self._on_encoders, LOOP_QOS)
+        self.create_subscription(JointState, ENCODERS_TOPIC, self._on_encoders, LOOP_QOS,
+                                 raw=True)
         self.samples = 0
         self.restarts = 0
         self.create_timer(1.0, self._publish_diagnostics)
@@ -70,16 +72,17 @@ class PendubotObserver(Node):
         if 'max_gap' in changes:
             self.observer.max_gap = self.params['max_gap']
 
-    def _on_encoders(self, msg: JointState) -> None:
+    def _on_encoders(self, data: bytes) -> None:
+        """data: a serialized ``encoders`` message."""
         try:
-            stamp_ns, y, voltage = parse_encoders(msg)
+            stamp_ns, y, voltage = decode_encoders(data)
             check_within(y, MAX_ANGLE, 'encoders position')
             check_within((voltage,), MAX_VOLTAGE, 'encoders effort[0] (applied voltage)')
             check_not_ahead(self, stamp_ns, ENCODERS_TOPIC)
             if self.stamps.check(stamp_ns, ENCODERS_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('encoder clock restarted: restarting the observer')
                 self.observer.estimate = None
-            x = self.observer.update(stamp_ns * 1e-9, (y[0], y[1]), voltage)
+            x = self.observer.update(stamp_ns * 1e-9, y, voltage)
         except (MessageError, ValueError) as err:
             self.rejects.reject(ENCODERS_TOPIC, str(err))
             return
@@ -90,9 +93,9 @@ class PendubotObserver(Node):
             self.get_logger().warning(
                 f'estimate ran away ({self.restarts} times so far): restarting the observer '
                 'at the measurement', throttle_duration_sec=2.0)
-            x = self.observer.reset(stamp_ns * 1e-9, (y[0], y[1]))
+            x = self.observer.reset(stamp_ns * 1e-9, y)
         self.samples += 1
-        self.estimates_pub.publish(make_joint_states(stamp_ns, x))
+        self.estimates_pub.publish(encode_joint_states(stamp_ns, x))
 
     def _publish_diagnostics(self) -> None:
         est = self.observer.estimate

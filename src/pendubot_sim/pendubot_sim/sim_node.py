@@ -2,7 +2,8 @@
 
 Publishes ``encoders`` (quantised angles, the voltage applied over the interval that ended
 at the sample, stamp = sample time), ``true_state`` (built only while someone subscribes)
-and, in lockstep, ``/clock``; subscribes ``motor_voltage``. Its ``/diagnostics`` report the
+and, in lockstep, ``/clock``; subscribes ``motor_voltage`` (the loop's messages are taken and
+sent as serialized bytes, see pendubot_msgs_py.wire). Its ``/diagnostics`` report the
 loop latency, ``encoders`` publish to the arrival of the answering command, median and 99th
 percentile over the last second.
 
@@ -28,7 +29,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from pendubot_msgs_py.conversions import make_encoders, make_true_state, parse_voltage
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     ENCODERS_TOPIC,
@@ -39,8 +39,13 @@ from pendubot_msgs_py.names import (
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import Diagnostics, RejectCounter, spin_node
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
-from pendubot_msgs_py.stamps import ns_to_stamp
 from pendubot_msgs_py.validation import MessageError
+from pendubot_msgs_py.wire import (
+    decode_voltage,
+    encode_clock,
+    encode_encoders,
+    encode_joint_states,
+)
 from pendubot_sim.encoders import Encoders
 from pendubot_sim.model import HANGING, NOMINAL
 from pendubot_sim.plant import Plant
@@ -96,7 +101,7 @@ class PendubotSim(Node):
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if self.lockstep \
             else None
         self.voltage_sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC,
-                                                    self._on_voltage, LOOP_QOS)
+                                                    self._on_voltage, LOOP_QOS, raw=True)
         self.k = 0
         self.t_ns = 0
         self.applied = 0.0       # voltage applied over the interval ending at sample k
@@ -143,14 +148,14 @@ class PendubotSim(Node):
     def _publish_sample(self) -> None:
         """Publish sample k: ``encoders`` first (the loop waits for it), then ``/clock``."""
         x = self.plant.x
-        msg = make_encoders(self.t_ns, self.encoders.read(x[0], x[2]), self.applied)
+        msg = encode_encoders(self.t_ns, self.encoders.read(x[0], x[2]), self.applied)
         if self._unanswered_since_ns is None:
             self._unanswered_since_ns = time.monotonic_ns()
         self.encoders_pub.publish(msg)
         if self.clock_pub is not None:
-            self.clock_pub.publish(Clock(clock=ns_to_stamp(self.t_ns)))
+            self.clock_pub.publish(encode_clock(self.t_ns))
         if self.true_state_pub.get_subscription_count() > 0:  # nobody listening: not built
-            self.true_state_pub.publish(make_true_state(self.t_ns, x))
+            self.true_state_pub.publish(encode_joint_states(self.t_ns, x))
 
     def _advance(self, command: float) -> None:
         dt_ns = self._dt_ns()
@@ -229,10 +234,11 @@ class PendubotSim(Node):
         self._advance(command)
         self._sent_time = self.get_clock().now().nanoseconds
 
-    def _on_voltage(self, msg: Float64) -> None:
+    def _on_voltage(self, data: bytes) -> None:
+        """data: a serialized ``motor_voltage`` message."""
         arrival_ns = time.monotonic_ns()
         try:
-            command = parse_voltage(msg)
+            command = decode_voltage(data)
             if abs(command) > self.params['max_command']:
                 raise MessageError(f"|{command:g}| V exceeds max_command "
                                    f"{self.params['max_command']:g} V")
