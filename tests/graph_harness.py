@@ -16,14 +16,15 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from pendubot_msgs_py.controller_state import parse_controller_state
-from pendubot_msgs_py.conversions import parse_true_state
 from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, SIM_NODE, TRUE_STATE_TOPIC
 from pendubot_msgs_py.qos import RECORD_QOS
+from pendubot_msgs_py.wire import decode_joint_states
 
 
 class GraphRun:
@@ -32,10 +33,12 @@ class GraphRun:
     In lockstep the sim waits for the probe's true_state subscription, so the recording
     starts at step 0; like the Recorder, the probe subscribes to true_state only once the
     controller's controller_state publisher is matched, so that topic too is complete from
-    step 0 (discovery between two processes can take seconds). The probe spins the
-    EventsExecutor (in slices, see ``node_tools.spin_until_stopped``): with the
-    SingleThreadedExecutor's cost per message it falls behind a lockstep graph (two
-    recorded messages per step) and loses samples.
+    step 0 (discovery between two processes can take seconds). A lockstep graph sends two
+    recorded messages per step, faster than a probe that parses each one can take them
+    (it would lose samples, and its parameter calls would wait behind the backlog): the
+    probe spins the EventsExecutor (in slices, see ``node_tools.spin_until_stopped``),
+    keeps the serialized bytes (raw subscriptions) and decodes them when `states` or
+    `controller` is read.
     """
 
     #: Name of the probe node.
@@ -53,8 +56,10 @@ class GraphRun:
         self.start_delay = start_delay
         self.record_controller = record_controller
         self.autostart = autostart
-        self.states: list[tuple[int, np.ndarray]] = []
-        self.controller: list[dict] = []
+        self._states: list[tuple[int, np.ndarray]] = []
+        self._controller: list[dict] = []
+        self._state_bytes: list[bytes] = []
+        self._controller_bytes: list[bytes] = []
 
     def __enter__(self) -> GraphRun:
         self.context = Context()
@@ -66,7 +71,8 @@ class GraphRun:
         self._controller_sub = None
         if self.record_controller:
             self._controller_sub = self.node.create_subscription(
-                DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_controller, RECORD_QOS)
+                DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._controller_bytes.append,
+                RECORD_QOS, raw=True)
         self._subscribe_more()
         self._staged = self.graph.opts.clock == 'lockstep' and self.record_controller
         if not self._staged:
@@ -91,8 +97,8 @@ class GraphRun:
             self._subscribe_true_state()
 
     def _subscribe_true_state(self) -> None:
-        self.node.create_subscription(JointState, TRUE_STATE_TOPIC, self._on_true_state,
-                                      RECORD_QOS)
+        self.node.create_subscription(JointState, TRUE_STATE_TOPIC, self._state_bytes.append,
+                                      RECORD_QOS, raw=True)
 
     def __exit__(self, *exc: object) -> None:
         self.codes = self.graph.stop()
@@ -100,11 +106,21 @@ class GraphRun:
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
 
-    def _on_true_state(self, msg: JointState) -> None:
-        self.states.append(parse_true_state(msg))
+    @property
+    def states(self) -> list[tuple[int, np.ndarray]]:
+        """The true_state samples so far: (stamp [ns], x (4,) [q1, q1dot, q2, q2dot])."""
+        for data in self._state_bytes[len(self._states):]:
+            stamp_ns, x = decode_joint_states(data, 'true_state')
+            self._states.append((stamp_ns, np.array(x)))
+        return self._states
 
-    def _on_controller(self, msg: DiagnosticStatus) -> None:
-        self.controller.append(parse_controller_state(msg))
+    @property
+    def controller(self) -> list[dict]:
+        """The controller_state records so far (``parse_controller_state`` dicts)."""
+        for data in self._controller_bytes[len(self._controller):]:
+            self._controller.append(parse_controller_state(
+                deserialize_message(data, DiagnosticStatus)))
+        return self._controller
 
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin the probe until done() or fail after timeout wall seconds (or a node died)."""

@@ -84,6 +84,9 @@ def run_two(tmp_path: Path, a: GraphOptions, b: GraphOptions) -> list[FaultRun]:
                 assert not r.graph.dead(), f'a node died: {r.graph.dead()}'
                 r.spin_a_little(0.005)
         for r in runs:
+            # The controller reports on sim time; the probe may have matched its
+            # /diagnostics publisher only after the first reports.
+            r.wait_diag(CONTROLLER_NODE, lambda d: 'mode' in d, 30, 'controller diagnostics')
             r.clock_publishers = [
                 i.node_name for i in r.node.get_publishers_info_by_topic(CLOCK_TOPIC)]
     return runs
