@@ -1,10 +1,11 @@
 """Breakdown benchmark: what each of the lab's nodes adds to one lockstep step.
 
 The lockstep graph runs with its observer, its controller or both replaced by the bare
-ring's roles (``bench_ring.py`` with ``--clock``: they take the message, build the answer
-and publish it, on ``/clock`` time like the lab's nodes, and compute nothing), driven by the
-lab's sim. Next to them runs the bare ring with ``/clock`` (the ring's sim too). A node's
-cost per step is the step time with it minus the step time with its stand-in:
+ring's roles (``bench_ring.py`` with ``--clock --wire``: they take the message, build the
+answer and publish it, on ``/clock`` time and as serialized bytes like the lab's nodes, and
+compute nothing), driven by the lab's sim. Next to them runs the bare ring with ``/clock``
+on the same message path (the ring's sim too). A node's cost per step is the step time
+with it minus the step time with its stand-in:
 
     sim        = (lab sim, ring observer, ring controller) - bare ring
     observer   = (lab sim, lab observer, ring controller)  - (lab sim, ring, ring)
@@ -45,9 +46,10 @@ from pendubot_msgs_py.node_tools import EXECUTORS
 from pendubot_msgs_py.qos import LOOP_DEPTH
 
 HELP = "what each lab node adds to a lockstep step, against the ring's stand-ins"
-#: The ring configuration the stand-ins use: the graph's executor and QoS, on /clock time.
+#: The ring configuration the stand-ins use: the graph's executor, QoS and message path, on
+#: /clock time.
 STAND_IN = {'executor': EXECUTORS[0], 'reliability': 'reliable', 'depth': LOOP_DEPTH,
-            'clock': True}
+            'clock': True, 'wire': True}
 #: (label, observer, controller): which node is the lab's ('lab') or a stand-in ('ring').
 VARIANTS = (
     ('lab sim + stand-ins', 'ring', 'ring'),
@@ -142,7 +144,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     notes = [
         f'{repeats} run(s) per row, interleaved; lockstep at 500 Hz, {seconds:g} s measured '
         f'after {warmup:g} s; bare ring: {ring_steps} steps with /clock; stand-ins: the '
-        f"ring's roles on {STAND_IN['executor']}, LOOP_QOS, /clock time.",
+        f"ring's roles on {STAND_IN['executor']}, LOOP_QOS, /clock time, serialized bytes.",
         f'sum of the parts: {predicted:.0f} us/step predicted, {full["us_per_step"]:.0f} '
         'us/step measured for the full graph.',
         load_note(loads),

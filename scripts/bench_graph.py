@@ -251,10 +251,13 @@ def prepare_domain() -> int:
 # --- section lockstep ------------------------------------------------------------------------
 
 LOCKSTEP_HELP = 'full graph in lockstep at 500 Hz (steps/s) and its ratio to the bare ring'
+#: Label of the ring on the lab nodes' message path (serialized bytes) with /clock.
+BYTES_RING = 'bytes ring'
 LOCKSTEP_COLUMNS = [
     ('loop', 'loop'), ('executor', 'executor'), ('steps_per_s', 'steps/s (median)'),
     ('steps_per_s_min', 'min'), ('steps_per_s_max', 'max'),
     ('real_time_factor', 'x real time'), ('ratio_to_ring', 'graph/ring'),
+    ('ratio_to_bytes_ring', 'graph/bytes ring'),
     ('round_trip_us_median', 'round trip us (median)'), ('round_trip_us_p99', 'p99 us'),
     ('cpu_us_per_step', 'cpu us/step'), ('cpu_pendubot_sim', 'cpu sim'),
     ('cpu_pendubot_observer', 'cpu obs'), ('cpu_pendubot_controller', 'cpu ctrl'),
@@ -295,7 +298,12 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
     sets = node_sets(args, list(EXECUTORS))
     ring_executors = sorted({nodes.executor for nodes in sets}, key=EXECUTORS.index)
     graph_runs: dict[str, list[dict]] = {nodes.label + nodes.executor: [] for nodes in sets}
-    ring_runs: dict[str, list[dict]] = {executor: [] for executor in ring_executors}
+    # The transport limit of the issue: the bare ring, message objects, same executor and QoS;
+    # beside it the ring on the lab nodes' own message path with the whole protocol.
+    ring_kinds = {'ring': {'clock': False, 'wire': False},
+                  BYTES_RING: {'clock': True, 'wire': True}}
+    ring_runs: dict[tuple[str, str], list[dict]] = {
+        (kind, executor): [] for kind in ring_kinds for executor in ring_executors}
     loads = []
     for repeat in range(repeats):  # interleaved, so drifts of the machine's load hit all alike
         for nodes in sets:
@@ -305,27 +313,31 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
             state = f"{run['steps_per_s']:.0f} steps/s" if run['completed'] else 'FAILED'
             progress('lockstep', f'run {repeat + 1}/{repeats} {nodes.label} {nodes.executor}: '
                                  f'{state}')
-        for executor in ring_executors:
-            ring_config = {'executor': executor, 'reliability': 'reliable', 'depth': LOOP_DEPTH}
+        for (kind, executor), kind_runs in ring_runs.items():
+            ring_config = {'executor': executor, 'reliability': 'reliable', 'depth': LOOP_DEPTH,
+                           **ring_kinds[kind]}
             ring = bench_ring.run_ring(ring_config, ring_steps, ring_steps // 10, ring_env)
-            ring_runs[executor].append(ring)
+            kind_runs.append(ring)
             state = f"{ring['steps_per_s']:.0f} steps/s" if ring['completed'] else 'FAILED'
-            progress('lockstep', f'run {repeat + 1}/{repeats} ring {executor}: {state}')
-    rings = {executor: lockstep_row('ring', executor, ring_runs[executor], args.rate)
-             for executor in ring_executors}
+            progress('lockstep', f'run {repeat + 1}/{repeats} {kind} {executor}: {state}')
+    rings = {key: lockstep_row(key[0], key[1], runs, args.rate)
+             for key, runs in ring_runs.items()}
     rows = []
     for executor in ring_executors:
-        rows.append(rings[executor])
+        rows += [rings[kind, executor] for kind in ring_kinds]
         for nodes in (n for n in sets if n.executor == executor):
             row = lockstep_row(nodes.label, executor, graph_runs[nodes.label + executor],
                                args.rate)
-            row['ratio_to_ring'] = row['steps_per_s'] / rings[executor]['steps_per_s']
+            row['ratio_to_ring'] = row['steps_per_s'] / rings['ring', executor]['steps_per_s']
+            row['ratio_to_bytes_ring'] = (row['steps_per_s']
+                                          / rings[BYTES_RING, executor]['steps_per_s'])
             rows.append(row)
     notes = [
         f'{repeats} run(s) per row, interleaved; graph: the thesis run at {args.rate:g} Hz, '
         f'{seconds:g} s measured after a {warmup:g} s warm-up; ring: {ring_steps} steps, '
         f'reliable, depth {LOOP_DEPTH} (LOOP_QOS); graph/ring: against the ring with the '
-        'same executor.',
+        f"same executor; '{BYTES_RING}': the ring on the lab nodes' message path (serialized "
+        'bytes, raw subscriptions) with /clock to use_sim_time peers, the whole protocol.',
         "graph 'round trip': encoders publish to the motor_voltage arrival, the sim's own "
         "measurement (median over 1 s windows); 'cpu': share of one core; 'cpu us/step': "
         'all three nodes.',
@@ -347,7 +359,7 @@ def lockstep_row(loop: str, executor: str, runs: list[dict], rate: float) -> dic
     row['steps_per_s_min'] = min(rates, default=math.nan)
     row['steps_per_s_max'] = max(rates, default=math.nan)
     row['real_time_factor'] = row['steps_per_s'] / rate
-    if loop == 'ring':
+    if loop in ('ring', BYTES_RING):
         row['round_trip_us_median'] = median_of(runs, 'round_trip_us_median')
         row['round_trip_us_p99'] = median_of(runs, 'round_trip_us_p99')
         return row

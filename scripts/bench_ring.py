@@ -13,7 +13,9 @@ Messages are built and parsed with ``pendubot_msgs_py.conversions`` as the real 
 The step index travels in ``position[0]`` and comes back as the voltage, so the sim can tell
 a fresh answer from a stale one. With ``--clock`` the ring follows the whole lockstep
 protocol: the sim also publishes ``/clock`` after each ``encoders`` message and the other two
-run on it (``use_sim_time``), as the graph's observer and controller do. If no answer
+run on it (``use_sim_time``), as the graph's observer and controller do. With ``--wire``
+the roles take and send serialized bytes with ``pendubot_msgs_py.wire`` (raw subscriptions),
+the message path of the lab's nodes, instead of message objects. If no answer
 arrives within ``--retry-timeout`` the sim sends step ``k`` again and counts a retry (a lost
 message, possible with best effort).
 
@@ -63,6 +65,15 @@ from pendubot_msgs_py.names import (
 )
 from pendubot_msgs_py.qos import LOOP_DEPTH
 from pendubot_msgs_py.stamps import ns_to_stamp
+from pendubot_msgs_py.wire import (
+    decode_encoders,
+    decode_joint_states,
+    decode_voltage,
+    encode_clock,
+    encode_encoders,
+    encode_joint_states,
+    encode_voltage,
+)
 
 EXECUTORS = ('single', 'events')
 RELIABILITIES = ('reliable', 'best_effort')
@@ -80,29 +91,42 @@ def ring_qos(depth: int, reliability: str) -> QoSProfile:
 class RingObserver(Node):
     """Answers every ``encoders`` message with one ``joint_states`` message."""
 
-    def __init__(self, qos: QoSProfile, context: Context, sim_time: bool = False) -> None:
+    def __init__(self, qos: QoSProfile, context: Context, sim_time: bool = False,
+                 wire: bool = False) -> None:
         super().__init__('ring_observer', context=context,
                          parameter_overrides=[Parameter('use_sim_time', value=sim_time)])
         self._pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, qos)
-        self.create_subscription(JointState, ENCODERS_TOPIC, self._on_encoders, qos)
+        self.create_subscription(JointState, ENCODERS_TOPIC,
+                                 self._on_bytes if wire else self._on_encoders, qos, raw=wire)
 
     def _on_encoders(self, msg: JointState) -> None:
         stamp_ns, q, _ = parse_encoders(msg)
         self._pub.publish(make_joint_states(stamp_ns, (q[0], 0.0, q[1], 0.0)))
 
+    def _on_bytes(self, data: bytes) -> None:
+        stamp_ns, q, _ = decode_encoders(data)
+        self._pub.publish(encode_joint_states(stamp_ns, (q[0], 0.0, q[1], 0.0)))
+
 
 class RingController(Node):
     """Answers every ``joint_states`` message with one ``motor_voltage`` message."""
 
-    def __init__(self, qos: QoSProfile, context: Context, sim_time: bool = False) -> None:
+    def __init__(self, qos: QoSProfile, context: Context, sim_time: bool = False,
+                 wire: bool = False) -> None:
         super().__init__('ring_controller', context=context,
                          parameter_overrides=[Parameter('use_sim_time', value=sim_time)])
         self._pub = self.create_publisher(Float64, MOTOR_VOLTAGE_TOPIC, qos)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states, qos)
+        self.create_subscription(JointState, JOINT_STATES_TOPIC,
+                                 self._on_bytes if wire else self._on_joint_states, qos,
+                                 raw=wire)
 
     def _on_joint_states(self, msg: JointState) -> None:
         _, x = parse_joint_states(msg)
         self._pub.publish(make_voltage(x[0]))  # echo the step index
+
+    def _on_bytes(self, data: bytes) -> None:
+        _, x = decode_joint_states(data)
+        self._pub.publish(encode_voltage(x[0]))
 
 
 class RingSim(Node):
@@ -110,7 +134,7 @@ class RingSim(Node):
 
     def __init__(
         self, qos: QoSProfile, context: Context, steps: int, warmup: int, retry_timeout: float,
-        clock: bool = False,
+        clock: bool = False, wire: bool = False,
     ) -> None:
         super().__init__('ring_sim', context=context)
         self.done = Future()
@@ -127,15 +151,22 @@ class RingSim(Node):
         self.stale = 0
         self._pub = self.create_publisher(JointState, ENCODERS_TOPIC, qos)
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if clock else None
-        self._sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC, self._on_voltage, qos)
+        self._wire = wire
+        self._sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC, self._on_voltage, qos,
+                                             raw=wire)
         self.create_timer(0.02, self._supervise)
 
     def _send(self, k: int) -> None:
         self._k = k
         self._sent_ns = time.perf_counter_ns()
-        self._pub.publish(make_encoders(k * SAMPLE_PERIOD_NS, (float(k), 0.0), 0.0))
+        stamp_ns = k * SAMPLE_PERIOD_NS
+        if self._wire:
+            self._pub.publish(encode_encoders(stamp_ns, (float(k), 0.0), 0.0))
+        else:
+            self._pub.publish(make_encoders(stamp_ns, (float(k), 0.0), 0.0))
         if self._clock_pub is not None:
-            self._clock_pub.publish(Clock(clock=ns_to_stamp(k * SAMPLE_PERIOD_NS)))
+            self._clock_pub.publish(encode_clock(stamp_ns) if self._wire
+                                    else Clock(clock=ns_to_stamp(stamp_ns)))
 
     def _supervise(self) -> None:
         """Start once both loop ends are matched; resend a step whose answer was lost."""
@@ -149,9 +180,10 @@ class RingSim(Node):
             self.retries += self._k >= self._warmup
             self._send(self._k)
 
-    def _on_voltage(self, msg: Float64) -> None:
+    def _on_voltage(self, msg: Float64 | bytes) -> None:
         now_ns = time.perf_counter_ns()
-        if self._k < 0 or parse_voltage(msg) != float(self._k) or self.done.done():
+        voltage = decode_voltage(msg) if self._wire else parse_voltage(msg)
+        if self._k < 0 or voltage != float(self._k) or self.done.done():
             self.stale += 1
             return
         k = self._k
@@ -217,17 +249,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--run-timeout', type=float, default=120.0, help='[s] (sim)')
     parser.add_argument('--clock', action='store_true',
                         help='the sim publishes /clock, the others run on it')
+    parser.add_argument('--wire', action='store_true',
+                        help='serialized bytes (pendubot_msgs_py.wire), raw subscriptions')
     args, ros_args = parser.parse_known_args(argv)
 
     context = Context()
     rclpy.init(args=ros_args, context=context)
     qos = ring_qos(args.depth, args.reliability)
     if args.role == 'sim':
-        node = RingSim(qos, context, args.steps, args.warmup, args.retry_timeout, args.clock)
+        node = RingSim(qos, context, args.steps, args.warmup, args.retry_timeout, args.clock,
+                       args.wire)
     elif args.role == 'observer':
-        node = RingObserver(qos, context, args.clock)
+        node = RingObserver(qos, context, args.clock, args.wire)
     else:
-        node = RingController(qos, context, args.clock)
+        node = RingController(qos, context, args.clock, args.wire)
     executor = make_executor(args.executor, context)
     executor.add_node(node)
     status = 0
@@ -256,7 +291,7 @@ HELP = 'lockstep ring sim -> observer -> controller -> sim, bare transport (step
 ROLE_SCRIPT = Path(__file__).resolve()
 COLUMNS = [
     ('executor', 'executor'), ('reliability', 'reliability'), ('depth', 'depth'),
-    ('clock', '/clock'),
+    ('clock', '/clock'), ('wire', 'message path'),
     ('steps_per_s', 'steps/s (median)'), ('steps_per_s_min', 'min'),
     ('steps_per_s_max', 'max'), ('round_trip_us_median', 'round trip us (median)'),
     ('round_trip_us_p99', 'p99 us'), ('round_trip_us_max', 'max us'),
@@ -279,7 +314,7 @@ def role_command(config: dict[str, Any]) -> list[str]:
     return [
         sys.executable, str(ROLE_SCRIPT), '--executor', config['executor'],
         '--depth', str(config['depth']), '--reliability', config['reliability'],
-    ] + (['--clock'] if config.get('clock') else [])
+    ] + (['--clock'] if config.get('clock') else []) + (['--wire'] if config.get('wire') else [])
 
 
 def stop_roles(procs: list[subprocess.Popen]) -> None:
@@ -360,12 +395,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     warmup = args.warmup if args.warmup is not None else (50 if quick else 500)
     env = localhost_only_env(claim_free_domain_id())
     configs = [
-        {'executor': e, 'reliability': r, 'depth': d, 'clock': False}
+        {'executor': e, 'reliability': r, 'depth': d, 'clock': False, 'wire': False}
         for e, r, d in itertools.product(args.executors, args.reliabilities, args.depths)
     ]
     # The whole lockstep protocol (/clock too) on the graph's executor and QoS.
-    configs += [{'executor': e, 'reliability': 'reliable', 'depth': LOOP_DEPTH, 'clock': True}
-                for e in args.executors]
+    configs += [{'executor': e, 'reliability': 'reliable', 'depth': LOOP_DEPTH, 'clock': True,
+                 'wire': False} for e in args.executors]
+    # ... and on the lab nodes' message path (serialized bytes).
+    configs += [{'executor': e, 'reliability': 'reliable', 'depth': LOOP_DEPTH, 'clock': True,
+                 'wire': True} for e in args.executors]
     runs: list[list[dict]] = [[] for _ in configs]
     loads = []
     for repeat in range(repeats):  # interleaved, so slow drifts of the machine hit all alike
@@ -382,6 +420,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "'lost': steps resent after 0.2 s without an answer (a message lost on the way).",
         "'/clock' yes: the sim also publishes /clock each step and the others use_sim_time "
         '(the whole lockstep protocol, as the graph runs it).',
+        "'message path' bytes: the roles take and send serialized bytes (pendubot_msgs_py.wire, "
+        'raw subscriptions) as the lab nodes do; objects: message objects, parse_*/make_*.',
         'events: spun in 1 s timed slices; its untimed spin busy-loops in the rclpy 7.1.6 '
         'wheels.',
         f'load average (1 min) at the runs: median {statistics.median(loads):.2f}, '

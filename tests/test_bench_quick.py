@@ -45,11 +45,12 @@ def test_every_section_prints_a_table_and_records_the_machine(bench: dict) -> No
 
 def test_ring_runs_every_executor_and_qos(bench: dict) -> None:
     ring = bench['sections']['ring']
-    combos = {(row['executor'], row['reliability'], row['depth'], row['clock'])
+    combos = {(row['executor'], row['reliability'], row['depth'], row['clock'], row['wire'])
               for row in ring['rows']}
-    assert combos == {(e, r, d, False) for e in EXECUTORS
+    assert combos == {(e, r, d, False, False) for e in EXECUTORS
                       for r in ('reliable', 'best_effort') for d in (1, 10)} | {
-        (e, 'reliable', 10, True) for e in EXECUTORS}  # the whole protocol, with /clock
+        (e, 'reliable', 10, True, wire) for e in EXECUTORS  # the whole protocol, with /clock
+        for wire in (False, True)}  # message objects, and the lab nodes' serialized bytes
     for row in ring['rows']:
         assert row['failed_runs'] == 0, row['runs']
         assert finite_positive(row['steps_per_s'])
@@ -60,17 +61,17 @@ def test_ring_runs_every_executor_and_qos(bench: dict) -> None:
 def test_lockstep_compares_the_graph_with_the_ring_per_executor(bench: dict) -> None:
     rows = bench['sections']['lockstep']['rows']
     assert {(row['loop'], row['executor']) for row in rows} == {
-        (loop, e) for loop in ('ring', 'graph') for e in EXECUTORS}
-    rings = {row['executor']: row for row in rows if row['loop'] == 'ring'}
+        (loop, e) for loop in ('ring', 'bytes ring', 'graph') for e in EXECUTORS}
+    rings = {(row['loop'], row['executor']): row for row in rows if row['loop'] != 'graph'}
     for row in rows:
         assert row['failed_runs'] == 0, row['runs']
         assert finite_positive(row['steps_per_s'])
         assert row['real_time_factor'] == pytest.approx(row['steps_per_s'] / 500.0)
         assert 0 < row['round_trip_us_median'] <= row['round_trip_us_p99']
         if row['loop'] == 'graph':
-            ring = rings[row['executor']]
-            assert row['ratio_to_ring'] == pytest.approx(row['steps_per_s']
-                                                         / ring['steps_per_s'])
+            for ring, key in (('ring', 'ratio_to_ring'), ('bytes ring', 'ratio_to_bytes_ring')):
+                assert row[key] == pytest.approx(
+                    row['steps_per_s'] / rings[ring, row['executor']]['steps_per_s'])
             for node in ('sim', 'observer', 'controller'):
                 assert 0 < row[f'cpu_pendubot_{node}'] < os.cpu_count()
             assert finite_positive(row['cpu_us_per_step'])
