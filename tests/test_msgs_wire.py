@@ -79,6 +79,11 @@ def test_a_stamp_a_time_message_cannot_carry_is_refused(encode, stamp_ns: int) -
         encode(stamp_ns)
 
 
+def test_a_float_stamp_is_refused() -> None:
+    with pytest.raises(TypeError):
+        wire.encode_clock(1.5e9)
+
+
 def outcome(parse, *args) -> tuple:
     """('ok', value) or ('refused', None) of a parse; anything else escapes."""
     try:
@@ -87,32 +92,29 @@ def outcome(parse, *args) -> tuple:
         return 'refused', None
 
 
-@settings(max_examples=400, deadline=None)
-@given(joint_states(encoders=True), st.integers(0, 10**12))
-def test_decode_encoders_agrees_with_parse_encoders(drawn: tuple, last_ns: int) -> None:
-    kind, msg = drawn
-    set_stamp(msg, kind, last_ns)
-    got = outcome(wire.decode_encoders, serialize_message(msg))
-    want = outcome(parse_encoders, msg)
-    assert got[0] == want[0]
-    if want[0] == 'ok':
-        stamp_ns, q, volts = want[1]
-        assert got[1][0] == stamp_ns
-        assert all(same(a, float(b)) for a, b in zip(got[1][1], q, strict=True))
-        assert same(got[1][2], volts)
+def flat(value: object) -> list:
+    """A parse result as a flat list of numbers (arrays and tuples opened)."""
+    if isinstance(value, (int, float)):
+        return [value]
+    return [v for item in value for v in flat(item)]
 
 
-@settings(max_examples=400, deadline=None)
-@given(joint_states(encoders=False), st.integers(0, 10**12))
-def test_decode_joint_states_agrees_with_parse_joint_states(drawn: tuple, last_ns: int) -> None:
-    kind, msg = drawn
-    set_stamp(msg, kind, last_ns)
-    got = outcome(wire.decode_joint_states, serialize_message(msg))
-    want = outcome(parse_joint_states, msg)
-    assert got[0] == want[0]
-    if want[0] == 'ok':
-        assert got[1][0] == want[1][0]
-        assert all(same(a, float(b)) for a, b in zip(got[1][1], want[1][1], strict=True))
+@pytest.mark.parametrize('decode, parse, encoders', [
+    (wire.decode_encoders, parse_encoders, True),
+    (wire.decode_joint_states, parse_joint_states, False),
+])
+def test_decoding_bytes_agrees_with_parsing_the_message(decode, parse, encoders: bool) -> None:
+    @settings(max_examples=400, deadline=None)
+    @given(joint_states(encoders=encoders), st.integers(0, 10**12))
+    def agrees(drawn: tuple, last_ns: int) -> None:
+        kind, msg = drawn
+        set_stamp(msg, kind, last_ns)
+        got, want = outcome(decode, serialize_message(msg)), outcome(parse, msg)
+        assert got[0] == want[0]
+        if want[0] == 'ok':
+            assert all(same(float(a), float(b))
+                       for a, b in zip(flat(got[1]), flat(want[1]), strict=True))
+    agrees()
 
 
 @WIRE

@@ -20,8 +20,8 @@ def stamp_to_ns(stamp: Time) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
 
 
-def ns_to_stamp(stamp_ns: int) -> Time:
-    """Return a new ``Time`` message for ``stamp_ns`` [ns, integer, 0 <= stamp_ns <= MAX_STAMP_NS].
+def split_stamp_ns(stamp_ns: int) -> tuple[int, int]:
+    """Return ``(sec, nanosec)`` of ``stamp_ns`` [ns, integer, 0 <= stamp_ns <= MAX_STAMP_NS].
 
     Raises ``MessageError`` (a ``ValueError``) for a negative or too large stamp and
     ``TypeError`` for a non-integer (a float stamp would already have lost precision).
@@ -29,7 +29,12 @@ def ns_to_stamp(stamp_ns: int) -> Time:
     stamp_ns = operator.index(stamp_ns)
     if not 0 <= stamp_ns <= MAX_STAMP_NS:
         raise MessageError(f'stamp {stamp_ns} ns is outside 0..{MAX_STAMP_NS} ns')
-    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return divmod(stamp_ns, NS_PER_S)
+
+
+def ns_to_stamp(stamp_ns: int) -> Time:
+    """Return a new ``Time`` message for ``stamp_ns``; the checks of `split_stamp_ns`."""
+    sec, nanosec = split_stamp_ns(stamp_ns)
     return Time(sec=sec, nanosec=nanosec)
 
 

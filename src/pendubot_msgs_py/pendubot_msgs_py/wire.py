@@ -33,7 +33,7 @@ from std_msgs.msg import Float64
 
 from .conversions import parse_encoders, parse_joint_states, parse_voltage
 from .names import JOINT_NAMES
-from .stamps import MAX_STAMP_NS, NS_PER_S
+from .stamps import NS_PER_S, split_stamp_ns
 from .validation import MessageError
 
 __all__ = [
@@ -60,12 +60,6 @@ _FLOAT64 = struct.Struct('<4s d')
 _CLOCK = struct.Struct('<4s iI')
 
 
-def _split_stamp(stamp_ns: int) -> tuple[int, int]:
-    if not 0 <= stamp_ns <= MAX_STAMP_NS:
-        raise MessageError(f'stamp {stamp_ns} ns is outside 0..{MAX_STAMP_NS} ns')
-    return divmod(stamp_ns, NS_PER_S)
-
-
 def _deserialize(data: bytes, msg_type: type, what: str) -> object:
     try:
         return deserialize_message(data, msg_type)
@@ -81,7 +75,7 @@ def encode_encoders(stamp_ns: int, positions: tuple[float, float],
     ``stamp_ns``: sample time [ns, integer >= 0]; ``positions``: quantised ``(q1, q2)`` [rad];
     ``applied_voltage``: voltage applied over the interval that ended at this sample [V].
     """
-    sec, nanosec = _split_stamp(stamp_ns)
+    sec, nanosec = split_stamp_ns(stamp_ns)
     q1, q2 = positions
     return _ENCODERS.pack(CDR_LE, sec, nanosec, *_HEAD_VALUES, 2, q1, q2, 0, 2,
                           applied_voltage, 0.0)
@@ -108,7 +102,7 @@ def encode_joint_states(stamp_ns: int, x: tuple[float, float, float, float]) -> 
 
     ``x``: ``(q1, q1dot, q2, q2dot)`` [rad, rad/s] (any sequence of 4 floats).
     """
-    sec, nanosec = _split_stamp(stamp_ns)
+    sec, nanosec = split_stamp_ns(stamp_ns)
     q1, q1dot, q2, q2dot = x
     return _JOINT_STATES.pack(CDR_LE, sec, nanosec, *_HEAD_VALUES, 2, q1, q2, 2, q1dot, q2dot,
                               0)
@@ -147,5 +141,5 @@ def decode_voltage(data: bytes) -> float:
 
 def encode_clock(stamp_ns: int) -> bytes:
     """Serialized ``/clock`` message for the time ``stamp_ns`` [ns, integer >= 0]."""
-    sec, nanosec = _split_stamp(stamp_ns)
+    sec, nanosec = split_stamp_ns(stamp_ns)
     return _CLOCK.pack(CDR_LE, sec, nanosec)
