@@ -35,6 +35,8 @@ from typing import Any
 
 import rclpy.utilities
 
+from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_JSON = REPO_ROOT / 'out' / 'bench.json'
 
@@ -145,6 +147,10 @@ def main(argv: list[str] | None = None) -> int:
         '--baseline', type=Path, metavar='TREE',
         help='lockstep, realtime: also run the nodes of another checkout of this repository '
              '(e.g. `git worktree add TREE <commit>`), interleaved, for before/after numbers')
+    common.add_argument(
+        '--baseline-executors', nargs='+', choices=EXECUTORS, default=['single'],
+        help="the baseline's executors (default: single; a tree older than "
+             f'${EXECUTOR_ENV} spins rclpy.spin, the single-threaded one, whatever is asked)')
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='section', required=True)
     for section in sections.values():
@@ -157,7 +163,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.section == 'all':
             shared = ['--quick'] * args.quick + ['--json', str(args.json)]
             shared += [] if args.repeats is None else ['--repeats', str(args.repeats)]
-            shared += [] if args.baseline is None else ['--baseline', str(args.baseline)]
+            shared += [] if args.baseline is None else ['--baseline', str(args.baseline),
+                                                        '--baseline-executors',
+                                                        *args.baseline_executors]
             section_args = parser.parse_args([name] + shared)
         elif args.section == name:
             section_args = args

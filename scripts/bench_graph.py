@@ -282,7 +282,8 @@ def add_lockstep_arguments(parser: argparse.ArgumentParser) -> None:
 def node_sets(args: argparse.Namespace, default: list[str]) -> list[NodeSet]:
     sets = [NodeSet(executor) for executor in args.executors or default]
     if args.baseline is not None:
-        sets.append(NodeSet('single', args.baseline.resolve()))
+        sets += [NodeSet(executor, args.baseline.resolve())
+                 for executor in args.baseline_executors]
     return sets
 
 

@@ -291,7 +291,7 @@ HELP = 'lockstep ring sim -> observer -> controller -> sim, bare transport (step
 ROLE_SCRIPT = Path(__file__).resolve()
 COLUMNS = [
     ('executor', 'executor'), ('reliability', 'reliability'), ('depth', 'depth'),
-    ('clock', '/clock'), ('wire', 'message path'),
+    ('clock', '/clock'), ('wire', 'bytes'),
     ('steps_per_s', 'steps/s (median)'), ('steps_per_s_min', 'min'),
     ('steps_per_s_max', 'max'), ('round_trip_us_median', 'round trip us (median)'),
     ('round_trip_us_p99', 'p99 us'), ('round_trip_us_max', 'max us'),
@@ -420,8 +420,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "'lost': steps resent after 0.2 s without an answer (a message lost on the way).",
         "'/clock' yes: the sim also publishes /clock each step and the others use_sim_time "
         '(the whole lockstep protocol, as the graph runs it).',
-        "'message path' bytes: the roles take and send serialized bytes (pendubot_msgs_py.wire, "
-        'raw subscriptions) as the lab nodes do; objects: message objects, parse_*/make_*.',
+        "'bytes' True: the roles take and send serialized bytes (pendubot_msgs_py.wire, raw "
+        'subscriptions) as the lab nodes do; False: message objects (parse_*/make_*).',
         'events: spun in 1 s timed slices; its untimed spin busy-loops in the rclpy 7.1.6 '
         'wheels.',
         f'load average (1 min) at the runs: median {statistics.median(loads):.2f}, '
