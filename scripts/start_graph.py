@@ -26,7 +26,7 @@ from sensor_msgs.msg import JointState
 
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.conversions import parse_true_state
-from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
+from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses, namespace_remap
 from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, SIM_NODE, TRUE_STATE_TOPIC
 from pendubot_msgs_py.node_tools import SignalStop
 
@@ -131,9 +131,8 @@ def main(argv: list[str] | None = None) -> int:
                         if lockstep else {})
     graph = GraphProcesses(opts)
     stopping = SignalStop()
-    rclpy.init(args=['--ros-args', '-r', f"__ns:=/{args.namespace.lstrip('/')}"]
-               if args.namespace
-               else None, domain_id=args.domain_id,
+    rclpy.init(args=['--ros-args', *namespace_remap(args.namespace)] if args.namespace else None,
+               domain_id=args.domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     monitor = StatusMonitor(staged=lockstep)
     graph.start()

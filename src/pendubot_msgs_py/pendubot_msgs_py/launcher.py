@@ -51,6 +51,11 @@ def _param(name: str, value: object) -> list[str]:
     return ['-p', f'{name}:={value}']
 
 
+def namespace_remap(namespace: str) -> list[str]:
+    """The ``-r __ns:=/<namespace>`` arguments (after ``--ros-args``); none for ''."""
+    return ['-r', f"__ns:=/{namespace.lstrip('/')}"] if namespace else []
+
+
 def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
     """Command line of each node (its console script, found next to this Python)."""
     lockstep = opts.clock == 'lockstep'
@@ -66,12 +71,11 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         args = [executable(node), '--ros-args']
         for name, value in merged.items():
             args += _param(name, value)
-        if opts.namespace:
-            args += ['-r', f"__ns:=/{opts.namespace.lstrip('/')}"]
-            if lockstep:
-                # Simulated time is the rig's own: two lockstep rigs in one domain must not
-                # both drive (and follow) the one /clock.
-                args += ['-r', f'{CLOCK_TOPIC}:=clock']
+        args += namespace_remap(opts.namespace)
+        if opts.namespace and lockstep:
+            # Simulated time is the rig's own: two lockstep rigs in one domain must not both
+            # drive (and follow) the one /clock.
+            args += ['-r', f'{CLOCK_TOPIC}:=clock']
         if opts.nice is not None:
             # Set before the process starts, so that every thread it creates (the DDS
             # threads too) inherits it.
