@@ -46,7 +46,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from .controller_state import parse_controller_state
-from .conversions import parse_encoders, parse_joint_states
 from .names import (
     CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -56,6 +55,7 @@ from .names import (
     TRUE_STATE_TOPIC,
 )
 from .qos import RECORD_QOS
+from .wire import decode_encoders, decode_joint_states
 
 #: (topic, message type) recorded by default; ``true_state`` last (see the module docstring).
 RECORDED_TOPICS: tuple[tuple[str, type], ...] = (
@@ -365,10 +365,10 @@ def sample_table(path: str | Path, namespace: str = '', duration: float | None =
     for channel, _schema, msg in read_messages(path, on_truncated):
         topic = names.get(channel.topic)
         if topic in (TRUE_STATE_TOPIC, JOINT_STATES_TOPIC):
-            stamp, x = parse_joint_states(deserialize_message(msg.data, JointState), topic)
+            stamp, x = decode_joint_states(msg.data, topic)
             found[topic][stamp] = x
         elif topic == ENCODERS_TOPIC:
-            stamp, y, applied = parse_encoders(deserialize_message(msg.data, JointState))
+            stamp, y, applied = decode_encoders(msg.data)
             found[topic][stamp] = (*y, applied)
         elif topic == CONTROLLER_STATE_TOPIC:
             state = parse_controller_state(deserialize_message(msg.data, DiagnosticStatus))
