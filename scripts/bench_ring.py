@@ -8,8 +8,9 @@ Three bare processes mirror the real graph with no computation:
      +--------------------------motor_voltage (Float64)-----------------------+
 
 The sim sends step ``k + 1`` only after the answer to step ``k`` arrived (lockstep), so the
-steps per second measured here bound what any lockstep run of the real graph can reach.
-Messages are built and parsed with ``pendubot_msgs_py.conversions`` as the real nodes do.
+steps per second measured here bound what a lockstep run of the real graph on the same
+message path can reach. Messages are built and parsed with ``pendubot_msgs_py.conversions``
+(message objects).
 The step index travels in ``position[0]`` and comes back as the voltage, so the sim can tell
 a fresh answer from a stale one. With ``--clock`` the ring follows the whole lockstep
 protocol: the sim also publishes ``/clock`` after each ``encoders`` message and the other two
