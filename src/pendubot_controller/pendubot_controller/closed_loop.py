@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+import hashlib
 import math
 
 import numpy as np
@@ -40,7 +41,9 @@ class LoopConfig:
     duration [s], rate_hz [Hz]; plant: the true arm (nominal unless changed);
     x0: (4,) initial state [rad, rad/s]; counts_per_rev: encoder resolution, or None for
     exact angles; epsilon: observer time scale [s], or None for ideal velocities (the true
-    state); hidden_torque: plant-side disturbance [V] unknown to everything else.
+    state); hidden_torque: plant-side disturbance [V] unknown to everything else;
+    encoder_zero_offset: (2,) the encoders' zero relative to x0's angles [rad] (the angle
+    read as zero counts is x0 angle + offset).
     """
 
     duration: float = 10.0
@@ -51,6 +54,7 @@ class LoopConfig:
     counts_per_rev: int | None = 1250
     epsilon: float | None = DEFAULT_EPSILON
     hidden_torque: float = 0.0
+    encoder_zero_offset: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass
@@ -74,6 +78,14 @@ class Trajectory:
     sigma: np.ndarray
     zeta: np.ndarray
 
+    def digest(self) -> str:
+        """SHA-256 of every array's bytes: equal digests mean bit-identical runs."""
+        h = hashlib.sha256()
+        for name in ('t', 'x', 'y', 'xhat', 'voltage', 'applied', 'u_law', 'phase', 'sigma',
+                     'zeta'):
+            h.update(np.ascontiguousarray(getattr(self, name), dtype=float).tobytes())
+        return h.hexdigest()
+
     def catch_time(self) -> float | None:
         """Time [s] of the first balance sample, or None if the arm was never caught."""
         idx = np.flatnonzero(self.phase == PHASES.index('balance'))
@@ -92,8 +104,9 @@ def simulate(config: LoopConfig = LoopConfig(),
     dt = dt_ns * 1e-9
     n = int(round(config.duration / dt)) + 1
     plant = Plant(config.plant, config.x0, config.hidden_torque)
-    encoders = (Encoders(config.counts_per_rev, (config.x0[0], config.x0[2]))
-                if config.counts_per_rev else None)
+    zero = (config.x0[0] + config.encoder_zero_offset[0],
+            config.x0[2] + config.encoder_zero_offset[1])
+    encoders = Encoders(config.counts_per_rev, zero) if config.counts_per_rev else None
     observer = HighGainObserver(NOMINAL, config.epsilon) if config.epsilon else None
     supervisor = Supervisor(config.supervisor, NOMINAL)
     rows = np.empty((n, 17))

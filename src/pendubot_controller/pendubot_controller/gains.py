@@ -8,6 +8,9 @@ Design from the model, for any target on the equilibrium manifold q1 + q2 = pi/2
 - linear: pole placement on the linearisation with the thesis's poles;
 - integral: the same on the system augmented with ``zeta' = e1``, thesis poles;
 - conditional: output ``y = 2 B^T P e`` with ``(A - BK)^T P + P (A - BK) = -q I``.
+
+The design runs in `pendubot_sim.portable_linalg` (Ackermann's formula, the Lyapunov
+equation's Kronecker form), not LAPACK, so the gains have the same bits on any machine.
 """
 
 from __future__ import annotations
@@ -16,8 +19,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
-from scipy.signal import place_poles
 
 from pendubot_sim.model import (
     NOMINAL,
@@ -25,6 +26,16 @@ from pendubot_sim.model import (
     PendubotParams,
     linearise,
     upright_equilibrium,
+)
+from pendubot_sim.portable_linalg import (
+    add,
+    identity,
+    matvec,
+    place_single_input,
+    scaled,
+    solve_lyapunov,
+    to_matrix,
+    transpose,
 )
 
 LINEAR_POLES = (-10.15 + 7.66j, -10.15 - 7.66j, -8.3, -4.2)
@@ -78,24 +89,22 @@ def _check_controllable(A: np.ndarray, B: np.ndarray, q1_ref: float) -> None:
 
 def place_linear(A: np.ndarray, B: np.ndarray, poles=LINEAR_POLES) -> np.ndarray:
     """K: (4,) placing the eigenvalues of A - B K at ``poles``."""
-    return place_poles(A, B, np.array(poles)).gain_matrix.ravel()
+    return np.array(place_single_input(to_matrix(A), B.ravel().tolist(), poles))
 
 
 def place_integral(A: np.ndarray, B: np.ndarray, poles=INTEGRAL_POLES) -> np.ndarray:
     """K_a: (5,) for the system augmented with zeta' = e1 (q1 error integral)."""
-    Aa = np.zeros((5, 5))
-    Aa[:4, :4] = A
-    Aa[4, 0] = 1.0
-    Ba = np.vstack([B, [[0.0]]])
-    return place_poles(Aa, Ba, np.array(poles)).gain_matrix.ravel()
+    Aa = [row + [0.0] for row in to_matrix(A)] + [[1.0, 0.0, 0.0, 0.0, 0.0]]
+    return np.array(place_single_input(Aa, B.ravel().tolist() + [0.0], poles))
 
 
 def conditional_output(A: np.ndarray, B: np.ndarray, K: np.ndarray,
                        q: float = LYAPUNOV_Q) -> np.ndarray:
     """h = 2 B^T P: (4,), with (A - B K)^T P + P (A - B K) = -q I."""
-    Acl = A - B @ K.reshape(1, 4)
-    P = solve_continuous_lyapunov(Acl.T, -q * np.eye(4))
-    return (2.0 * B.T @ P).ravel()
+    b = B.ravel().tolist()
+    Acl = add(to_matrix(A), [[bi * k for k in K.tolist()] for bi in b], -1.0)
+    P = solve_lyapunov(Acl, scaled(identity(4), q))
+    return np.array([2.0 * v for v in matvec(transpose(P), b)])
 
 
 def design_gains(q1_ref: float = THESIS_TARGET_Q1, params: PendubotParams = NOMINAL,

@@ -19,6 +19,7 @@ what the law can produce): used to switch modes or parameters without a jump.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import math
 from typing import Protocol
 
@@ -29,12 +30,17 @@ from pendubot_controller.gains import BalanceGains
 MODES = ('none', 'integral', 'conditional')
 
 
+def _norm(z: np.ndarray) -> float:
+    """Euclidean norm of z: (n,), summed in index order (the same bits on any machine)."""
+    return math.sqrt(sum(float(c) * float(c) for c in z))
+
+
 def unit_saturation(z: np.ndarray | float) -> np.ndarray | float:
     """phi(z) = z for |z| <= 1, z / |z| outside (the vector form of sat)."""
     if np.ndim(z) == 0:
         return min(max(float(z), -1.0), 1.0)
     z = np.asarray(z, dtype=float)
-    norm = float(np.linalg.norm(z))
+    norm = _norm(z)
     return z / norm if norm > 1.0 else z
 
 
@@ -43,7 +49,9 @@ class ConditionalIntegrator:
 
     mu: boundary-layer width (> 0); gamma: integrator rate (> 0); sigma0: initial state,
     clipped into |sigma| <= mu. The amplitude k is passed per call, since it may depend
-    on the state (chapter 2's example uses k = 2|x2| + |x1| + 2.2).
+    on the state (chapter 2's example uses k = 2|x2| + |x1| + 2.2). A scalar integrator
+    keeps sigma as a float and computes with plain floats (the lab's per-sample path); a
+    vector one keeps sigma as an array (n,).
     """
 
     def __init__(self, mu: float, gamma: float = 1.0, sigma0: np.ndarray | float = 0.0) -> None:
@@ -51,14 +59,19 @@ class ConditionalIntegrator:
         if not (math.isfinite(gamma) and gamma > 0.0):
             raise ValueError(f'gamma must be positive, got {gamma!r}')
         self.gamma = float(gamma)
-        self.sigma = self._clip(np.asarray(sigma0, dtype=float).copy())
+        self.sigma = self._clip(float(sigma0) if np.ndim(sigma0) == 0
+                                else np.array(sigma0, dtype=float))
 
-    def _clip(self, sigma: np.ndarray) -> np.ndarray:
-        norm = float(np.linalg.norm(sigma))
+    def _clip(self, sigma: np.ndarray | float) -> np.ndarray | float:
+        if isinstance(sigma, float):
+            return min(max(sigma, -self.mu), self.mu)
+        norm = _norm(sigma)
         return sigma * (self.mu / norm) if norm > self.mu else sigma
 
     def saturation(self, y: np.ndarray | float) -> np.ndarray | float:
         """phi((y + sigma) / mu)."""
+        if isinstance(self.sigma, float):
+            return unit_saturation((float(y) + self.sigma) / self.mu)
         return unit_saturation((np.asarray(y, dtype=float) + self.sigma) / self.mu)
 
     def output(self, y: np.ndarray | float, k: float) -> np.ndarray | float:
@@ -68,13 +81,14 @@ class ConditionalIntegrator:
     def advance(self, y: np.ndarray | float, dt: float) -> None:
         """One explicit step of sigma' = gamma (-sigma + mu phi((y + sigma) / mu))."""
         a = min(self.gamma * dt, 1.0)
-        self.sigma = (1.0 - a) * self.sigma + a * self.mu * np.asarray(self.saturation(y))
+        self.sigma = (1.0 - a) * self.sigma + a * self.mu * self.saturation(y)
 
     def set_mu(self, mu: float) -> None:
         """Change mu keeping (y + sigma) / mu, and so the output, where |sigma| allows."""
         mu = check_mu(mu)
-        self.sigma = self._clip(self.sigma * (mu / self.mu))
+        sigma = self.sigma * (mu / self.mu)
         self.mu = mu
+        self.sigma = self._clip(sigma)
 
 
 def check_mu(mu: float) -> float:
@@ -85,16 +99,32 @@ def check_mu(mu: float) -> float:
     return float(mu)
 
 
+#: The balance error e = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot) [rad, rad/s].
+Error = Sequence[float]
+
+
+def dot4(gains: tuple[float, float, float, float], e: Error) -> float:
+    """gains . e for (4,) vectors, summed in index order with plain floats.
+
+    The laws' only vector arithmetic: a BLAS dot would round differently by CPU kernel.
+    """
+    return gains[0] * e[0] + gains[1] * e[1] + gains[2] * e[2] + gains[3] * e[3]
+
+
+def _floats(values: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in values)
+
+
 class BalanceLaw(Protocol):
     """What the supervisor needs from a balance law."""
 
     mode: str
 
-    def output(self, e: np.ndarray) -> float: ...
+    def output(self, e: Error) -> float: ...
 
-    def advance(self, e: np.ndarray, dt: float) -> None: ...
+    def advance(self, e: Error, dt: float) -> None: ...
 
-    def match_output(self, u: float, e: np.ndarray) -> None: ...
+    def match_output(self, u: float, e: Error) -> None: ...
 
     def integrator_state(self) -> tuple[float, float]:
         """(sigma, zeta), nan where the law has no such state."""
@@ -108,14 +138,15 @@ class LinearLaw:
 
     def __init__(self, gains: BalanceGains) -> None:
         self.gains = gains
+        self._K = _floats(gains.K)
 
-    def output(self, e: np.ndarray) -> float:
-        return float(self.gains.u_e - self.gains.K @ e)
+    def output(self, e: Error) -> float:
+        return self.gains.u_e - dot4(self._K, e)
 
-    def advance(self, e: np.ndarray, dt: float) -> None:
+    def advance(self, e: Error, dt: float) -> None:
         pass
 
-    def match_output(self, u: float, e: np.ndarray) -> None:
+    def match_output(self, u: float, e: Error) -> None:
         pass
 
     def integrator_state(self) -> tuple[float, float]:
@@ -129,18 +160,17 @@ class IntegralLaw:
 
     def __init__(self, gains: BalanceGains) -> None:
         self.gains = gains
+        self._K_a = _floats(gains.K_a)
         self.zeta = 0.0
 
-    def output(self, e: np.ndarray) -> float:
-        K_a = self.gains.K_a
-        return float(self.gains.u_e - K_a[:4] @ e - K_a[4] * self.zeta)
+    def output(self, e: Error) -> float:
+        return self.gains.u_e - dot4(self._K_a, e) - self._K_a[4] * self.zeta
 
-    def advance(self, e: np.ndarray, dt: float) -> None:
+    def advance(self, e: Error, dt: float) -> None:
         self.zeta += dt * float(e[0])
 
-    def match_output(self, u: float, e: np.ndarray) -> None:
-        K_a = self.gains.K_a
-        self.zeta = float((self.gains.u_e - K_a[:4] @ e - u) / K_a[4])
+    def match_output(self, u: float, e: Error) -> None:
+        self.zeta = (self.gains.u_e - dot4(self._K_a, e) - u) / self._K_a[4]
 
     def integrator_state(self) -> tuple[float, float]:
         return math.nan, self.zeta
@@ -153,28 +183,25 @@ class ConditionalLaw:
 
     def __init__(self, gains: BalanceGains, mu: float) -> None:
         self.gains = gains
+        self._h = _floats(gains.h)
         self.integrator = ConditionalIntegrator(mu)
 
-    def _y(self, e: np.ndarray) -> float:
-        return float(self.gains.h @ e)
+    def output(self, e: Error) -> float:
+        return self.integrator.output(dot4(self._h, e), self.gains.k)
 
-    def output(self, e: np.ndarray) -> float:
-        return float(self.integrator.output(self._y(e), self.gains.k))
+    def advance(self, e: Error, dt: float) -> None:
+        self.integrator.advance(dot4(self._h, e), dt)
 
-    def advance(self, e: np.ndarray, dt: float) -> None:
-        self.integrator.advance(self._y(e), dt)
-
-    def match_output(self, u: float, e: np.ndarray) -> None:
+    def match_output(self, u: float, e: Error) -> None:
         mu = self.integrator.mu
         z = min(max(-u / self.gains.k, -1.0), 1.0)
-        sigma = min(max(mu * z - self._y(e), -mu), mu)
-        self.integrator.sigma = np.asarray(sigma)
+        self.integrator.sigma = min(max(mu * z - dot4(self._h, e), -mu), mu)
 
     def set_mu(self, mu: float) -> None:
         self.integrator.set_mu(mu)
 
     def integrator_state(self) -> tuple[float, float]:
-        return float(self.integrator.sigma), math.nan
+        return self.integrator.sigma, math.nan
 
 
 def make_law(mode: str, gains: BalanceGains, mu: float) -> BalanceLaw:

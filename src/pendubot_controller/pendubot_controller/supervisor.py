@@ -22,10 +22,9 @@ voltage continuous (the new law's state is matched to the last output).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 import math
-
-import numpy as np
 
 from pendubot_controller.gains import GAIN_SOURCES, BalanceGains, gains_for
 from pendubot_controller.laws import MODES, BalanceLaw, ConditionalLaw, check_mu, make_law
@@ -34,6 +33,19 @@ from pendubot_sim.model import NOMINAL, THESIS_TARGET_Q1, PendubotParams, wrap_a
 
 SWING_UP, BALANCE, SETTLE = 'swing_up', 'balance', 'settle'
 PHASES = (SWING_UP, BALANCE, SETTLE)
+#: A state or balance error (4,) [q1, q1dot, q2, q2dot] in rad, rad/s, as plain floats.
+State = tuple[float, float, float, float]
+
+
+def finite_state(x: object) -> State:
+    """x as a (4,) tuple of floats; ValueError unless it is four finite numbers."""
+    try:
+        values = tuple(float(v) for v in x)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        values = ()
+    if len(values) != 4 or not all(math.isfinite(v) for v in values):
+        raise ValueError(f'supervisor input must be a finite (4,) state, got {x!r}')
+    return values  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)
@@ -98,7 +110,7 @@ class Supervisor:
                                         self.settings.mu)
         self.phase: str | None = None
         self.last_u_law = 0.0
-        self._last_e: np.ndarray | None = None
+        self._last_e: State | None = None
         self._settled_since: float | None = None
         self._last_t: float | None = None
         self.catches = 0
@@ -132,10 +144,10 @@ class Supervisor:
             law.match_output(self.last_u_law, self._last_e)
         self.law = law
 
-    def balance_error(self, x: np.ndarray) -> np.ndarray:
+    def balance_error(self, x: State) -> State:
         """e: (4,) = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot), angles wrapped [rad, rad/s]."""
         q1_ref, q2_ref = self.gains.q_ref
-        return np.array([wrap_angle(x[0] - q1_ref), x[1], wrap_angle(x[2] - q2_ref), x[3]])
+        return (wrap_angle(x[0] - q1_ref), x[1], wrap_angle(x[2] - q2_ref), x[3])
 
     # ------------------------------------------------------------------------- phases
     def notify_estimates_lost(self) -> None:
@@ -146,20 +158,20 @@ class Supervisor:
         self.phase = SETTLE
         self._settled_since = None
 
-    def _in_catch_window(self, x: np.ndarray) -> bool:
+    def _in_catch_window(self, x: State) -> bool:
         w = self.settings.catch_window
         return (abs(wrap_angle(x[0] - self.gains.q_ref[0])) < w
                 and abs(wrap_angle(x[0] + x[2] - math.pi / 2)) < w)
 
-    def _fallen(self, x: np.ndarray) -> bool:
+    def _fallen(self, x: State) -> bool:
         return abs(wrap_angle(x[0] + x[2] - math.pi / 2)) > self.settings.fall_angle
 
     @staticmethod
-    def _hanging_still(x: np.ndarray) -> bool:
+    def _hanging_still(x: State) -> bool:
         return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(wrap_angle(x[2])) < 0.1
                 and abs(x[1]) < 0.3 and abs(x[3]) < 0.3)
 
-    def _settled(self, t: float, x: np.ndarray) -> bool:
+    def _settled(self, t: float, x: State) -> bool:
         if not self._hanging_still(x):
             self._settled_since = None
             return False
@@ -167,11 +179,11 @@ class Supervisor:
             self._settled_since = t
         return t - self._settled_since >= self.settings.settle_time
 
-    def update(self, t: float, x: np.ndarray) -> Command:
+    def update(self, t: float, x: Sequence[float]) -> Command:
         """Command for the sample at time t [s] from the estimate x: (4,)."""
-        x = np.asarray(x, dtype=float)
-        if x.shape != (4,) or not np.all(np.isfinite(x)) or not math.isfinite(t):
-            raise ValueError(f'supervisor input must be a finite time and (4,) state: {x!r}')
+        x = finite_state(x)
+        if not math.isfinite(t):
+            raise ValueError(f'supervisor input must be a finite time, got {t!r}')
         s = self.settings
         dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
         self._last_t = t

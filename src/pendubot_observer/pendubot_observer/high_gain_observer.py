@@ -21,9 +21,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from pendubot_sim.model import NOMINAL, PendubotParams, accelerations
+from pendubot_sim.portable_linalg import expm, scaled
 
 DEFAULT_EPSILON = 0.008
 DEFAULT_ALPHA = (2.0, 1.0)
@@ -37,13 +37,14 @@ def observer_coefficients(dt: float, eps: float,
 
     Row r of the result gives the new (qhat, qdot_hat)[r] as a linear combination of
     (qhat, qdot_hat, y_start, (y_end - y_start) / dt, phi0) for an interval of dt [s].
+    Computed with `portable_linalg.expm`, so the map has the same bits on any machine.
     """
     a1, a2 = alpha
-    M = np.zeros((5, 5))
-    M[0, 0], M[0, 1], M[0, 2] = -a1 / eps, 1.0, a1 / eps
-    M[1, 0], M[1, 2], M[1, 4] = -a2 / eps ** 2, a2 / eps ** 2, 1.0
-    M[2, 3] = 1.0
-    return expm(M * dt)[:2, :]
+    M = [[0.0] * 5 for _ in range(5)]
+    M[0][0], M[0][1], M[0][2] = -a1 / eps, 1.0, a1 / eps
+    M[1][0], M[1][2], M[1][4] = -a2 / eps ** 2, a2 / eps ** 2, 1.0
+    M[2][3] = 1.0
+    return np.array(expm(scaled(M, dt))[:2])
 
 
 class HighGainObserver:

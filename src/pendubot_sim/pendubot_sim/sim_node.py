@@ -62,6 +62,11 @@ PARAMETERS = [
               float_range=(-2 * math.pi, 2 * math.pi), read_only=True),
     ParamSpec('initial_q2', HANGING[1], 'link 2 angle at power-up [rad] (encoder zero)',
               float_range=(-2 * math.pi, 2 * math.pi), read_only=True),
+    ParamSpec('encoder_zero_offset_q1', 0.0, "link 1 encoder's zero relative to initial_q1 "
+              '[rad]: the angle read as zero counts is initial_q1 + this (where within a '
+              'count the code disk sat at power-up)', float_range=(-0.1, 0.1), read_only=True),
+    ParamSpec('encoder_zero_offset_q2', 0.0, "link 2 encoder's zero relative to initial_q2 "
+              '[rad]', float_range=(-0.1, 0.1), read_only=True),
     ParamSpec('voltage_limit', NOMINAL.voltage_limit, 'amplifier saturation [V]',
               float_range=(0.1, 100.0)),
     ParamSpec('max_command', 1000.0, 'commands beyond +/- this [V] are refused as nonsense '
@@ -93,7 +98,9 @@ class PendubotSim(Node):
         x0 = (p['initial_q1'], 0.0, p['initial_q2'], 0.0)
         self.plant = Plant(NOMINAL.with_changes(voltage_limit=p['voltage_limit']), x0,
                            p['hidden_torque'])
-        self.encoders = Encoders(p['encoder_counts_per_rev'], (x0[0], x0[2]))
+        self.encoders = Encoders(p['encoder_counts_per_rev'],
+                                 (x0[0] + p['encoder_zero_offset_q1'],
+                                  x0[2] + p['encoder_zero_offset_q2']))
         self.rejects = RejectCounter(self)
         self.diagnostics = Diagnostics(self)
         self.encoders_pub = self.create_publisher(JointState, ENCODERS_TOPIC, LOOP_QOS)
