@@ -3,6 +3,7 @@ the thesis's claims (section 7 of the lab spec)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 import json
 import math
 import os
@@ -17,12 +18,12 @@ from pendubot_controller.experiment import (
     case_metrics,
     commands_applied,
     parse_sweep,
-    run_experiment,
     run_in_process,
-    run_sweep,
+    run_on_graph,
     table_from_trajectory,
     trajectory_from_table,
 )
+from pendubot_controller.experiment_runs import run_experiment, run_sweep
 from pendubot_msgs_py.isolation import claim_free_domain_id
 from pendubot_msgs_py.recorder import read_csv
 
@@ -48,13 +49,18 @@ def metrics(runs: dict) -> dict:
 
 # ------------------------------------------------------------------------ the runner
 def test_in_process_runner_writes_every_file(tmp_path: Path) -> None:
-    results = run_experiment(tmp_path, duration=2.0, in_process=True)
+    results = run_experiment(tmp_path, duration=2.0, in_process=True, runs=3)
     names = {p.name for p in tmp_path.iterdir()}
     assert {f'{stem}.png' for stem in FIGURES} <= names
     assert {'metrics.md', 'metrics.json'} <= names
     assert {f'{key}.csv' for key in CASES} <= names
+    assert {f'{key}_ensemble.npz' for key in CASES} <= names
     stored = json.loads((tmp_path / 'metrics.json').read_text())
-    assert stored['runs'].keys() == {c.label for c in THESIS_CASES}
+    assert stored['cases'].keys() == {c.label for c in THESIS_CASES}
+    for stats in stored['cases'].values():
+        assert stats['runs'] == 3
+        assert len(stats['q1_ss_error_rad']['values']) == 3
+        assert {'median', 'p5', 'p95', 'min', 'max'} <= stats['q1_iae_rad_s'].keys()
     assert list(results) == list(CASES)
     text = (tmp_path / 'metrics.md').read_text()
     assert all(c.label in text for c in THESIS_CASES) and '## Definitions' in text
@@ -64,7 +70,7 @@ def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
     """Two cases on the graph (2 s each): MCAP + CSV + figures written; the trajectory and
     every metric from the recording equal those of the in-process loop."""
     cases = [CASES['linear_dist'], CASES['conditional_mu0.15']]
-    results = run_experiment(tmp_path, duration=2.0, in_process=False, cases=cases,
+    results = run_experiment(tmp_path, duration=2.0, in_process=False, cases=cases, runs=1,
                              domain_id=domain_id())
     for case in cases:
         assert (tmp_path / f'{case.key}.mcap').stat().st_size > 0
@@ -81,13 +87,28 @@ def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
         assert np.max(np.abs(recorded.xhat[seen] - ref.xhat[seen])) <= 1e-9
         assert commands_applied(recorded)
         expected = case_metrics(case, ref)
-        for key, value in results[case.key].items():
+        assert results[case.key]['runs'] == 1
+        for key, stats in results[case.key].items():
+            if key == 'runs':
+                continue
+            value = stats['median']
             if expected[key] is None or (isinstance(expected[key], float)
                                          and math.isnan(expected[key])):
                 assert value is None, key
             else:
                 assert value == pytest.approx(expected[key], rel=1e-9, abs=1e-12), key
     assert (tmp_path / 'fig_4_3.png').exists() is False  # needs all of its three cases
+
+
+def test_a_perturbed_ensemble_member_on_the_graph_equals_in_process(tmp_path: Path) -> None:
+    """Run 3 of an ensemble (start and encoder zero moved) through the sim's parameters."""
+    member = replace(CASES['integral'], run=3)
+    recorded = run_on_graph(member, 2.0, tmp_path / 'm.mcap', domain_id())
+    ref = run_in_process(member, 2.0)
+    assert ref.digest() != run_in_process(CASES['integral'], 2.0).digest()
+    np.testing.assert_array_equal(recorded.y, ref.y)
+    np.testing.assert_array_equal(recorded.voltage, ref.voltage)
+    assert np.max(np.abs(recorded.x - ref.x)) <= 1e-9
 
 
 def test_csv_of_an_in_process_run_round_trips(tmp_path: Path) -> None:
@@ -102,8 +123,8 @@ def test_csv_of_an_in_process_run_round_trips(tmp_path: Path) -> None:
 
 def test_sweep_writes_plot_and_table(tmp_path: Path) -> None:
     name, values = parse_sweep('mu=0.15,0.25')
-    results = run_sweep(name, values, tmp_path, duration=3.0)
-    assert len(results) == 2
+    results = run_sweep(name, values, tmp_path, duration=3.0, runs=2)
+    assert len(results) == 2 and all(r['runs'] == 2 for r in results)
     assert {'sweep_mu.png', 'sweep_mu.md', 'sweep_mu.json'} <= {p.name for p in
                                                                tmp_path.iterdir()}
     with pytest.raises(ValueError):

@@ -12,8 +12,8 @@ the recordings (MCAP + CSV), the figures and ``metrics.md``/``metrics.json``;
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
 import os
 from pathlib import Path
 import subprocess
@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from pendubot_controller.closed_loop import LoopConfig, Trajectory, sample_period_ns, simulate
+from pendubot_controller.ensemble import perturbed
 from pendubot_controller.gains import gains_for
 from pendubot_controller.metrics import balance_metrics
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
@@ -38,7 +39,8 @@ Progress = Callable[[float], None]
 @dataclass(frozen=True)
 class Case:
     """One run: ``key`` names its files; mu [-], disturbance [V], rate [Hz], encoder
-    counts per revolution, observer epsilon [s]."""
+    counts per revolution, observer epsilon [s]; run: the ensemble member (0: the
+    unperturbed run; i > 0: start and encoder zero moved as `ensemble.perturbed` says)."""
 
     key: str
     label: str
@@ -48,22 +50,31 @@ class Case:
     rate: float = 500.0
     counts: int = 1250
     epsilon: float = DEFAULT_EPSILON
+    run: int = 0
 
     def settings(self) -> SupervisorSettings:
         return SupervisorSettings(integrator_mode=self.mode, mu=self.mu,
                                   disturbance_voltage=self.disturbance)
 
     def loop_config(self, duration: float) -> LoopConfig:
-        return LoopConfig(duration=duration, rate_hz=self.rate, supervisor=self.settings(),
-                          counts_per_rev=self.counts, epsilon=self.epsilon)
+        """The in-process run of this case (and ensemble member)."""
+        return perturbed(LoopConfig(duration=duration, rate_hz=self.rate,
+                                    supervisor=self.settings(), counts_per_rev=self.counts,
+                                    epsilon=self.epsilon), self.run)
 
     def graph_options(self, domain_id: int | None) -> GraphOptions:
+        """The lockstep graph of the same run (start and encoder zero included)."""
+        config = self.loop_config(1.0)
         return GraphOptions(clock='lockstep', mode=self.mode, mu=self.mu,
                             disturbance=self.disturbance, rate=self.rate,
                             domain_id=domain_id,
-                            node_params={SIM_NODE: {'wait_for_true_state_subscribers': 1,
-                                                    'encoder_counts_per_rev': self.counts},
-                                         OBSERVER_NODE: {'epsilon': float(self.epsilon)}})
+                            node_params={SIM_NODE: {
+                                'wait_for_true_state_subscribers': 1,
+                                'encoder_counts_per_rev': self.counts,
+                                'initial_q1': config.x0[0], 'initial_q2': config.x0[2],
+                                'encoder_zero_offset_q1': config.encoder_zero_offset[0],
+                                'encoder_zero_offset_q2': config.encoder_zero_offset[1]},
+                                OBSERVER_NODE: {'epsilon': float(self.epsilon)}})
 
     def target(self) -> tuple[float, float]:
         """The balance target (q1, q2) [rad] of the case's gains."""
@@ -274,74 +285,11 @@ class ProgressBar:
             print(flush=True)
 
 
-def run_cases(cases: Sequence[Case], duration: float, out_dir: Path | None,
-              in_process: bool, domain_id: int | None = None, csv: bool = True,
-              ) -> dict[str, Trajectory]:
-    """Run the cases one after another (graph: recordings in ``out_dir``)."""
-    from pendubot_msgs_py.isolation import claim_free_domain_id
-    from pendubot_msgs_py.recorder import write_csv
-
-    bar = ProgressBar(len(cases), duration)
-    if not in_process and domain_id is None:
-        domain_id = claim_free_domain_id()
-    trajectories = {}
-    for case in cases:
-        bar.start(case.key)
-        if in_process:
-            traj = run_in_process(case, duration, bar.show)
-            if csv and out_dir is not None:
-                write_csv(table_from_trajectory(traj), out_dir / f'{case.key}.csv')
-        else:
-            assert out_dir is not None
-            traj = run_on_graph(case, duration, out_dir / f'{case.key}.mcap', domain_id,
-                                bar.show, log=out_dir / f'{case.key}.log')
-        trajectories[case.key] = traj
-        bar.finish_one()
-    return trajectories
-
-
 # ---------------------------------------------------------------------------- results
 def case_metrics(case: Case, traj: Trajectory) -> dict[str, float | None]:
     """`balance_metrics` of a run (true angles, commanded voltage)."""
     return balance_metrics(traj.t, traj.x[:, 0], traj.x[:, 2], traj.voltage,
                            traj.catch_time(), case.target())
-
-
-def load_cases(cases: Sequence[Case], out_dir: Path) -> dict[str, Trajectory]:
-    """The trajectories of earlier runs from their CSV files in ``out_dir``."""
-    from pendubot_msgs_py.recorder import read_csv
-
-    return {c.key: trajectory_from_table(read_csv(out_dir / f'{c.key}.csv')) for c in cases}
-
-
-def run_experiment(out_dir: Path | str, duration: float = 60.0, in_process: bool = False,
-                   cases: Sequence[Case] = THESIS_CASES, reuse: bool = False,
-                   domain_id: int | None = None) -> dict[str, dict]:
-    """Run the thesis cases; write recordings, figures and the metrics; the metrics.
-
-    reuse: run nothing, redraw the figures and metrics from the CSV files of an earlier
-    run in ``out_dir`` (``duration`` then only labels the report). domain_id: of the
-    graph runs (default: one claimed with `claim_free_domain_id`).
-    """
-    from pendubot_controller.figures import clean, plot_cases, write_report
-
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    trajs = load_cases(cases, out_dir) if reuse else run_cases(cases, duration, out_dir,
-                                                               in_process, domain_id)
-    by_key = {c.key: c for c in cases}
-    for stem, (keys, joint, title) in FIGURES.items():
-        if all(k in trajs for k in keys):
-            plot_cases(out_dir / f'{stem}.png', [(by_key[k].label, trajs[k]) for k in keys],
-                       joint, by_key[keys[0]].target()[joint], title)
-    results = {c.key: clean(case_metrics(c, trajs[c.key])) for c in cases}
-    source = (f"{'In-process loop (`simulate`)' if in_process else 'Lockstep graph, recorded'}"
-              f', {duration:g} s of simulated time per case, metrics of the true angles.')
-    missing = None if in_process else {by_key[k].label: missing_samples(t)
-                                       for k, t in trajs.items()}
-    write_report(out_dir, [(by_key[k].label, m) for k, m in results.items()],
-                 'Metrics of the thesis experiment', source, missing=missing)
-    return results
 
 
 def parse_sweep(spec: str) -> tuple[str, list[float]]:
@@ -351,27 +299,3 @@ def parse_sweep(spec: str) -> tuple[str, list[float]]:
         raise ValueError(f'sweep must be NAME=V1,V2,... with NAME in {SWEEPABLE}: {spec!r}')
     kind = int if name == 'counts' else float
     return name, [kind(v) for v in values.split(',')]
-
-
-def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
-              duration: float = 60.0, graph: bool = False, base: Case = SWEEP_BASE
-              ) -> list[dict]:
-    """The base (conditional) case for each value of ``name``; plot and table.
-
-    Files: ``sweep_<name>.png/.md/.json`` (``sweep_<name>_<base key>`` for another base).
-    """
-    from pendubot_controller.figures import clean, plot_sweep, write_report
-
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cases = [replace(base, key=f'{base.key}_{name}_{v:g}', label=f'{name} = {v:g}', **{name: v})
-             for v in values]
-    trajs = run_cases(cases, duration, out_dir, in_process=not graph, csv=False)
-    results = [clean(case_metrics(c, trajs[c.key])) for c in cases]
-    stem = f'sweep_{name}' + ('' if base == SWEEP_BASE else f'_{base.key}')
-    plot_sweep(out_dir / f'{stem}.png', name, list(values), results, base.label)
-    source = (f"Sweep of {name} around '{base.label}', "
-              f"{'lockstep graph' if graph else 'in-process loop'}, {duration:g} s each.")
-    write_report(out_dir, [(f'{v:g}', m) for v, m in zip(values, results, strict=True)],
-                 f'Sweep of {name}', source, stem=stem, first=name)
-    return results

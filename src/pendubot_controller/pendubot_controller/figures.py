@@ -10,6 +10,7 @@ as markdown tables (``metrics.md``) and JSON.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 import json
 import math
 from pathlib import Path
@@ -20,21 +21,37 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402 (the backend must be chosen first)
 import numpy as np  # noqa: E402
 
-from pendubot_controller.closed_loop import Trajectory  # noqa: E402
-
 STYLES = ('-', '--', ':', '-.', (0, (5, 1, 1, 1)))
 COLOURS = ('tab:blue', 'tab:red', 'tab:green', 'tab:purple', 'tab:orange')
 JOINTS = ('q1', 'q2')
 
 
-def plot_cases(path: Path | str, runs: Sequence[tuple[str, Trajectory]], joint: int,
-               target: float, title: str, transient: float = 5.0) -> None:
-    """Save a three-panel figure of joint ``joint`` (0: q1, 1: q2) of ``runs`` to ``path``.
+@dataclass(frozen=True)
+class Band:
+    """One case of a figure: the median run and the spread of its ensemble.
+
+    t (N,) [s]; q (N,) the median run's joint angle [rad]; catch: its catch time [s] or
+    None; low, high (N,) the p5 and p95 of the angle over the runs at each sample [rad];
+    runs: ensemble size.
+    """
+
+    label: str
+    t: np.ndarray
+    q: np.ndarray
+    catch: float | None
+    low: np.ndarray
+    high: np.ndarray
+    runs: int = 1
+
+
+def plot_cases(path: Path | str, bands: Sequence[Band], joint: int, target: float,
+               title: str, transient: float = 5.0) -> None:
+    """Save a three-panel figure of joint ``joint`` (0: q1, 1: q2) of several cases.
 
     Top: the whole run; bottom left: the first ``transient`` seconds after the earliest
-    catch; bottom right: the balance phase enlarged. runs: (legend label, trajectory)
-    each; target [rad] drawn as a line; a dotted vertical marks each run's switch from
-    swing-up to balance.
+    catch; bottom right: the balance phase enlarged. Each case is its median run, with
+    the p5-p95 band of its ensemble shaded; target [rad] drawn as a line; a dotted
+    vertical marks each median run's switch from swing-up to balance.
     """
     fig = plt.figure(figsize=(10, 8))
     grid = fig.add_gridspec(2, 2, height_ratios=(1, 1.15))
@@ -42,22 +59,25 @@ def plot_cases(path: Path | str, runs: Sequence[tuple[str, Trajectory]], joint: 
     early = fig.add_subplot(grid[1, 0])
     zoom = fig.add_subplot(grid[1, 1], sharey=early)
     target_deg = math.degrees(target)
-    catches = [c for c in (t.catch_time() for _, t in runs) if c is not None]
+    catches = [b.catch for b in bands if b.catch is not None]
     first = min(catches) if catches else 0.0
     lows, highs = [target_deg], [target_deg]
-    for i, (label, traj) in enumerate(runs):
-        q = np.degrees(traj.x[:, 2 * joint])
-        style = dict(color=COLOURS[i % len(COLOURS)], linestyle=STYLES[i % len(STYLES)],
-                     linewidth=1.2)
-        catch = traj.catch_time()
+    for i, band in enumerate(bands):
+        q, low, high = (np.degrees(v) for v in (band.q, band.low, band.high))
+        colour = COLOURS[i % len(COLOURS)]
+        style = dict(color=colour, linestyle=STYLES[i % len(STYLES)], linewidth=1.2)
+        label = band.label + (f' (median of {band.runs}, p5-p95 shaded)' if band.runs > 1
+                              else '')
         for ax in (full, early, zoom):
-            ax.plot(traj.t, q, label=label, **style)
-            if catch is not None:
-                ax.axvline(catch, color=style['color'], linewidth=0.8, linestyle=':')
-        if catch is not None:
-            after = q[traj.t >= catch]
-            lows.append(float(after.min()))
-            highs.append(float(after.max()))
+            if band.runs > 1:
+                ax.fill_between(band.t, low, high, color=colour, alpha=0.2, linewidth=0)
+            ax.plot(band.t, q, label=label, **style)
+            if band.catch is not None:
+                ax.axvline(band.catch, color=colour, linewidth=0.8, linestyle=':')
+        if band.catch is not None:
+            after = band.t >= band.catch
+            lows.append(float(min(q[after].min(), low[after].min())))
+            highs.append(float(max(q[after].max(), high[after].max())))
     for ax in (full, early, zoom):
         ax.axhline(target_deg, color='black', linewidth=0.9, linestyle='--',
                    label=f'target {JOINTS[joint]} = {target_deg:.0f} deg')
@@ -71,7 +91,7 @@ def plot_cases(path: Path | str, runs: Sequence[tuple[str, Trajectory]], joint: 
     margin = max(0.06 * (max(highs) - min(lows)), 0.5)
     early.set_ylim(min(lows) - margin, max(highs) + margin)
     early.set_xlim(first - 0.2, first + transient)
-    zoom.set_xlim(first - 0.2, max(t.t[-1] for _, t in runs))
+    zoom.set_xlim(first - 0.2, max(b.t[-1] for b in bands))
     early.set_title(f'first {transient:g} s of balance', fontsize=9)
     zoom.set_title('balance phase', fontsize=9)
     full.set_title(title)
@@ -81,16 +101,16 @@ def plot_cases(path: Path | str, runs: Sequence[tuple[str, Trajectory]], joint: 
     plt.close(fig)
 
 
-#: (metrics key, axis label, absolute value?) of the sweep panels
+#: (metrics key, axis label) of the sweep panels
 SWEEP_PANELS = (
-    ('q1_ss_error_deg', '|q1 steady-state error| [deg]', True),
-    ('q1_peak_deg', 'q1 peak error [deg]', False),
-    ('q1_overshoot_deg', 'q1 overshoot [deg]', False),
-    ('q1_oscillations', 'q1 oscillations', False),
-    ('q1_settling_s', 'q1 2 % settling [s]', False),
-    ('q1_reach_s', 'q1 within 2 deg of target [s]', False),
-    ('q1_iae_rad_s', 'IAE q1 [rad s]', False),
-    ('voltage_rms_v', 'voltage RMS [V]', False),
+    ('q1_ss_error_deg', 'q1 steady-state error [deg]'),
+    ('q1_peak_deg', 'q1 peak error [deg]'),
+    ('q1_overshoot_deg', 'q1 overshoot [deg]'),
+    ('q1_oscillations', 'q1 oscillations'),
+    ('q1_settling_s', 'q1 2 % settling [s]'),
+    ('q1_reach_s', 'q1 within 2 deg of target [s]'),
+    ('q1_iae_rad_s', 'IAE q1 [rad s]'),
+    ('voltage_rms_v', 'voltage RMS [V]'),
 )
 
 
@@ -98,17 +118,22 @@ def plot_sweep(path: Path | str, name: str, values: Sequence[float],
                results: Sequence[dict], base_label: str) -> None:
     """Save the sweep figure: one panel per `SWEEP_PANELS` entry against ``values``.
 
-    A metric that is None (never settled, never within the band) is a red x on the
-    panel's bottom edge.
+    results: per value, the ensemble statistics (metric -> `ensemble.distribution`); the
+    median is drawn with a p5-p95 bar. A metric whose median is None (never settled,
+    never within the band) is a red x on the panel's bottom edge.
     """
     fig, axes = plt.subplots(2, 4, figsize=(14, 6.5))
     x = np.asarray(values, dtype=float)
     log_x = bool(np.all(x > 0) and x.max() / x.min() > 10)
-    for ax, (key, label, absolute) in zip(axes.flat, SWEEP_PANELS, strict=True):
-        y = np.array([np.nan if r.get(key) is None else r[key] for r in results], dtype=float)
-        if absolute:
-            y = np.abs(y)
-        ax.plot(x, y, 'o-', color='tab:blue')
+
+    def column(key: str, stat: str) -> np.ndarray:
+        return np.array([np.nan if r[key][stat] is None else r[key][stat] for r in results],
+                        dtype=float)
+
+    for ax, (key, label) in zip(axes.flat, SWEEP_PANELS, strict=True):
+        y = column(key, 'median')
+        ax.errorbar(x, y, yerr=(y - column(key, 'p5'), column(key, 'p95') - y), fmt='o-',
+                    color='tab:blue', ecolor='tab:blue', elinewidth=0.8, capsize=3)
         missing = np.isnan(y)
         if missing.any():
             ax.plot(x[missing], np.full(missing.sum(), 0.03), 'x', color='tab:red',
@@ -135,6 +160,13 @@ def _fmt(value: float | None, digits: int = 3) -> str:
     return f'{value:.{digits}g}' if abs(value) < 1e4 else f'{value:.3e}'
 
 
+def _fmt_distribution(d: dict, digits: int) -> str:
+    """``median [p5, p95]`` of an `ensemble.distribution` (the median alone if one run)."""
+    if d['median'] is None or d['p5'] == d['p95']:
+        return _fmt(d['median'], digits)
+    return f"{_fmt(d['median'], digits)} [{_fmt(d['p5'], digits)}, {_fmt(d['p95'], digits)}]"
+
+
 #: (column title, metrics key, significant digits) of the tables in metrics.md
 TABLE_Q1 = (('catch [s]', 'catch_s', 3), ('q1 e_ss [rad]', 'q1_ss_error_rad', 3),
             ('q1 e_ss [deg]', 'q1_ss_error_deg', 3), ('q1 peak [deg]', 'q1_peak_deg', 3),
@@ -152,10 +184,12 @@ TABLE_Q2 = (('q2 e_ss [deg]', 'q2_ss_error_deg', 3), ('q2 peak [deg]', 'q2_peak_
 
 def markdown_table(rows: Sequence[tuple[str, dict]], columns: Sequence[tuple[str, str, int]],
                    first: str = 'case') -> str:
-    """A markdown table: one row per (name, metrics), the given columns."""
-    head = f'| {first} | ' + ' | '.join(c[0] for c in columns) + ' |'
-    rule = '|---|' + '---:|' * len(columns)
-    body = [f'| {name} | ' + ' | '.join(_fmt(m[key], d) for _, key, d in columns) + ' |'
+    """A markdown table: one row per (name, statistics), the given columns, each cell
+    ``median [p5, p95]``."""
+    head = f'| {first} | runs | ' + ' | '.join(c[0] for c in columns) + ' |'
+    rule = '|---|---:|' + '---:|' * len(columns)
+    body = [f"| {name} | {m['runs']} | "
+            + ' | '.join(_fmt_distribution(m[key], d) for _, key, d in columns) + ' |'
             for name, m in rows]
     return '\n'.join([head, rule, *body])
 
@@ -165,7 +199,9 @@ def write_report(out_dir: Path, rows: Sequence[tuple[str, dict]], title: str,
                  missing: dict[str, dict[str, int]] | None = None) -> None:
     """``<stem>.md`` (both tables, how they were made) and ``<stem>.json``.
 
-    missing: per run, samples whose encoders / joint_states message the recording lacks.
+    rows: (case label, ensemble statistics: ``runs`` and metric -> distribution) each;
+    the JSON holds them under ``cases``. missing: per case, samples of run 0 whose
+    encoders / joint_states message the recording lacks.
     """
     from pendubot_controller import metrics
 
@@ -180,11 +216,7 @@ def write_report(out_dir: Path, rows: Sequence[tuple[str, dict]], title: str,
             + lost + '## Definitions\n' + metrics.__doc__.split('\n', 1)[1])
     (out_dir / f'{stem}.md').write_text(text)
     (out_dir / f'{stem}.json').write_text(json.dumps(
-        {'source': source, 'runs': {name: clean(m) for name, m in rows},
+        {'source': source, 'cases': dict(rows),
          **({'missing_samples': missing} if missing else {})}, indent=2,
         allow_nan=False) + '\n')
 
-
-def clean(m: dict) -> dict:
-    """A metrics dict with nan as None (JSON has no nan)."""
-    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}
