@@ -1,11 +1,15 @@
 """Shared helpers for the tests of the ROS-free core: cached closed-loop runs and analysis.
 
 The lab experiment (spec section 7) is run once per configuration and shared by every test
-module through `lab_run`, so the expensive 60 s runs are paid for once per session.
+module through `lab_run` and `thesis_ensemble`, so the expensive 60 s runs are paid for
+once per session. A quantised closed loop is sensitive to one ulp, so a claim about a
+sensitive quantity is tested on the ensemble (median, or every run where the margin is
+wide), not on one run.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import cache
 import math
 
@@ -13,6 +17,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from pendubot_controller.closed_loop import LoopConfig, Trajectory, simulate
+from pendubot_controller.ensemble import lab_executor, map_runs
+from pendubot_controller.experiment import THESIS_CASES
 from pendubot_controller.gains import BalanceGains
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
 
@@ -24,6 +30,39 @@ SETTLE = PHASES.index('settle')
 SWING_UP = PHASES.index('swing_up')
 
 
+#: Ensemble size of the shared thesis runs.
+ENSEMBLE_RUNS = 8
+#: (integrator mode, mu) of the cases with the disturbance -> thesis case key
+CASE_KEYS = {('none', 0.25): 'linear_dist', ('integral', 0.25): 'integral',
+             ('conditional', 0.25): 'conditional_mu0.25',
+             ('conditional', 0.15): 'conditional_mu0.15'}
+
+
+def _frozen(trajectory: Trajectory) -> Trajectory:
+    for name in ('t', 'x', 'y', 'xhat', 'voltage', 'applied', 'u_law', 'phase', 'sigma',
+                 'zeta'):
+        getattr(trajectory, name).flags.writeable = False
+    return trajectory
+
+
+@cache
+def thesis_ensemble(duration: float = 60.0, runs: int = ENSEMBLE_RUNS
+                    ) -> dict[str, tuple[Trajectory, ...]]:
+    """Every thesis case (key -> its runs 0..runs-1, see `ensemble.perturbed`), from a
+    two-process pool. Cached: callers must not modify the returned arrays."""
+    configs = [replace(c, run=i).loop_config(duration) for c in THESIS_CASES
+               for i in range(runs)]
+    with lab_executor(workers=2) as pool:
+        trajectories = [_frozen(t) for t in map_runs(simulate, configs, pool)]
+    return {c.key: tuple(trajectories[i * runs:(i + 1) * runs])
+            for i, c in enumerate(THESIS_CASES)}
+
+
+def lab_ensemble(mode: str, mu: float = 0.25) -> tuple[Trajectory, ...]:
+    """The 60 s thesis runs of one law with d = -1.6 V (run 0 is `lab_run`)."""
+    return thesis_ensemble()[CASE_KEYS[(mode, mu)]]
+
+
 @cache
 def lab_run(mode: str, mu: float = 0.25, duration: float = 60.0,
             ideal_sensing: bool = False) -> Trajectory:
@@ -32,6 +71,8 @@ def lab_run(mode: str, mu: float = 0.25, duration: float = 60.0,
     500 Hz, 1250-count encoders and the eps = 8 ms observer, or (ideal_sensing) the exact
     state. Cached: callers must not modify the returned arrays.
     """
+    if not ideal_sensing and duration == 60.0 and (mode, mu) in CASE_KEYS:
+        return lab_ensemble(mode, mu)[0]
     settings = SupervisorSettings(integrator_mode=mode, mu=mu,
                                   disturbance_voltage=THESIS_DISTURBANCE)
     if ideal_sensing:
@@ -39,11 +80,7 @@ def lab_run(mode: str, mu: float = 0.25, duration: float = 60.0,
                             epsilon=None)
     else:
         config = LoopConfig(duration=duration, supervisor=settings)
-    trajectory = simulate(config)
-    for name in ('t', 'x', 'y', 'xhat', 'voltage', 'applied', 'u_law', 'phase', 'sigma',
-                 'zeta'):
-        getattr(trajectory, name).flags.writeable = False
-    return trajectory
+    return _frozen(simulate(config))
 
 
 def moving_mean(t: np.ndarray, values: np.ndarray, window: float = 1.0

@@ -15,6 +15,7 @@ from core_helpers import (
     TARGET_Q1,
     THESIS_DISTURBANCE,
     decay_time_constant,
+    lab_ensemble,
     lab_run,
     moving_mean,
     none_mode_offset,
@@ -49,16 +50,24 @@ def offset_decay(trajectory):
 
 
 # ---------------------------------------------------------------------- swing-up, catch
+def late_mean_error(trajectory) -> float:
+    """Mean of the 1 s moving mean of |q1 - 75 deg| over 55-60 s [rad]."""
+    t, mean_abs = moving_mean(trajectory.t, np.abs(q1_error(trajectory)))
+    return float(mean_abs[t > 55.0].mean())
+
+
 @pytest.mark.parametrize('mode, mu', MODES)
 def test_each_mode_swings_up_and_catches_within_5_s(mode, mu):
-    trajectory = lab_run(mode, mu)
-    catch = trajectory.catch_time()
-    print(f'{mode} mu {mu}: caught at {catch:.3f} s')
-    assert catch is not None and catch < 5.0
-    after = trajectory.t >= catch
-    assert np.all(trajectory.phase[after] == BALANCE)  # and never falls in 60 s
-    upright = trajectory.x[after, 0] + trajectory.x[after, 2] - math.pi / 2
-    assert np.abs(upright[trajectory.t[after] > catch + 2.0]).max() < 0.05
+    catches = []
+    for trajectory in lab_ensemble(mode, mu):  # every run of the ensemble
+        catch = trajectory.catch_time()
+        assert catch is not None and catch < 5.0
+        after = trajectory.t >= catch
+        assert np.all(trajectory.phase[after] == BALANCE)  # and never falls in 60 s
+        upright = trajectory.x[after, 0] + trajectory.x[after, 2] - math.pi / 2
+        assert np.abs(upright[trajectory.t[after] > catch + 2.0]).max() < 0.05
+        catches.append(catch)
+    print(f'{mode} mu {mu}: caught at {min(catches):.3f}-{max(catches):.3f} s')
 
 
 @pytest.mark.parametrize('mode, mu', MODES)
@@ -96,46 +105,49 @@ def test_linear_law_holds_the_offset_its_gains_predict():
 
 # -------------------------------------------------------------------- integral: removed
 def test_integral_law_removes_the_offset_within_20_s():
-    trajectory = lab_run('integral', 0.25)
-    error = q1_error(trajectory)
-    t, mean_abs = moving_mean(trajectory.t, np.abs(error))
     # Quantisation makes the instantaneous error wander by about one count (5 mrad), so
-    # the claim is on the 1 s moving mean of |q1 - 75 deg|.
-    below = t[mean_abs < 0.01]
-    print(f'integral: 1 s mean |q1 error| below 0.01 rad from {below[0]:.2f} s; '
-          f'instantaneous RMS after 20 s {np.sqrt(np.mean(error[trajectory.t > 20] ** 2)):.4f} '
-          'rad')
-    assert below[0] < 20.0
-    assert mean_abs[t > 20.0].max() < 0.01
-    _, mean = moving_mean(trajectory.t, error)
-    assert np.abs(mean[t > 20.0]).max() < RESOLUTION  # no offset left: within a count
-    assert np.sqrt(np.mean(error[trajectory.t > 20.0] ** 2)) < 2 * RESOLUTION
+    # the claim is on the 1 s moving mean of |q1 - 75 deg|, and on the ensemble's median
+    # (over 24 runs the largest 1 s mean after 20 s spans 0.005-0.0084 rad).
+    first, worst, offset, rms = [], [], [], []
+    for trajectory in lab_ensemble('integral'):
+        error = q1_error(trajectory)
+        t, mean_abs = moving_mean(trajectory.t, np.abs(error))
+        first.append(t[mean_abs < 0.01][0])
+        worst.append(mean_abs[t > 20.0].max())
+        _, mean = moving_mean(trajectory.t, error)
+        offset.append(np.abs(mean[t > 20.0]).max())
+        rms.append(np.sqrt(np.mean(error[trajectory.t > 20.0] ** 2)))
+    print(f'integral: 1 s mean |q1 error| below 0.01 rad from {min(first):.2f}-'
+          f'{max(first):.2f} s; instantaneous RMS after 20 s median {np.median(rms):.4f} rad')
+    assert max(first) < 20.0
+    assert np.median(worst) < 0.01
+    assert np.median(offset) < RESOLUTION  # no offset left: within a count
+    assert np.median(rms) < 2 * RESOLUTION
 
 
 # --------------------------------------------------------------- conditional: decaying
 @pytest.mark.parametrize('mu', [0.25, 0.15])
 def test_conditional_offset_decays(mu):
-    trajectory = lab_run('conditional', mu)
-    tau = offset_decay(trajectory)
-    t, mean_abs = moving_mean(trajectory.t, np.abs(q1_error(trajectory)))
-    below = t[mean_abs < 0.05]
-    late = mean_abs[t > 55.0].mean()
-    print(f'conditional mu {mu}: offset decay time constant {tau:.1f} s; 1 s mean '
-          f'|q1 error| below 0.05 rad from {below[0]:.1f} s; mean over 55-60 s {late:.4f} rad')
-    assert math.isfinite(tau) and tau > 0.0
-    assert 5.0 < tau < 25.0
-    assert below.size and below[0] < 60.0
+    # Over 24 runs: tau 11.8-16.1 s (mu 0.25), 9.3-13.1 s (mu 0.15); the 55-60 s mean
+    # |q1 error| 0.004-0.037 rad (median 0.016) and 0.046-0.072 rad (median 0.056).
+    runs = lab_ensemble('conditional', mu)
+    taus = [offset_decay(trajectory) for trajectory in runs]
+    late = [late_mean_error(trajectory) for trajectory in runs]
+    print(f'conditional mu {mu}: offset decay time constant {min(taus):.1f}-{max(taus):.1f} s;'
+          f' mean |q1 error| over 55-60 s median {np.median(late):.4f} rad')
+    assert all(math.isfinite(tau) and 5.0 < tau < 25.0 for tau in taus)
+    assert np.median(late) < 0.08  # from 0.3 rad at the catch
 
 
 def test_smaller_mu_decays_faster_at_first():
-    taus = {mu: offset_decay(lab_run('conditional', mu)) for mu in (0.25, 0.15)}
+    taus = {mu: np.median([offset_decay(t) for t in lab_ensemble('conditional', mu)])
+            for mu in (0.25, 0.15)}
     assert taus[0.15] < taus[0.25]
 
 
 def test_conditional_mu_0_25_reaches_about_a_hundredth_of_a_radian():
-    trajectory = lab_run('conditional', 0.25)
-    t, mean_abs = moving_mean(trajectory.t, np.abs(q1_error(trajectory)))
-    assert mean_abs[t > 55.0].mean() < 0.02
+    # One run reaches anywhere from 0.004 to 0.037 rad; the median of 8 runs 0.014-0.018.
+    assert np.median([late_mean_error(t) for t in lab_ensemble('conditional', 0.25)]) < 0.025
 
 
 def test_conditional_mu_0_15_stalls_with_quantised_sensing_but_not_with_exact_sensing():
@@ -143,16 +155,13 @@ def test_conditional_mu_0_15_stalls_with_quantised_sensing_but_not_with_exact_se
     # large next to the mu = 0.15 boundary layer, while the law's weight on the manifold
     # direction is only h1 - h3 = -0.02: the offset stalls near 0.05 rad. With exact
     # sensing the same law goes on to a few mrad.
-    late = {}
-    for ideal in (False, True):
-        trajectory = lab_run('conditional', 0.15, ideal_sensing=ideal)
-        t, mean_abs = moving_mean(trajectory.t, np.abs(q1_error(trajectory)))
-        late[ideal] = mean_abs[t > 55.0].mean()
-    print(f'conditional mu 0.15, mean |q1 error| over 55-60 s: encoders {late[False]:.4f}, '
-          f'exact sensing {late[True]:.4f} rad')
-    assert late[False] > 0.03
-    assert late[True] < 0.01
-    assert late[False] > 5 * late[True]
+    quantised = [late_mean_error(t) for t in lab_ensemble('conditional', 0.15)]
+    exact = late_mean_error(lab_run('conditional', 0.15, ideal_sensing=True))
+    print(f'conditional mu 0.15, mean |q1 error| over 55-60 s: encoders '
+          f'{min(quantised):.4f}-{max(quantised):.4f}, exact sensing {exact:.4f} rad')
+    assert min(quantised) > 0.03
+    assert exact < 0.01
+    assert np.median(quantised) > 5 * exact
 
 
 def test_with_exact_sensing_the_transient_improves_as_mu_decreases():

@@ -9,6 +9,7 @@ import math
 import os
 from pathlib import Path
 
+from core_helpers import thesis_ensemble
 import numpy as np
 import pytest
 
@@ -23,7 +24,12 @@ from pendubot_controller.experiment import (
     table_from_trajectory,
     trajectory_from_table,
 )
-from pendubot_controller.experiment_runs import run_experiment, run_sweep
+from pendubot_controller.experiment_runs import (
+    CaseEnsemble,
+    outcome_of,
+    run_experiment,
+    run_sweep,
+)
 from pendubot_msgs_py.isolation import claim_free_domain_id
 from pendubot_msgs_py.recorder import read_csv
 
@@ -38,13 +44,24 @@ def domain_id() -> int:
 
 @pytest.fixture(scope='module')
 def runs() -> dict:
-    """Every thesis case, in-process, long enough for the slow conditional decay."""
-    return {key: run_in_process(case, 45.0) for key, case in CASES.items()}
+    """Every thesis case as an ensemble, in-process, 60 s: long enough for the slow
+    conditional decay."""
+    return thesis_ensemble()
 
 
 @pytest.fixture(scope='module')
 def metrics(runs: dict) -> dict:
-    return {key: case_metrics(CASES[key], traj) for key, traj in runs.items()}
+    """Per case, the median of each metric over the ensemble (the claims are about the
+    distribution: one run of a quantised loop is one draw)."""
+    out = {}
+    for key, trajs in runs.items():
+        members = [replace(CASES[key], run=i) for i in range(len(trajs))]
+        ensemble = CaseEnsemble(CASES[key], trajs[0].t,
+                                [outcome_of(m, t) for m, t in zip(members, trajs,
+                                                                  strict=True)])
+        out[key] = {name: (d['median'] if isinstance(d, dict) else d)
+                    for name, d in ensemble.statistics().items()}
+    return out
 
 
 # ------------------------------------------------------------------------ the runner
@@ -135,10 +152,11 @@ def test_sweep_writes_plot_and_table(tmp_path: Path) -> None:
 
 # ------------------------------------------------------------- the thesis's claims
 def test_every_case_is_caught_once_and_stays_up(runs: dict) -> None:
-    for key, traj in runs.items():
-        assert traj.catch_time() is not None and traj.catch_time() < 1.0, key
-        caught = traj.phase[np.searchsorted(traj.t, traj.catch_time()):]
-        assert np.all(caught == 1), f'{key} left the balance phase'
+    for key, trajs in runs.items():
+        for traj in trajs:
+            assert traj.catch_time() is not None and traj.catch_time() < 1.0, key
+            caught = traj.phase[np.searchsorted(traj.t, traj.catch_time()):]
+            assert np.all(caught == 1), f'{key} left the balance phase'
 
 
 def test_linear_control_leaves_a_steady_state_error_under_the_disturbance(metrics) -> None:
@@ -163,17 +181,18 @@ def test_integral_action_is_more_oscillatory_than_linear(metrics) -> None:
 
 
 def test_conditional_mu_025_offset_decays_slowly_towards_zero(runs: dict) -> None:
-    traj = runs['conditional_mu0.25']
-    e = traj.x[:, 0] - CASES['conditional_mu0.25'].target()[0]
-
-    def mean_at(t: float) -> float:
+    def mean_at(traj, t: float) -> float:
+        e = traj.x[:, 0] - CASES['conditional_mu0.25'].target()[0]
         return float(np.mean(e[(traj.t > t - 1.0) & (traj.t <= t)]))
 
-    early, mid, late = mean_at(10.0), mean_at(25.0), mean_at(45.0)
-    assert early > mid > late > 0.0
-    tau = 15.0 / math.log(early / mid)  # between 10 s and 25 s, well above the wander
-    assert 9.0 < tau < 16.0
-    assert late < 0.06
+    taus, lates = [], []
+    for traj in runs['conditional_mu0.25']:
+        early, mid, late = mean_at(traj, 10.0), mean_at(traj, 25.0), mean_at(traj, 45.0)
+        assert early > mid > late > 0.0
+        taus.append(15.0 / math.log(early / mid))  # 10 s to 25 s, well above the wander
+        lates.append(late)
+    assert 9.0 < np.median(taus) < 16.0
+    assert np.median(lates) < 0.06
 
 
 def test_smaller_mu_lowers_the_peak_and_iae_but_the_offset_stalls(metrics, runs) -> None:
@@ -181,8 +200,8 @@ def test_smaller_mu_lowers_the_peak_and_iae_but_the_offset_stalls(metrics, runs)
     the lower peak and IAE, but with quantised encoders and the observer its offset stalls
     near 0.05 rad instead of decaying to zero (spec section 7: reported as it is)."""
     m25, m15 = metrics['conditional_mu0.25'], metrics['conditional_mu0.15']
-    peak = {k: float(np.max(runs[k].x[:, 0])) for k in ('conditional_mu0.25',
-                                                         'conditional_mu0.15')}
+    peak = {k: np.median([np.max(t.x[:, 0]) for t in runs[k]])
+            for k in ('conditional_mu0.25', 'conditional_mu0.15')}
     assert peak['conditional_mu0.15'] < peak['conditional_mu0.25'] - math.radians(3.0)
     assert m15['q1_iae_rad_s'] < m25['q1_iae_rad_s']
     assert m15['q1_ss_error_rad'] == pytest.approx(0.05, abs=0.02)

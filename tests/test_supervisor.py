@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from pendubot_controller.closed_loop import LoopConfig, simulate
+from pendubot_controller.ensemble import perturbed
 from pendubot_controller.laws import ConditionalLaw, IntegralLaw
 from pendubot_controller.supervisor import Supervisor, SupervisorSettings
 from pendubot_controller.swing_up import SwingUpGains, pfl_voltage
@@ -274,7 +275,10 @@ SWITCHES = [('none', 'integral'), ('none', 'conditional'), ('integral', 'conditi
             ('conditional', 'integral')]
 
 
-def switched_run(source, target, ideal, duration=20.0, **change):
+ENSEMBLE = range(8)
+
+
+def switched_run(source, target, ideal, duration=20.0, run=0, **change):
     settings = SupervisorSettings(integrator_mode=source, disturbance_voltage=-1.6)
     change = change or {'integrator_mode': target}
 
@@ -284,54 +288,74 @@ def switched_run(source, target, ideal, duration=20.0, **change):
             supervisor.configure(**change)
 
     extra = {'counts_per_rev': None, 'epsilon': None} if ideal else {}
-    return simulate(LoopConfig(duration=duration, supervisor=settings, **extra),
+    return simulate(perturbed(LoopConfig(duration=duration, supervisor=settings, **extra), run),
                     on_sample=hook)
 
 
-@pytest.mark.parametrize('ideal', [False, True], ids=['encoders', 'exact'])
+def switch_steps(runs) -> tuple[np.ndarray, np.ndarray]:
+    """(|V_k - V_k-1| at the switch per run, every |V_j - V_j-1| of the second after it)."""
+    k = SWITCH_K
+    at = np.array([abs(r.voltage[k] - r.voltage[k - 1]) for r in runs])
+    later = np.concatenate([np.abs(np.diff(r.voltage[k:k + 500])) for r in runs])
+    return at, later
+
+
 @pytest.mark.parametrize('source, target', SWITCHES)
-def test_mode_change_while_balancing_keeps_the_arm_up_and_the_voltage_continuous(
-        source, target, ideal):
-    base = lab_run(source, 0.25, ideal_sensing=ideal)
-    run = switched_run(source, target, ideal)
+def test_mode_change_with_exact_sensing_keeps_the_voltage_continuous(source, target):
+    base = lab_run(source, 0.25, ideal_sensing=True)
+    run = switched_run(source, target, True)
     k = SWITCH_K
     np.testing.assert_array_equal(run.voltage[:k], base.voltage[:k])
     bump = run.voltage[k] - base.voltage[k]  # against the same sample without the change
     step = run.voltage[k] - run.voltage[k - 1]
-    print(f'{source} -> {target} ({"exact" if ideal else "encoders"}): bump {bump:+.4f} V, '
-          f'sample-to-sample change {step:+.4f} V (without the switch '
-          f'{base.voltage[k] - base.voltage[k - 1]:+.4f} V)')
+    print(f'{source} -> {target} (exact): bump {bump:+.4f} V, step {step:+.4f} V')
     assert abs(bump) < 0.05
-    if ideal:
-        assert abs(step) < 0.005
-    after = run.t >= run.catch_time()
-    assert np.all(run.phase[after] == BALANCE)
+    assert abs(step) < 0.005
+    assert np.all(run.phase[run.t >= run.catch_time()] == BALANCE)
     upright = run.x[k:, 0] + run.x[k:, 2] - math.pi / 2
     assert np.abs(upright).max() < 0.1
-    if target == 'integral':
-        t, mean_abs = moving_mean(run.t, np.abs(run.x[:, 0] - TARGET_Q1))
-        assert mean_abs[-1] < 0.01  # and the offset is gone 10 s later
 
 
-@pytest.mark.parametrize('ideal', [False, True], ids=['encoders', 'exact'])
-def test_mu_change_while_balancing_keeps_the_voltage_continuous(ideal):
-    # The law is matched to the last output, so the step at the change is an ordinary
-    # sample-to-sample step of the new, higher-gain law: with exact sensing it is tiny;
-    # with encoders it stays within the spread of the steps that follow.
-    base = lab_run('conditional', 0.25, ideal_sensing=ideal)
-    run = switched_run('conditional', None, ideal, duration=10.5, mu=0.15)
+@pytest.mark.parametrize('source, target', SWITCHES)
+def test_mode_change_with_encoders_keeps_the_arm_up_and_the_step_ordinary(source, target):
+    """With quantised sensing each sample's voltage moves by up to about a volt (the
+    velocity estimate's noise through the gains), so the switch is judged over an
+    ensemble: its step is no larger than the ordinary steps that follow it."""
+    runs = [switched_run(source, target, False, run=i) for i in ENSEMBLE]
+    k = SWITCH_K
+    at, later = switch_steps(runs)
+    print(f'{source} -> {target} (encoders): step at the switch median {np.median(at):.3f} V,'
+          f' ordinary steps median {np.median(later):.3f} V, p99 {np.percentile(later, 99):.3f}')
+    assert np.median(at) <= np.percentile(later, 99)
+    upright = [np.abs(r.x[k:, 0] + r.x[k:, 2] - math.pi / 2).max() for r in runs]
+    assert np.median(upright) < 0.1
+    for run in runs:
+        assert np.all(run.phase[run.t >= run.catch_time()] == BALANCE)
+        if target == 'integral':
+            t, mean_abs = moving_mean(run.t, np.abs(run.x[:, 0] - TARGET_Q1))
+            assert mean_abs[-1] < 0.01  # and the offset is gone 10 s later
+
+
+def test_mu_change_with_exact_sensing_keeps_the_voltage_continuous():
+    base = lab_run('conditional', 0.25, ideal_sensing=True)
+    run = switched_run('conditional', None, True, duration=10.5, mu=0.15)
     k = SWITCH_K
     assert run.phase[k] == BALANCE
-    step = abs(run.voltage[k] - run.voltage[k - 1])
-    later = np.abs(np.diff(run.voltage[k:k + 500]))
-    print(f'mu 0.25 -> 0.15 ({"exact" if ideal else "encoders"}): step {step:.4f} V, '
-          f'99th percentile of the next second {np.percentile(later, 99):.4f} V, '
-          f'against the unchanged run {abs(run.voltage[k] - base.voltage[k]):.4f} V')
-    if ideal:
-        assert abs(run.voltage[k] - base.voltage[k]) < 0.005
-    else:
-        assert step <= np.percentile(later, 99)
+    assert abs(run.voltage[k] - base.voltage[k]) < 0.005
     assert np.all(run.phase[k:] == BALANCE)
+
+
+def test_mu_change_with_encoders_is_an_ordinary_step():
+    # The law is matched to the last output, so the step at the change is an ordinary
+    # sample-to-sample step of the new, higher-gain law.
+    runs = [switched_run('conditional', None, False, duration=10.5, run=i, mu=0.15)
+            for i in ENSEMBLE]
+    at, later = switch_steps(runs)
+    print(f'mu 0.25 -> 0.15 (encoders): step median {np.median(at):.4f} V, 99th percentile '
+          f'of the next second {np.percentile(later, 99):.4f} V')
+    assert np.median(at) <= np.percentile(later, 99)
+    for run in runs:
+        assert np.all(run.phase[SWITCH_K:] == BALANCE)
 
 
 # ------------------------------------------------------------------ another target
