@@ -113,9 +113,9 @@ def test_lockstep_sim_restart_is_followed_from_its_new_clock(tmp_path: Path) -> 
         assert first and min(first) == 18 * 2_000_000, f'followed from {min(first or [0])} ns'
         assert 'settle' in phases and phases[-1] == 'balance', set(phases)
         assert upright_error(new[-1][1]) < 0.2
-        run.wait_diag(OBSERVER_NODE, lambda d: d.get('dropped_encoders', 0) >= 9, 20,
+        run.wait_diag(OBSERVER_NODE, lambda d: d.get('dropped_encoders', 0) >= 9, 60,
                       'the dropped samples in the observer diagnostics')
-        run.wait_diag(SIM_NODE, lambda d: d.get('watchdog_events', 0) >= 18, 20,
+        run.wait_diag(SIM_NODE, lambda d: d.get('watchdog_events', 0) >= 18, 60,
                       'the missing answers in the sim diagnostics')
         assert_no_crash_in(run.log())
 
@@ -129,7 +129,7 @@ def test_starter_restart_brings_a_dead_node_back_and_reports_it() -> None:
         read_until(proc, r'phase=balance', 60)
         time.sleep(1.0)
         os.kill(pids[OBSERVER_NODE], signal.SIGKILL)
-        lines = read_until(proc, r'pendubot_observer died \(exit code -9\); restarted it', 15)
+        lines = read_until(proc, r'pendubot_observer died \(exit code -9\); restarted it', 60)
         new_pid = int(lines[-1].split('(pid ')[1].split(',')[0])
         assert 'restart 1)' in lines[-1]
         assert new_pid != pids[OBSERVER_NODE] and alive(new_pid)

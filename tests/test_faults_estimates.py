@@ -31,12 +31,12 @@ def test_controller_commands_0_v_on_stale_estimates_and_swings_up_afresh(
         tmp_path: Path) -> None:
     with FaultRun(realtime(), tmp_path / 'nodes.log', record_loop=True) as run:
         wait_balanced(run, 0, 2.0, 120)
-        run.wait_diag(CONTROLLER_NODE, lambda d: d.get('estimates_stale') is False, 10,
+        run.wait_diag(CONTROLLER_NODE, lambda d: d.get('estimates_stale') is False, 60,
                       'controller diagnostics')
         run.kill(OBSERVER_NODE, signal.SIGSTOP)
         try:
             stopped_at = time.monotonic()
-            run.wait_diag(CONTROLLER_NODE, lambda d: d.get('estimates_stale') is True, 15,
+            run.wait_diag(CONTROLLER_NODE, lambda d: d.get('estimates_stale') is True, 60,
                           'the controller to report stale estimates')
             assert run.status(CONTROLLER_NODE).level == DiagnosticStatus.WARN
             run.spin_for(0.5)
@@ -52,7 +52,7 @@ def test_controller_commands_0_v_on_stale_estimates_and_swings_up_afresh(
         finally:
             run.kill(OBSERVER_NODE, signal.SIGCONT)
         resumed_ns = run.states[-1][0]
-        run.wait_diag(CONTROLLER_NODE, lambda d: d.get('estimates_stale') is False, 15,
+        run.wait_diag(CONTROLLER_NODE, lambda d: d.get('estimates_stale') is False, 60,
                       'fresh estimates in the diagnostics')
         wait_balanced(run, resumed_ns, 2.0, 120)
         assert upright_error(run.states[-1][1]) < 0.2

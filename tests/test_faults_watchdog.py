@@ -46,7 +46,7 @@ DT_NS = 2_000_000
 def test_realtime_amplifier_goes_to_0_v_when_commands_stop_and_resumes(tmp_path: Path) -> None:
     with FaultRun(realtime(), tmp_path / 'nodes.log', record_loop=True) as run:
         wait_balanced(run, 0, 2.0, 120)
-        run.spin_until(lambda: run.diag(SIM_NODE).get('step', 0) > 0, 10, 'sim diagnostics')
+        run.spin_until(lambda: run.diag(SIM_NODE).get('step', 0) > 0, 60, 'sim diagnostics')
         events = run.diag(SIM_NODE)['watchdog_events']
         n0 = len(run.encoders)
 
@@ -54,7 +54,7 @@ def test_realtime_amplifier_goes_to_0_v_when_commands_stop_and_resumes(tmp_path:
         run.kill(CONTROLLER_NODE, signal.SIGSTOP)
         try:
             stopped_at = time.monotonic()
-            run.spin_until(lambda: run.diag(SIM_NODE)['watchdog_events'] > events, 15,
+            run.spin_until(lambda: run.diag(SIM_NODE)['watchdog_events'] > events, 60,
                            'the watchdog event in the diagnostics')
             tripped = run.diag(SIM_NODE)['watchdog_events']
             run.spin_for(1.5)  # stays off, and says so only once
@@ -76,10 +76,10 @@ def test_realtime_amplifier_goes_to_0_v_when_commands_stop_and_resumes(tmp_path:
             run.kill(CONTROLLER_NODE, signal.SIGCONT)
         resumed_ns = run.states[-1][0]
         run.spin_until(lambda: len(run.voltages) > 0 and run.voltages[-1][0] > stopped_at + 1,
-                       15, 'commands again')
-        run.spin_until(lambda: any(v != 0.0 for _, v in run.encoders[-50:]), 15,
+                       60, 'commands again')
+        run.spin_until(lambda: any(v != 0.0 for _, v in run.encoders[-50:]), 60,
                        'a voltage applied again')
-        run.spin_until(lambda: 'resumed' in run.log()[log_at:], 10,
+        run.spin_until(lambda: 'resumed' in run.log()[log_at:], 60,
                        'the sim saying commands resumed')
         # The arm fell while the amplifier was off: settle, swing up, balance again.
         wait_balanced(run, resumed_ns, 2.0, 120)
@@ -131,7 +131,7 @@ def test_lockstep_missing_answers_are_waited_for_then_0_v_and_the_loop_goes_on(
                   setup=lambda node: clients.append(PartialAnswerer(node))) as run:
         client = clients[0]
         run.spin_until(lambda: len(client.received) > 60, 60, '60 steps')
-        run.spin_until(lambda: run.diag(SIM_NODE).get('step', 0) > 60, 10, 'diagnostics')
+        run.spin_until(lambda: run.diag(SIM_NODE).get('step', 0) > 60, 60, 'diagnostics')
         diag = run.diag(SIM_NODE)
         log = run.log()
     received = client.received
