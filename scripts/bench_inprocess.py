@@ -22,10 +22,14 @@ import os
 from pathlib import Path
 import platform
 import statistics
+import subprocess
 import sys
 import time
 
 from pendubot_controller.closed_loop import LoopConfig, sample_period_ns, simulate
+from pendubot_controller.ensemble import lab_executor, map_runs
+from pendubot_controller.experiment import THESIS_CASES
+from pendubot_controller.experiment_runs import members, run_member
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
 
@@ -132,33 +136,110 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 # --- the section of scripts/bench.py --------------------------------------------------------
 
-SECTION_HELP = 'closed loop in one process, no ROS (real-time factor)'
+SECTION_HELP = 'closed loop in one process, no ROS (real-time factor, ensembles)'
 SECTION_COLUMNS = [
-    ('rate_hz', 'rate Hz'), ('duration_s', 'simulated s'), ('repeats', 'runs'),
-    ('real_time_factor', 'x real time (median)'), ('real_time_factor_best', 'best'),
-    ('us_per_sample', 'us/sample'), ('samples_per_s', 'samples/s'),
-    ('goal_real_time_factor', 'goal'), ('meets_goal', 'goal met'),
+    ('row', 'row'), ('rate_hz', 'rate Hz'), ('duration_s', 'simulated s'),
+    ('repeats', 'runs'), ('real_time_factor', 'x real time (median)'),
+    ('real_time_factor_best', 'best'), ('us_per_sample', 'us/sample'),
+    ('goal_real_time_factor', 'goal'), ('meets_goal', 'goal met'), ('workers', 'workers'),
+    ('runs_per_s', 'runs/s'), ('speedup', 'speed-up'), ('ratio', 'ratio'),
 ]
+#: Timing of one run in a fresh interpreter (this tree's packages or a baseline's).
+TIMED_RUN = """
+import json, sys, time
+from pendubot_controller.closed_loop import LoopConfig, simulate
+from pendubot_controller.supervisor import SupervisorSettings
+duration, rate = float(sys.argv[1]), float(sys.argv[2])
+settings = SupervisorSettings(integrator_mode='conditional', disturbance_voltage=-1.6)
+simulate(LoopConfig(duration=0.2, rate_hz=rate, supervisor=settings))
+t0 = time.perf_counter()
+simulate(LoopConfig(duration=duration, rate_hz=rate, supervisor=settings))
+print(json.dumps(time.perf_counter() - t0))
+"""
+PACKAGES = ('pendubot_msgs_py', 'pendubot_sim', 'pendubot_observer', 'pendubot_controller')
+ENSEMBLE_GOAL_SPEEDUP = 1.8
+
+
+def timed_run(tree: Path, duration: float, rate_hz: float) -> float:
+    """Wall time [s] of one thesis run of ``duration`` with the packages of ``tree``."""
+    env = {**os.environ,
+           'PYTHONPATH': os.pathsep.join(str(tree / 'src' / p) for p in PACKAGES)}
+    out = subprocess.run([sys.executable, '-c', TIMED_RUN, str(duration), str(rate_hz)],
+                         env=env, capture_output=True, text=True, check=True, timeout=600)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def compare_with_baseline(baseline: Path, duration: float, rate_hz: float,
+                          repeats: int) -> list[dict]:
+    """This tree and ``baseline``, each run in a fresh interpreter, interleaved."""
+    walls: dict[str, list[float]] = {'this tree': [], 'baseline': []}
+    for _ in range(repeats):
+        walls['this tree'].append(timed_run(REPO_ROOT, duration, rate_hz))
+        walls['baseline'].append(timed_run(baseline.resolve(), duration, rate_hz))
+    factors = {k: duration / statistics.median(v) for k, v in walls.items()}
+    return [{'row': f'per run, {name}', 'rate_hz': rate_hz, 'duration_s': duration,
+             'repeats': repeats, 'real_time_factor': factors[name],
+             'real_time_factor_best': duration / min(walls[name]), 'wall_s': walls[name],
+             'ratio': factors[name] / factors['baseline'],
+             'tree': str(REPO_ROOT if name == 'this tree' else baseline)}
+            for name in walls]
+
+
+def measure_ensemble(workers: int, runs: int, duration: float) -> dict:
+    """Runs per second of an ensemble of the thesis case on a pool of ``workers``.
+
+    The pool is started and warmed (every worker imports the lab and runs once) before
+    the clock starts, so the figure is the steady rate a long sweep sees.
+    """
+    case = THESIS_CASES[3]  # conditional mu = 0.25, d = -1.6 V
+    warm = [(m, 0.2) for m in members(case, workers)]
+    jobs = [(m, duration) for m in members(case, runs)]
+    with lab_executor(workers=workers) as pool:
+        map_runs(run_member, warm, pool)
+        t0 = time.perf_counter()
+        map_runs(run_member, jobs, pool)
+        wall = time.perf_counter() - t0
+    return {'row': f'ensemble, {workers} worker(s)', 'workers': workers, 'repeats': runs,
+            'duration_s': duration, 'rate_hz': case.rate, 'wall_s': wall,
+            'runs_per_s': runs / wall, 'real_time_factor': runs * duration / wall / workers}
 
 
 def add_section_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--duration', type=float,
                         help='simulated seconds per run (default 60, quick 5)')
     parser.add_argument('--rate', type=float, default=500.0, help='sample rate [Hz]')
+    parser.add_argument('--ensemble-runs', type=int,
+                        help='runs of the ensemble rows (default 16, quick 4)')
 
 
 def run_section(args: argparse.Namespace) -> dict:
-    """The ``inprocess`` section: `measure_inprocess` of the thesis run."""
+    """The ``inprocess`` section: `measure_inprocess` of the thesis run, the same against
+    a baseline tree (``--baseline``), and ensembles on 1 and 2 workers."""
     duration = args.duration or (QUICK_DURATION if args.quick else 60.0)
     repeats = args.repeats or (1 if args.quick else 3)
     load = os.getloadavg()[0]
     result = measure_inprocess(duration, args.rate, repeats)
-    result['load_1min'] = load
+    result.update(row='thesis run', load_1min=load)
+    rows = [result]
+    if getattr(args, 'baseline', None) is not None:
+        rows += compare_with_baseline(args.baseline, duration, args.rate, max(repeats, 3))
+    ensemble_runs = args.ensemble_runs or (4 if args.quick else 16)
+    ensemble_duration = min(duration, 10.0)
+    single, double = (measure_ensemble(w, ensemble_runs, ensemble_duration) for w in (1, 2))
+    double['speedup'] = double['runs_per_s'] / single['runs_per_s']
+    rows += [single, double]
     notes = [f"thesis run: {result['mode']} (mu {result['mu']}), d = "
              f"{result['disturbance_v']} V, catch at {result['catch_time_s']} s; "
-             f'load average (1 min) at the start: {load:.2f}']
-    config = {'duration_s': duration, 'repeats': repeats, 'quick': args.quick}
-    return {'columns': SECTION_COLUMNS, 'rows': [result], 'config': config, 'notes': notes}
+             f'load average (1 min) at the start: {load:.2f}',
+             f"ensemble: {ensemble_runs} runs of {ensemble_duration:g} s; 2 workers "
+             f"{double['speedup']:.2f}x the runs/s of 1 (goal >= {ENSEMBLE_GOAL_SPEEDUP} on "
+             f'{os.cpu_count()} cores); x real time of an ensemble row is per worker']
+    if len(rows) > 3:
+        notes.append(f"per run against the baseline: {rows[1]['ratio']:.2f}x its speed "
+                     '(both in fresh interpreters, interleaved)')
+    config = {'duration_s': duration, 'repeats': repeats, 'quick': args.quick,
+              'ensemble_runs': ensemble_runs, 'ensemble_duration_s': ensemble_duration}
+    return {'columns': SECTION_COLUMNS, 'rows': rows, 'config': config, 'notes': notes}
 
 
 def main(argv: list[str] | None = None) -> int:

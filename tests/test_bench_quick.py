@@ -90,11 +90,15 @@ def test_realtime_reports_rate_late_samples_latency_and_cpu(bench: dict) -> None
             assert 0 < row[f'cpu_pendubot_{node}'] < os.cpu_count()
 
 
-def test_inprocess_reports_the_real_time_factor(bench: dict) -> None:
-    (row,) = bench['sections']['inprocess']['rows']
+def test_inprocess_reports_the_real_time_factor_and_the_ensemble_rates(bench: dict) -> None:
+    row, single, double = bench['sections']['inprocess']['rows']
     assert finite_positive(row['real_time_factor'])
     assert row['samples'] == round(row['duration_s'] * row['rate_hz']) + 1
     assert row['catch_time_s'] is not None
+    assert (single['workers'], double['workers']) == (1, 2)
+    for r in (single, double):
+        assert finite_positive(r['runs_per_s']) and finite_positive(r['real_time_factor'])
+    assert double['speedup'] == pytest.approx(double['runs_per_s'] / single['runs_per_s'])
 
 
 def test_breakdown_gives_each_node_its_share_of_a_step(bench: dict) -> None:
