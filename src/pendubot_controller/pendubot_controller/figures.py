@@ -161,10 +161,15 @@ def _fmt(value: float | None, digits: int = 3) -> str:
 
 
 def _fmt_distribution(d: dict, digits: int) -> str:
-    """``median [p5, p95]`` of an `ensemble.distribution` (the median alone if one run)."""
+    """``median [p5, p95]`` of an `ensemble.distribution` (the median alone if the runs
+    agree), with ``(k/N runs)`` when the metric is defined for only k of the N runs."""
     if d['median'] is None or d['p5'] == d['p95']:
-        return _fmt(d['median'], digits)
-    return f"{_fmt(d['median'], digits)} [{_fmt(d['p5'], digits)}, {_fmt(d['p95'], digits)}]"
+        text = _fmt(d['median'], digits)
+    else:
+        text = f"{_fmt(d['median'], digits)} [{_fmt(d['p5'], digits)}, {_fmt(d['p95'], digits)}]"
+    defined = sum(v is not None for v in d['values'])
+    return text if d['median'] is None or defined == len(d['values']) else \
+        f"{text} ({defined}/{len(d['values'])} runs)"
 
 
 #: (column title, metrics key, significant digits) of the tables in metrics.md
