@@ -52,10 +52,17 @@ def session_domain() -> int:
     return int(os.environ.get('ROS_DOMAIN_ID', '0'))
 
 
-def environ_of(pid: int) -> dict[str, str]:
-    with open(f'/proc/{pid}/environ', 'rb') as f:
-        items = f.read().split(b'\0')
-    return dict(item.decode().split('=', 1) for item in items if b'=' in item)
+def environ_of(pid: int, timeout: float = 30.0) -> dict[str, str]:
+    """The environment of a running process. A process that has just been started may
+    not show it yet (an empty /proc/PID/environ until its exec is done): wait for it."""
+    deadline = time.monotonic() + timeout
+    while True:
+        with open(f'/proc/{pid}/environ', 'rb') as f:
+            items = f.read().split(b'\0')
+        env = dict(item.decode().split('=', 1) for item in items if b'=' in item)
+        if env or time.monotonic() > deadline:
+            return env
+        time.sleep(0.05)
 
 
 def reference(mode: str, seconds: float):
