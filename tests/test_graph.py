@@ -11,6 +11,7 @@ import pytest
 from pendubot_controller.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_msgs_py.launcher import NODES, GraphOptions
+from pendubot_msgs_py.names import SIM_NODE
 
 THESIS_Q1 = math.radians(75.0)
 
@@ -54,6 +55,27 @@ def test_lockstep_graph_equals_in_process_loop_and_repeats_exactly() -> None:
         assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
     n = min(len(runs[0][0]), len(runs[1][0]))
     np.testing.assert_array_equal(runs[0][1][:n], runs[1][1][:n])
+
+
+#: Rig effects for the graph-equals-in-process check (sim parameters = LoopConfig fields).
+RIG = {'coulomb': (0.1, 0.005), 'static_friction': (0.15, 0.0), 'viscous': (0.02, 0.0),
+       'th_scale': (1.05, 0.95, 1.02, 0.97, 1.03), 'amplifier_time_constant': 0.002,
+       'delay_samples': 1, 'dac_bits': 12, 'torque_noise': 0.05, 'pulse_amplitude': 0.4,
+       'pulse_width': 0.02, 'pulse_interval': 0.5, 'effects_seed': 5}
+
+
+def test_lockstep_graph_with_rig_effects_equals_the_in_process_loop() -> None:
+    with GraphRun(lockstep('integral', node_params={SIM_NODE: dict(RIG)})) as run:
+        run.run_for(2.0, timeout=60)
+        t, x = run.trajectory()
+    ref = simulate(LoopConfig(duration=2.0, supervisor=SupervisorSettings(
+        integrator_mode='integral', disturbance_voltage=-1.6), **RIG))
+    n = len(ref.t)
+    assert len(t) >= n
+    np.testing.assert_array_equal(t[:n], ref.t)
+    assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
+    # The effects acted: the nominal loop goes elsewhere.
+    assert np.max(np.abs(x[:n] - in_process(2.0, mode='integral').x)) > 1e-3
 
 
 @pytest.mark.parametrize('order', [tuple(reversed(NODES)), (NODES[1], NODES[0], NODES[2])])

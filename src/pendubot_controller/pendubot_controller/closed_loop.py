@@ -22,6 +22,7 @@ import numpy as np
 
 from pendubot_controller.supervisor import PHASES, Supervisor, SupervisorSettings
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
+from pendubot_sim.effects import RIG_DEFAULTS, PlantEffects, build_rig
 from pendubot_sim.encoders import Encoders
 from pendubot_sim.model import HANGING, NOMINAL, PendubotParams
 from pendubot_sim.plant import Plant
@@ -44,6 +45,11 @@ class LoopConfig:
     state); hidden_torque: plant-side disturbance [V] unknown to everything else;
     encoder_zero_offset: (2,) the encoders' zero relative to x0's angles [rad] (the angle
     read as zero counts is x0 angle + offset).
+    The remaining fields are the rig effects, named and defaulted as the sim's parameters
+    (pendubot_sim.effects.RIG_DEFAULTS, all off): viscous, coulomb, static_friction (2,)
+    per joint, th_scale (5,) on the plant's th_i (the controller and observer keep the
+    nominal model), amplifier_time_constant [s], delay_samples, dac_bits, torque_noise
+    [V], pulse_amplitude [V], pulse_width [s], pulse_interval [s], effects_seed.
     """
 
     duration: float = 10.0
@@ -55,6 +61,22 @@ class LoopConfig:
     epsilon: float | None = DEFAULT_EPSILON
     hidden_torque: float = 0.0
     encoder_zero_offset: tuple[float, float] = (0.0, 0.0)
+    viscous: tuple[float, float] = (0.0, 0.0)
+    coulomb: tuple[float, float] = (0.0, 0.0)
+    static_friction: tuple[float, float] = (0.0, 0.0)
+    th_scale: tuple[float, float, float, float, float] = (1.0, 1.0, 1.0, 1.0, 1.0)
+    amplifier_time_constant: float = 0.0
+    delay_samples: int = 0
+    dac_bits: int = 0
+    torque_noise: float = 0.0
+    pulse_amplitude: float = 0.0
+    pulse_width: float = 0.05
+    pulse_interval: float = 2.0
+    effects_seed: int = 0
+
+    def rig(self) -> tuple[PendubotParams, PlantEffects]:
+        """The true arm (plant with the friction and th_scale fields) and its effects."""
+        return build_rig(self.plant, {name: getattr(self, name) for name in RIG_DEFAULTS})
 
 
 @dataclass
@@ -103,7 +125,8 @@ def simulate(config: LoopConfig = LoopConfig(),
     dt_ns = sample_period_ns(config.rate_hz)
     dt = dt_ns * 1e-9
     n = int(round(config.duration / dt)) + 1
-    plant = Plant(config.plant, config.x0, config.hidden_torque)
+    true_params, effects = config.rig()
+    plant = Plant(true_params, config.x0, config.hidden_torque, effects)
     zero = (config.x0[0] + config.encoder_zero_offset[0],
             config.x0[2] + config.encoder_zero_offset[1])
     encoders = Encoders(config.counts_per_rev, zero) if config.counts_per_rev else None

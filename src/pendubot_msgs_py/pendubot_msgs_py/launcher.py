@@ -48,6 +48,8 @@ def _param(name: str, value: object) -> list[str]:
         value = 'true' if value else 'false'
     elif isinstance(value, float):
         value = repr(value)
+    elif isinstance(value, (tuple, list)):
+        value = '[' + ','.join(repr(float(v)) for v in value) + ']'
     return ['-p', f'{name}:={value}']
 
 

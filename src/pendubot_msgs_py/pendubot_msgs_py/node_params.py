@@ -12,6 +12,7 @@ the lab's nodes choose their loop behaviour (lockstep or not) from it when they 
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 import math
@@ -26,7 +27,7 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-ParamValue = bool | int | float | str
+ParamValue = bool | int | float | str | tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,9 @@ class ParamSpec:
     """One parameter: name, default (its type is the parameter's type), description.
 
     float_range / int_range: inclusive (low, high) bounds enforced by ROS as well;
-    choices: the allowed strings; read_only: settable only at start-up.
+    choices: the allowed strings; read_only: settable only at start-up. A tuple default
+    makes a double-array parameter of that fixed length, float_range then bounding each
+    element (checked here; ROS checks ranges of scalars only).
     """
 
     name: str
@@ -47,10 +50,15 @@ class ParamSpec:
 
     def descriptor(self) -> ParameterDescriptor:
         text = self.description
+        if isinstance(self.default, tuple):
+            text += f' ({len(self.default)} floats'
+            if self.float_range:
+                text += f', each in [{self.float_range[0]:g}, {self.float_range[1]:g}]'
+            text += ')'
         if self.choices:
             text += f" (one of: {', '.join(self.choices)})"
         d = ParameterDescriptor(name=self.name, description=text, read_only=self.read_only)
-        if self.float_range:
+        if self.float_range and not isinstance(self.default, tuple):
             d.floating_point_range = [FloatingPointRange(
                 from_value=float(self.float_range[0]), to_value=float(self.float_range[1]),
                 step=0.0)]
@@ -64,6 +72,9 @@ class ParamSpec:
     def check(self, value: Any) -> None:
         """Raise ValueError if ``value`` is not acceptable for this parameter on its own."""
         kind = type(self.default)
+        if kind is tuple:
+            self._check_array(value)
+            return
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if type(value) is not kind:
@@ -77,6 +88,18 @@ class ParamSpec:
                     f'{self.name} = {value!r} is outside the range [{bounds[0]}, {bounds[1]}]')
         if self.choices and value not in self.choices:
             raise ValueError(f'{self.name} = {value!r} is not one of {self.choices}')
+
+    def _check_array(self, value: Any) -> None:
+        n = len(self.default)
+        if (not isinstance(value, tuple) or len(value) != n
+                or not all(type(v) is float for v in value)):
+            raise ValueError(f'{self.name} must be {n} floats (a double array), got {value!r}')
+        for v in value:
+            if not math.isfinite(v):
+                raise ValueError(f'{self.name} values must be finite, got {value!r}')
+            if self.float_range and not self.float_range[0] <= v <= self.float_range[1]:
+                raise ValueError(f'{self.name} = {value!r} has a value outside '
+                                 f'[{self.float_range[0]}, {self.float_range[1]}]')
 
 
 class ParameterBank:
@@ -107,6 +130,8 @@ class ParameterBank:
 
     @staticmethod
     def _coerce(spec: ParamSpec, value: Any) -> ParamValue:
+        if isinstance(spec.default, tuple) and isinstance(value, (list, tuple, array)):
+            return tuple(value)
         if isinstance(spec.default, float) and isinstance(value, int) \
                 and not isinstance(value, bool):
             return float(value)

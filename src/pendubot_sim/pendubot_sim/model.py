@@ -40,7 +40,11 @@ class PendubotParams:
     th1..th5: inertia/mass parameters [kg m^2, kg m]; g0: gravity [m/s^2];
     voltage_limit: amplifier saturation [V] (> 0); viscous: (2,) joint viscous friction
     [V s/rad on joint 1, N m s/rad-equivalent on joint 2]; coulomb: (2,) Coulomb friction
-    magnitudes in the same units as the torques.
+    magnitudes in the same units as the torques; static: (2,) break-away (stiction)
+    torques, the same units: a still joint stays still while the torque it needs to stay
+    still is at most max(static, coulomb). With Coulomb or static friction the plant
+    integrates stick-slip (pendubot_sim.friction); `accelerations` keeps the smooth
+    viscous/Coulomb terms for a moving arm.
     """
 
     th1: float = 0.0308
@@ -52,12 +56,13 @@ class PendubotParams:
     voltage_limit: float = 10.0
     viscous: tuple[float, float] = (0.0, 0.0)
     coulomb: tuple[float, float] = (0.0, 0.0)
+    static: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name in ('th1', 'th2', 'th3', 'th4', 'th5', 'g0', 'voltage_limit'):
             if not _finite(name, getattr(self, name)) > 0.0:
                 raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}')
-        for name in ('viscous', 'coulomb'):
+        for name in ('viscous', 'coulomb', 'static'):
             values = tuple(_finite(name, v) for v in getattr(self, name))
             if len(values) != 2 or min(values) < 0.0:
                 raise ValueError(f'{name} must be two non-negative numbers, got {values!r}')
@@ -68,6 +73,19 @@ class PendubotParams:
     def with_changes(self, **changes: object) -> PendubotParams:
         """Return a copy with some fields replaced (validated again)."""
         return replace(self, **changes)
+
+    def scaled(self, th_scale: tuple[float, ...]) -> PendubotParams:
+        """A copy with th1..th5 multiplied by th_scale: (5,) positive factors."""
+        scale = tuple(_finite('th_scale', s) for s in th_scale)
+        if len(scale) != 5 or min(scale) <= 0.0:
+            raise ValueError(f'th_scale must be five positive numbers, got {th_scale!r}')
+        return self.with_changes(**{f'th{i + 1}': getattr(self, f'th{i + 1}') * scale[i]
+                                    for i in range(5)})
+
+    @property
+    def sticks(self) -> bool:
+        """True if a joint has Coulomb or static friction (stick-slip integration)."""
+        return self.coulomb != (0.0, 0.0) or self.static != (0.0, 0.0)
 
 
 NOMINAL = PendubotParams()

@@ -2,6 +2,9 @@
 
 `Plant` integrates the model over one sample with the amplifier output held
 (zero-order hold, as the D/A card does) and measures the angles with `Encoders`.
+Optional rig effects (pendubot_sim.effects: delay, D/A resolution, amplifier lag, torque
+noise and pulses) and stick-slip friction (pendubot_sim.friction) act when set; with
+none set the plant is the thesis model, integrated exactly as before.
 """
 
 from __future__ import annotations
@@ -10,7 +13,16 @@ import math
 
 import numpy as np
 
+from pendubot_sim.effects import (
+    NO_EFFECTS,
+    DelayLine,
+    FirstOrderLag,
+    PlantEffects,
+    TorqueDisturbances,
+    dac_output,
+)
 from pendubot_sim.encoders import Encoders
+from pendubot_sim.friction import stick_slip_substep
 from pendubot_sim.model import NOMINAL, PendubotParams, rk4_step, saturate_voltage
 
 
@@ -25,15 +37,23 @@ class Plant:
     params: true physical parameters (may differ from the nominal model the observer
     and controller use); x0: (4,) initial state [q1, q1dot, q2, q2dot] in rad, rad/s;
     hidden_torque: a constant torque [V] added at the motor that no other component
-    knows of (a plant-side disturbance).
+    knows of (a plant-side disturbance); effects: rig effects (see pendubot_sim.effects),
+    fixed for the plant's life.
     """
 
     def __init__(self, params: PendubotParams = NOMINAL,
                  x0: tuple[float, float, float, float] = (-math.pi / 2, 0.0, 0.0, 0.0),
-                 hidden_torque: float = 0.0) -> None:
+                 hidden_torque: float = 0.0, effects: PlantEffects = NO_EFFECTS) -> None:
         self.params = params
         self.hidden_torque = 0.0
         self.set_hidden_torque(hidden_torque)
+        self.effects = effects
+        self._effects_on = effects.active
+        self._delay = DelayLine(effects.delay_samples)
+        self._lag = FirstOrderLag(effects.amplifier_time_constant)
+        self._torques = TorqueDisturbances(effects)
+        self.t = 0.0  # time [s] since the start, sum of the steps' dt
+        self.stuck = (False, False)  # stick-slip: joints held by static friction
         self.reset(x0)
 
     def reset(self, x0: tuple[float, float, float, float]) -> None:
@@ -42,6 +62,7 @@ class Plant:
         if len(x0) != 4 or not all(math.isfinite(v) for v in x0):
             raise ValueError(f'x0 must be four finite numbers, got {x0!r}')
         self.x = x0
+        self.stuck = (False, False)
 
     def set_hidden_torque(self, torque: float) -> None:
         """Set the hidden motor-side torque disturbance [V]."""
@@ -61,8 +82,26 @@ class Plant:
         A non-finite command raises ValueError and leaves the state unchanged.
         """
         applied = self.applied_voltage(command)
-        self.x = rk4_step(self.x, applied + self.hidden_torque, dt, self.params,
-                          rk4_substeps(dt))
+        if not self._effects_on and not self.params.sticks:
+            self.x = rk4_step(self.x, applied + self.hidden_torque, dt, self.params,
+                              rk4_substeps(dt))
+            self.t += dt
+            return applied
+        e = self.effects
+        applied = saturate_voltage(dac_output(self._delay.push(command), e.dac_bits,
+                                              self.params.voltage_limit), self.params)
+        extra = self.hidden_torque + self._torques.noise() + self._torques.pulse(self.t)
+        n = rk4_substeps(dt)
+        h = dt / n
+        x, stuck = self.x, self.stuck
+        for _ in range(n):
+            tau = self._lag.advance(applied, h) + extra
+            if self.params.sticks:
+                x, stuck = stick_slip_substep(x, stuck, tau, h, self.params)
+            else:
+                x = rk4_step(x, tau, h, self.params)
+        self.x, self.stuck = x, stuck
+        self.t += dt
         return applied
 
     def state(self) -> np.ndarray:

@@ -1,0 +1,181 @@
+"""Effects of a real rig between the controller's command and the arm, all off by default.
+
+Path of one sample's command ``V_k`` [V] (sample period dt):
+
+1. delay: ``delay_samples`` N whole samples (computation/transport); the amplifier gets
+   ``V_{k-N}`` over [t_k, t_k+1] (0 V before the first N commands);
+2. D/A converter: ``dac_bits`` b bits over +-voltage_limit, LSB = 2 voltage_limit / 2^b,
+   codes -2^(b-1) .. 2^(b-1) - 1 (0 bits: exact);
+3. amplifier saturation at +-voltage_limit. Steps 1-3 give the voltage the D/A card
+   wrote, which the sim reports as applied (``encoders`` effort[0]);
+4. amplifier bandwidth: a first-order lag with time constant ``amplifier_time_constant``
+   T [s] (0: none), solved exactly for the held input; each RK4 sub-step gets its mean
+   output over the sub-step;
+5. torque added at the motor, unknown to observer and controller: the constant
+   ``hidden_torque``, seeded white noise (``torque_noise``, standard deviation [V], one
+   draw per sample, held over it) and seeded rectangular pulses (``pulse_amplitude`` [V],
+   random sign, ``pulse_width`` [s], starts spaced uniformly in [0.5, 1.5] times
+   ``pulse_interval`` [s]). Noise and pulses draw from their own ``random.Random`` seeded
+   from ``effects_seed``, so a run repeats exactly.
+
+Plain Python floats and the random module only: the same numbers on every machine.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+import math
+import random
+
+from pendubot_sim.model import PendubotParams
+
+
+@dataclass(frozen=True)
+class PlantEffects:
+    """Rig effects beyond the rigid-body model; the defaults are the thesis model."""
+
+    amplifier_time_constant: float = 0.0
+    delay_samples: int = 0
+    dac_bits: int = 0
+    torque_noise: float = 0.0
+    pulse_amplitude: float = 0.0
+    pulse_width: float = 0.05
+    pulse_interval: float = 2.0
+    effects_seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ('amplifier_time_constant', 'torque_noise', 'pulse_amplitude'):
+            value = float(getattr(self, name))
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
+        for name in ('pulse_width', 'pulse_interval'):
+            value = float(getattr(self, name))
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f'{name} must be a positive number, got {value!r}')
+        for name, hi in (('delay_samples', 1000), ('dac_bits', 32), ('effects_seed', 2**62)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= hi:
+                raise ValueError(f'{name} must be an integer in [0, {hi}], got {value!r}')
+
+    @property
+    def active(self) -> bool:
+        """True if any effect is on."""
+        return self != NO_EFFECTS
+
+
+NO_EFFECTS = PlantEffects()
+
+#: Friction and model-mismatch settings (sim parameter = LoopConfig field), defaults off:
+#: viscous (2,) [V s/rad], coulomb (2,) [V], static_friction (2,) [V] per joint
+#: (shoulder, elbow); th_scale (5,): true th_i = nominal th_i * scale_i.
+FRICTION_DEFAULTS: dict[str, tuple[float, ...]] = {
+    'viscous': (0.0, 0.0), 'coulomb': (0.0, 0.0), 'static_friction': (0.0, 0.0),
+    'th_scale': (1.0, 1.0, 1.0, 1.0, 1.0)}
+#: Every rig setting by name with its default (the thesis model).
+RIG_DEFAULTS: dict[str, object] = {
+    **FRICTION_DEFAULTS, **{f.name: f.default for f in fields(PlantEffects)}}
+
+
+def build_rig(base: PendubotParams, settings: Mapping[str, object]
+              ) -> tuple[PendubotParams, PlantEffects]:
+    """The true arm and its effects from rig settings (names of RIG_DEFAULTS; missing
+    ones default). Friction adds to base's, th_scale multiplies base's th_i; raises
+    ValueError on a bad value or an unknown name."""
+    unknown = set(settings) - set(RIG_DEFAULTS)
+    if unknown:
+        raise ValueError(f'unknown rig setting(s) {sorted(unknown)}; '
+                         f'known: {sorted(RIG_DEFAULTS)}')
+    s = {**RIG_DEFAULTS, **settings}
+    for name, default in FRICTION_DEFAULTS.items():
+        value = tuple(s[name])
+        if len(value) != len(default):
+            raise ValueError(f'{name} needs {len(default)} values, got {value!r}')
+    params = base
+    if tuple(s['th_scale']) != FRICTION_DEFAULTS['th_scale']:
+        params = params.scaled(tuple(s['th_scale']))
+    friction = {name: tuple(float(a) + float(b)
+                            for a, b in zip(getattr(base, name), s[key], strict=True))
+                for name, key in (('viscous', 'viscous'), ('coulomb', 'coulomb'),
+                                  ('static', 'static_friction'))}
+    if any(friction[n] != getattr(base, n) for n in friction):
+        params = params.with_changes(**friction)
+    effects = PlantEffects(**{f.name: s[f.name] for f in fields(PlantEffects)})
+    return params, effects
+
+
+def dac_output(voltage: float, bits: int, limit: float) -> float:
+    """D/A output [V] for ``voltage`` [V]: nearest code of a ``bits``-bit converter over
+    +-limit (clamped to its codes); ``bits = 0`` returns the voltage unchanged."""
+    if bits == 0:
+        return voltage
+    lsb = 2.0 * limit / (1 << bits)
+    half = 1 << (bits - 1)
+    code = min(max(round(voltage / lsb), -half), half - 1)
+    return code * lsb
+
+
+class DelayLine:
+    """A pure delay of n whole samples; the first n outputs are ``initial``."""
+
+    def __init__(self, n: int, initial: float = 0.0) -> None:
+        self.n = n
+        self._queue: deque[float] = deque([initial] * n)
+
+    def push(self, value: float) -> float:
+        """Put this sample's value in; return the value of n samples ago."""
+        if self.n == 0:
+            return value
+        self._queue.append(value)
+        return self._queue.popleft()
+
+
+class FirstOrderLag:
+    """T y' = u - y, exact for u held: y(t + h) = u + (y - u) exp(-h / T)."""
+
+    def __init__(self, time_constant: float, y0: float = 0.0) -> None:
+        self.time_constant = time_constant
+        self.y = y0
+
+    def advance(self, u: float, h: float) -> float:
+        """Hold u over h [s]; return the mean output over the interval (y updated)."""
+        if self.time_constant == 0.0:
+            self.y = u
+            return u
+        a = math.exp(-h / self.time_constant)
+        mean = u + (self.y - u) * self.time_constant / h * (1.0 - a)
+        self.y = u + (self.y - u) * a
+        return mean
+
+
+class TorqueDisturbances:
+    """Seeded torque noise and pulses at the motor [V], one value per sample."""
+
+    def __init__(self, effects: PlantEffects) -> None:
+        self.effects = effects
+        self._noise = random.Random(2 * effects.effects_seed + 1)
+        self._pulses = random.Random(2 * effects.effects_seed + 2)
+        self._pulse_start = self._draw_gap()
+        self._pulse_sign = self._draw_sign()
+
+    def _draw_gap(self) -> float:
+        return self.effects.pulse_interval * (0.5 + self._pulses.random())
+
+    def _draw_sign(self) -> float:
+        return 1.0 if self._pulses.random() < 0.5 else -1.0
+
+    def pulse(self, t: float) -> float:
+        """Pulse torque [V] for the sample starting at t [s] (t non-decreasing)."""
+        e = self.effects
+        if e.pulse_amplitude == 0.0:
+            return 0.0
+        while t >= self._pulse_start + e.pulse_width:
+            self._pulse_start += self._draw_gap()
+            self._pulse_sign = self._draw_sign()
+        return self._pulse_sign * e.pulse_amplitude if t >= self._pulse_start else 0.0
+
+    def noise(self) -> float:
+        """This sample's noise torque [V] (a draw of N(0, torque_noise^2))."""
+        sigma = self.effects.torque_noise
+        return self._noise.gauss(0.0, sigma) if sigma > 0.0 else 0.0
