@@ -16,6 +16,8 @@ metrics.json (median, p5, p95, min, max and every run's value) to --output.
     scripts/experiment.py --sweep disturbance=-2,-1.6,-1,0 --graph   # from the graph
     scripts/experiment.py --sweep counts=1250,5000,20000 --base conditional_mu0.15
     scripts/experiment.py --in-process --dask-scheduler tcp://10.0.0.5:8786  # a cluster
+    scripts/experiment.py --in-process --plant coulomb=0.15,0 --plant delay_samples=1 \
+        --controller gain_source=model --controller target_q1=1.9199   # another rig
 
 In-process runs go to a local process pool over the machine's cores (--workers), or to a
 Dask distributed cluster (--dask-scheduler); the results are the same bits either way.
@@ -32,6 +34,7 @@ import time
 from pendubot_controller.ensemble import lab_executor
 from pendubot_controller.experiment import SWEEP_BASE, THESIS_CASES, parse_sweep
 from pendubot_controller.experiment_runs import run_experiment, run_sweep
+from pendubot_controller.overrides import Overrides
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -60,6 +63,13 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--dask-scheduler', metavar='ADDRESS',
                         help='send in-process runs to this Dask distributed scheduler '
                         '(e.g. tcp://host:8786) instead of a local process pool')
+    parser.add_argument('--plant', action='append', metavar='NAME=VALUE',
+                        help='a rig setting of every case, by its sim parameter name, e.g. '
+                        'coulomb=0.15,0 viscous=0.02,0 th_scale=1.1,1,1,0.9,1 delay_samples=1 '
+                        '(repeatable; see docs/plant-effects.md)')
+    parser.add_argument('--controller', action='append', metavar='NAME=VALUE',
+                        help='a controller parameter of every case, e.g. target_q1=1.9199 '
+                        'gain_source=model disturbance_in_swing_up=true (repeatable)')
     parser.add_argument('--replot', action='store_true',
                         help='run nothing: redraw figures and metrics from the runs saved '
                         'in --output')
@@ -83,19 +93,25 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run(args: argparse.Namespace, executor: Executor) -> int:
+    try:
+        overrides = Overrides.parse(args.plant, args.controller)
+    except ValueError as err:
+        print(f'bad --plant/--controller setting: {err}', file=sys.stderr)
+        return 2
     if args.sweep:
         name, values = parse_sweep(args.sweep)
         base = {c.key: c for c in THESIS_CASES}.get(args.base)
         if base is None:
             print(f'unknown base case {args.base!r}', file=sys.stderr)
             return 2
+        base = overrides.on_case(base)
         results = run_sweep(name, values, args.output, args.duration, graph=args.graph,
                             base=base, runs=args.runs, executor=executor)
         print(f'sweep of {name} over {len(results)} values written to {args.output}',
               flush=True)
     else:
         wanted = args.cases.split(',')
-        cases = [c for c in THESIS_CASES if c.key in wanted]
+        cases = [overrides.on_case(c) for c in THESIS_CASES if c.key in wanted]
         unknown = set(wanted) - {c.key for c in cases}
         if unknown:
             print(f'unknown case(s) {sorted(unknown)}', file=sys.stderr)

@@ -26,9 +26,10 @@ from pendubot_controller.closed_loop import LoopConfig, Trajectory, sample_perio
 from pendubot_controller.ensemble import perturbed
 from pendubot_controller.gains import gains_for
 from pendubot_controller.metrics import balance_metrics
+from pendubot_controller.overrides import NO_OVERRIDES, Overrides
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
 from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
-from pendubot_msgs_py.names import OBSERVER_NODE, SIM_NODE
+from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON
 from pendubot_sim.model import NOMINAL
 
@@ -40,7 +41,8 @@ Progress = Callable[[float], None]
 class Case:
     """One run: ``key`` names its files; mu [-], disturbance [V], rate [Hz], encoder
     counts per revolution, observer epsilon [s]; run: the ensemble member (0: the
-    unperturbed run; i > 0: start and encoder zero moved as `ensemble.perturbed` says)."""
+    unperturbed run; i > 0: start and encoder zero moved as `ensemble.perturbed` says);
+    overrides: plant and controller settings on top (``--plant``/``--controller``)."""
 
     key: str
     label: str
@@ -51,20 +53,22 @@ class Case:
     counts: int = 1250
     epsilon: float = DEFAULT_EPSILON
     run: int = 0
+    overrides: Overrides = NO_OVERRIDES
 
     def settings(self) -> SupervisorSettings:
-        return SupervisorSettings(integrator_mode=self.mode, mu=self.mu,
-                                  disturbance_voltage=self.disturbance)
+        return self.overrides.settings(SupervisorSettings(
+            integrator_mode=self.mode, mu=self.mu, disturbance_voltage=self.disturbance))
 
     def loop_config(self, duration: float) -> LoopConfig:
         """The in-process run of this case (and ensemble member)."""
-        return perturbed(LoopConfig(duration=duration, rate_hz=self.rate,
-                                    supervisor=self.settings(), counts_per_rev=self.counts,
-                                    epsilon=self.epsilon), self.run)
+        return perturbed(self.overrides.loop_config(LoopConfig(
+            duration=duration, rate_hz=self.rate, supervisor=self.settings(),
+            counts_per_rev=self.counts, epsilon=self.epsilon)), self.run)
 
     def graph_options(self, domain_id: int | None) -> GraphOptions:
         """The lockstep graph of the same run (start and encoder zero included)."""
         config = self.loop_config(1.0)
+        extra = self.overrides.node_params(SIM_NODE, CONTROLLER_NODE)
         return GraphOptions(clock='lockstep', mode=self.mode, mu=self.mu,
                             disturbance=self.disturbance, rate=self.rate,
                             domain_id=domain_id,
@@ -73,8 +77,10 @@ class Case:
                                 'encoder_counts_per_rev': self.counts,
                                 'initial_q1': config.x0[0], 'initial_q2': config.x0[2],
                                 'encoder_zero_offset_q1': config.encoder_zero_offset[0],
-                                'encoder_zero_offset_q2': config.encoder_zero_offset[1]},
-                                OBSERVER_NODE: {'epsilon': float(self.epsilon)}})
+                                'encoder_zero_offset_q2': config.encoder_zero_offset[1],
+                                **extra[SIM_NODE]},
+                                OBSERVER_NODE: {'epsilon': float(self.epsilon)},
+                                CONTROLLER_NODE: extra[CONTROLLER_NODE]})
 
     def target(self) -> tuple[float, float]:
         """The balance target (q1, q2) [rad] of the case's gains."""

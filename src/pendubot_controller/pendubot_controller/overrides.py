@@ -1,0 +1,113 @@
+"""``NAME=VALUE`` settings of the rig (sim parameters) and of the controller for any run.
+
+    --plant coulomb=0.15,0 --plant th_scale=1.1,0.9,1,1,1 --plant delay_samples=1
+    --controller target_q1=1.9199 --controller gain_source=model
+
+Plant names are the sim's rig parameters (pendubot_sim.effects.RIG_DEFAULTS) plus
+``hidden_torque`` and ``voltage_limit``; controller names are the supervisor's settings
+(the controller node's parameters of the same names). A value is read as its parameter's
+type: comma-separated floats for arrays, ``true``/``false`` for booleans.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, fields, replace
+from typing import TypeVar
+
+from pendubot_controller.closed_loop import LoopConfig
+from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_sim.effects import RIG_DEFAULTS
+
+#: Plant settings by name with their defaults (their types are the values' types).
+PLANT_DEFAULTS: dict[str, object] = {**RIG_DEFAULTS, 'hidden_torque': 0.0,
+                                     'voltage_limit': 10.0}
+#: Controller settings by name with their defaults.
+CONTROLLER_DEFAULTS: dict[str, object] = {f.name: f.default
+                                          for f in fields(SupervisorSettings)}
+
+Settings = tuple[tuple[str, object], ...]
+T = TypeVar('T')
+
+
+def parse_value(name: str, text: str, default: object) -> object:
+    """``text`` as a value of ``default``'s type; ValueError with the reason if not."""
+    text = text.strip()
+    try:
+        if isinstance(default, bool):
+            if text.lower() not in ('true', 'false', '1', '0'):
+                raise ValueError('expected true or false')
+            return text.lower() in ('true', '1')
+        if isinstance(default, tuple):
+            values = tuple(float(v) for v in text.split(','))
+            if len(values) != len(default):
+                raise ValueError(f'expected {len(default)} comma-separated numbers')
+            return values
+        if isinstance(default, int):
+            return int(text)
+        if isinstance(default, float):
+            return float(text)
+        return text
+    except ValueError as err:
+        raise ValueError(f'{name}={text!r}: {err}') from None
+
+
+def parse_settings(items: Iterable[str] | None, defaults: dict[str, object],
+                   what: str) -> Settings:
+    """``NAME=VALUE`` strings -> ((name, value), ...) in order (a later one wins)."""
+    out: dict[str, object] = {}
+    for item in items or ():
+        name, sep, text = item.partition('=')
+        name = name.strip()
+        if not sep:
+            raise ValueError(f'{what} setting {item!r} is not NAME=VALUE')
+        if name not in defaults:
+            raise ValueError(f'unknown {what} setting {name!r}; known: {sorted(defaults)}')
+        out[name] = parse_value(name, text, defaults[name])
+    return tuple(out.items())
+
+
+@dataclass(frozen=True)
+class Overrides:
+    """Plant and controller settings to apply to a run, as (name, value) pairs."""
+
+    plant: Settings = ()
+    controller: Settings = ()
+
+    @classmethod
+    def parse(cls, plant: Iterable[str] | None = None,
+              controller: Iterable[str] | None = None) -> Overrides:
+        """From ``--plant`` and ``--controller`` strings; checks that the result is a valid
+        rig and supervisor (ValueError with the reason if not)."""
+        ov = cls(parse_settings(plant, PLANT_DEFAULTS, 'plant'),
+                 parse_settings(controller, CONTROLLER_DEFAULTS, 'controller'))
+        ov.loop_config(LoopConfig()).rig()
+        return ov
+
+    def settings(self, base: SupervisorSettings) -> SupervisorSettings:
+        """``base`` with the controller settings."""
+        return replace(base, **dict(self.controller)) if self.controller else base
+
+    def loop_config(self, config: LoopConfig) -> LoopConfig:
+        """``config`` with the plant and controller settings."""
+        plant = dict(self.plant)
+        changes: dict[str, object] = {k: v for k, v in plant.items() if k in RIG_DEFAULTS}
+        if 'hidden_torque' in plant:
+            changes['hidden_torque'] = plant['hidden_torque']
+        if 'voltage_limit' in plant:
+            changes['plant'] = config.plant.with_changes(voltage_limit=plant['voltage_limit'])
+        if self.controller:
+            changes['supervisor'] = self.settings(config.supervisor)
+        return replace(config, **changes) if changes else config
+
+    def on_case(self, case: T) -> T:
+        """An experiment case (any dataclass with an ``overrides`` field) with these."""
+        return replace(case, overrides=self)
+
+    def node_params(self, sim_node: str, controller_node: str
+                    ) -> dict[str, dict[str, object]]:
+        """The same settings as ROS parameters of the sim and controller nodes."""
+        return {sim_node: dict(self.plant), controller_node: dict(self.controller)}
+
+
+NO_OVERRIDES = Overrides()
