@@ -28,7 +28,14 @@ import math
 
 from pendubot_controller.gains import GAIN_SOURCES, BalanceGains, gains_for
 from pendubot_controller.laws import MODES, BalanceLaw, ConditionalLaw, check_mu, make_law
-from pendubot_controller.swing_up import SwingUpGains, pfl_voltage
+from pendubot_controller.swing_up import (
+    EnergyGains,
+    EnergySwingUp,
+    LinkOneDisturbance,
+    PflCapture,
+    SwingUpGains,
+    pfl_voltage,
+)
 from pendubot_sim.model import NOMINAL, THESIS_TARGET_Q1, PendubotParams, wrap_angle
 
 SWING_UP, BALANCE, SETTLE = 'swing_up', 'balance', 'settle'
@@ -65,6 +72,19 @@ class SupervisorSettings:
     settle_kp: float = 0.2
     settle_kd: float = 0.2
     settle_time: float = 1.0
+    swing_up_method: str = 'pfl'
+    swing_up_ki: float = 0.0
+    swing_up_z_max: float = 1.5
+    swing_up_ke: float = 400.0
+    swing_up_a_max: float = 150.0
+    swing_up_timeout: float = 3.0
+    catch_rate: float = 3.0
+    catch_rate_link1: float = 1.5
+    capture_time: float = 1.0
+    swing_up_coast: float = 0.6
+    swing_up_energy: float = 1.0
+    swing_up_dob: float = 30.0
+    retry_energy_step: float = 0.05
 
     def __post_init__(self) -> None:
         if self.integrator_mode not in MODES:
@@ -115,6 +135,13 @@ class Supervisor:
         self._last_t: float | None = None
         self.catches = 0
         self.falls = 0
+        self.attempts = 0
+        self.timeouts = 0
+        self._swing_started = 0.0
+        self._dob = LinkOneDisturbance(self.settings.swing_up_dob)
+        self._energy = self._make_energy(0)
+        self._capture: PflCapture | None = None
+        self._capture_until = 0.0
 
     # ----------------------------------------------------------------------- settings
     def configure(self, **changes: object) -> None:
@@ -138,6 +165,25 @@ class Supervisor:
             if self.phase == BALANCE and self._last_e is not None:
                 self.law.match_output(self.last_u_law, self._last_e)
 
+    def _start_swing_up(self, t: float) -> None:
+        """Begin a swing-up at t [s]; after a timeout the energy target is changed."""
+        self.phase = SWING_UP
+        self._swing_started = t
+        if self.settings.swing_up_method == 'energy':
+            self._energy = self._make_energy(self.attempts)
+
+    def _make_energy(self, attempt: int) -> EnergySwingUp:
+        """The energy swing-up of attempt ``attempt`` (0 first): its energy target is
+        swing_up_energy times th5 g0, then +step, -step, +2 step, -2 step, ... (a retry
+        that failed may have had too little energy or too much)."""
+        s = self.settings
+        k = (attempt + 1) // 2
+        offset = k * s.retry_energy_step * (1.0 if attempt % 2 else -1.0)
+        return EnergySwingUp(self.gains.q_ref[0], EnergyGains(
+            s.swing_up_kp, s.swing_up_kd, s.swing_up_ki, s.swing_up_z_max, s.swing_up_ke,
+            s.swing_up_a_max, max(s.swing_up_energy + offset, 0.1), s.swing_up_coast),
+            self.params, self._dob)
+
     def _replace_law(self) -> None:
         law = make_law(self.settings.integrator_mode, self.gains, self.settings.mu)
         if self.phase == BALANCE and self._last_e is not None:
@@ -159,7 +205,11 @@ class Supervisor:
         self._settled_since = None
 
     def _in_catch_window(self, x: State) -> bool:
-        w = self.settings.catch_window
+        s = self.settings
+        w = s.catch_window
+        if s.swing_up_method == 'energy' and not (abs(x[1]) < s.catch_rate_link1
+                                                  and abs(x[1] + x[3]) < s.catch_rate):
+            return False
         return (abs(wrap_angle(x[0] - self.gains.q_ref[0])) < w
                 and abs(wrap_angle(x[0] + x[2] - math.pi / 2)) < w)
 
@@ -187,27 +237,51 @@ class Supervisor:
         s = self.settings
         dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
         self._last_t = t
+        if s.swing_up_method == 'energy':
+            self._dob.advance(x[1], dt)
         if self.phase is None:
             self.phase = (SWING_UP if self._hanging_still(x) or self._in_catch_window(x)
                           else SETTLE)
+            self._swing_started = t
         if self.phase == BALANCE and self._fallen(x):
             self.falls += 1
             self._enter_settle()
         if self.phase == SETTLE and self._settled(t, x):
-            self.phase = SWING_UP
+            self._start_swing_up(t)
+        if (self.phase == SWING_UP and s.swing_up_method == 'energy'
+                and t - self._swing_started > s.swing_up_timeout):
+            self.timeouts += 1
+            self.attempts += 1
+            self._enter_settle()  # not caught in time: settle, then try again, changed
         if self.phase == SWING_UP and self._in_catch_window(x):
             self.phase = BALANCE
             self.catches += 1
             self.law = make_law(s.integrator_mode, self.gains, s.mu)
+            self._capture = None
+            if s.swing_up_method == 'energy' and s.capture_time > 0.0:
+                self._capture = PflCapture(self.gains.q_ref[0], self.params, dob=self._dob)
+                self._capture_until = t + s.capture_time
         if self.phase == BALANCE:
             e = self.balance_error(x)
-            u = self.law.output(e)
-            self.law.advance(e, dt)
+            if self._capture is not None and t >= self._capture_until:
+                self._capture = None  # hand over without a jump in the voltage
+                self.law.match_output(self.last_u_law, e)
+            if self._capture is not None:
+                u = self._capture.voltage(x, dt)
+            else:
+                u = self.law.output(e)
+                self.law.advance(e, dt)
             self._last_e = e
             d = s.disturbance_voltage
+        elif self.phase == SWING_UP and s.swing_up_method == 'energy':
+            u = self._energy.voltage(x, dt)
+            d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
         elif self.phase == SWING_UP:
             u = pfl_voltage(x, self.gains.q_ref[0], SwingUpGains(s.swing_up_kp, s.swing_up_kd),
                             self.params)
+            d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
+        elif s.swing_up_method == 'energy':
+            u = self._energy.voltage(x, dt, lower=True)
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
         else:
             u = s.settle_kp * wrap_angle(-math.pi / 2 - x[0]) - s.settle_kd * x[1]
