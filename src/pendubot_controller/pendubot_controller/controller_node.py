@@ -27,7 +27,7 @@ from std_msgs.msg import Float64
 
 from pendubot_controller.gains import GAIN_SOURCES, gains_for
 from pendubot_controller.laws import MODES
-from pendubot_controller.supervisor import Supervisor, SupervisorSettings
+from pendubot_controller.supervisor import SWING_UP_METHODS, Supervisor, SupervisorSettings
 from pendubot_msgs_py.controller_state import make_controller_state
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
@@ -81,6 +81,29 @@ SUPERVISOR_PARAMETERS = [
               float_range=(1e-3, 1e3)),
     ParamSpec('settle_time', _D.settle_time, 'the arm must be still and hanging this long '
               'before a new swing-up [s]', float_range=(1e-3, 600.0)),
+    ParamSpec('swing_up_method', _D.swing_up_method, 'pfl: the thesis PD swing-up; energy: '
+              'energy pumping with an input-error observer, for a rig that is not ideal',
+              choices=SWING_UP_METHODS),
+    ParamSpec('swing_up_ke', _D.swing_up_ke, 'energy swing-up: pumping gain '
+              '[1/(V rad s^2)]', float_range=(1e-3, 1e5)),
+    ParamSpec('swing_up_a_max', _D.swing_up_a_max, 'energy swing-up: largest pumping '
+              'acceleration of link 1 [rad/s^2]', float_range=(1e-3, 1e4)),
+    ParamSpec('swing_up_energy', _D.swing_up_energy, 'energy swing-up: target link-2 energy '
+              'as a multiple of its upright energy th5 g0', float_range=(0.1, 3.0)),
+    ParamSpec('swing_up_coast', _D.swing_up_coast, 'energy swing-up: no pumping within this '
+              'angle of upright [rad]', float_range=(1e-3, math.pi)),
+    ParamSpec('swing_up_dob', _D.swing_up_dob, 'energy swing-up: bandwidth of the link-1 '
+              'input-error observer [1/s]', float_range=(1e-3, 1e3)),
+    ParamSpec('swing_up_timeout', _D.swing_up_timeout, 'energy swing-up: not caught within '
+              'this long, settle and try again [s]', float_range=(1e-3, 600.0)),
+    ParamSpec('retry_energy_step', _D.retry_energy_step, 'energy swing-up: change of the '
+              'energy target per retry (+, -, +2x, -2x, ...)', float_range=(0.0, 1.0)),
+    ParamSpec('catch_rate', _D.catch_rate, 'energy swing-up: catch only with |q1dot + q2dot| '
+              'below this [rad/s]', float_range=(1e-3, 100.0)),
+    ParamSpec('catch_rate_link1', _D.catch_rate_link1, 'energy swing-up: catch only with '
+              '|q1dot| below this [rad/s]', float_range=(1e-3, 100.0)),
+    ParamSpec('capture_time', _D.capture_time, 'energy swing-up: the capture law holds the '
+              'arm this long before the balance law takes over [s]', float_range=(0.0, 60.0)),
 ]
 PARAMETERS = SUPERVISOR_PARAMETERS + [
     # 0.2 s, not less: on a busy machine a node is sometimes held up for 50-70 ms, and a

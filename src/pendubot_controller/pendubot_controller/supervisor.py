@@ -34,12 +34,16 @@ from pendubot_controller.swing_up import (
     LinkOneDisturbance,
     PflCapture,
     SwingUpGains,
+    link2_energy,
     pfl_voltage,
 )
 from pendubot_sim.model import NOMINAL, THESIS_TARGET_Q1, PendubotParams, wrap_angle
 
 SWING_UP, BALANCE, SETTLE = 'swing_up', 'balance', 'settle'
 PHASES = (SWING_UP, BALANCE, SETTLE)
+#: pfl: the thesis's PD swing-up (default, catch at 0.60 s on the ideal rig);
+#: energy: the swing-up for a rig that is not ideal (docs/swing-up.md).
+SWING_UP_METHODS = ('pfl', 'energy')
 #: A state or balance error (4,) [q1, q1dot, q2, q2dot] in rad, rad/s, as plain floats.
 State = tuple[float, float, float, float]
 
@@ -57,7 +61,18 @@ def finite_state(x: object) -> State:
 
 @dataclass(frozen=True)
 class SupervisorSettings:
-    """Run-time settings of the supervisor (angles rad, voltages V, times s)."""
+    """Run-time settings of the supervisor (angles rad, voltages V, times s).
+
+    swing_up_method 'pfl' (default) is the thesis's PD swing-up with swing_up_kp/kd and
+    the angle catch window. 'energy' (docs/swing-up.md) also uses swing_up_kp/kd for link
+    1, pumps link 2 towards swing_up_energy times its upright energy with gain swing_up_ke
+    [1/(V rad s^2)] and at most swing_up_a_max [rad/s^2], not within swing_up_coast [rad]
+    of upright; swing_up_dob [1/s] is the bandwidth of the link-1 input-error observer;
+    the catch also needs |q1dot| < catch_rate_link1 and |q1dot + q2dot| < catch_rate
+    [rad/s]; the capture law holds the arm for capture_time before the balance law takes
+    over (0: at once); a swing-up not caught within swing_up_timeout settles and retries
+    with the energy target moved by +-retry_energy_step, +-2 retry_energy_step, ...
+    """
 
     integrator_mode: str = 'conditional'
     mu: float = 0.25
@@ -73,8 +88,6 @@ class SupervisorSettings:
     settle_kd: float = 0.2
     settle_time: float = 1.0
     swing_up_method: str = 'pfl'
-    swing_up_ki: float = 0.0
-    swing_up_z_max: float = 1.5
     swing_up_ke: float = 400.0
     swing_up_a_max: float = 150.0
     swing_up_timeout: float = 3.0
@@ -99,7 +112,15 @@ class SupervisorSettings:
             if isinstance(value, float) and not math.isfinite(value):
                 raise ValueError(f'{f.name} must be finite, got {value!r}')
         SwingUpGains(self.swing_up_kp, self.swing_up_kd)
-        for name in ('catch_window', 'fall_angle', 'settle_kp', 'settle_kd', 'settle_time'):
+        if self.swing_up_method not in SWING_UP_METHODS:
+            raise ValueError(f'unknown swing-up method {self.swing_up_method!r}; expected '
+                             f'one of {SWING_UP_METHODS}')
+        for name in ('retry_energy_step', 'capture_time'):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
+        for name in ('catch_window', 'fall_angle', 'settle_kp', 'settle_kd', 'settle_time',
+                     'swing_up_ke', 'swing_up_a_max', 'swing_up_timeout', 'catch_rate',
+                     'catch_rate_link1', 'swing_up_coast', 'swing_up_energy', 'swing_up_dob'):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}')
 
@@ -164,6 +185,8 @@ class Supervisor:
             self.law.set_mu(new.mu)
             if self.phase == BALANCE and self._last_e is not None:
                 self.law.match_output(self.last_u_law, self._last_e)
+        self._dob.bandwidth = new.swing_up_dob
+        self._energy = self._make_energy(self.attempts)
 
     def _start_swing_up(self, t: float) -> None:
         """Begin a swing-up at t [s]; after a timeout the energy target is changed."""
@@ -180,8 +203,8 @@ class Supervisor:
         k = (attempt + 1) // 2
         offset = k * s.retry_energy_step * (1.0 if attempt % 2 else -1.0)
         return EnergySwingUp(self.gains.q_ref[0], EnergyGains(
-            s.swing_up_kp, s.swing_up_kd, s.swing_up_ki, s.swing_up_z_max, s.swing_up_ke,
-            s.swing_up_a_max, max(s.swing_up_energy + offset, 0.1), s.swing_up_coast),
+            s.swing_up_kp, s.swing_up_kd, s.swing_up_ke, s.swing_up_a_max,
+            max(s.swing_up_energy + offset, 0.1), s.swing_up_coast),
             self.params, self._dob)
 
     def _replace_law(self) -> None:
@@ -221,8 +244,18 @@ class Supervisor:
         return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(wrap_angle(x[2])) < 0.1
                 and abs(x[1]) < 0.3 and abs(x[3]) < 0.3)
 
+    def _ready_to_swing(self, x: State) -> bool:
+        """Hanging still; for the energy swing-up, link 1 hanging still with link 2 at
+        most gently swinging (E2 below -0.8 th5 g0, about 37 deg): pumping starts from
+        there as well."""
+        if self.settings.swing_up_method != 'energy':
+            return self._hanging_still(x)
+        p = self.params
+        return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(x[1]) < 0.3
+                and link2_energy(x, p) < -0.8 * p.th5 * p.g0)
+
     def _settled(self, t: float, x: State) -> bool:
-        if not self._hanging_still(x):
+        if not self._ready_to_swing(x):
             self._settled_since = None
             return False
         if self._settled_since is None:
@@ -274,14 +307,14 @@ class Supervisor:
             self._last_e = e
             d = s.disturbance_voltage
         elif self.phase == SWING_UP and s.swing_up_method == 'energy':
-            u = self._energy.voltage(x, dt)
+            u = self._energy.voltage(x)
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
         elif self.phase == SWING_UP:
             u = pfl_voltage(x, self.gains.q_ref[0], SwingUpGains(s.swing_up_kp, s.swing_up_kd),
                             self.params)
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
         elif s.swing_up_method == 'energy':
-            u = self._energy.voltage(x, dt, lower=True)
+            u = self._energy.settle_voltage(x, s.settle_kp, s.settle_kd)
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
         else:
             u = s.settle_kp * wrap_angle(-math.pi / 2 - x[0]) - s.settle_kd * x[1]

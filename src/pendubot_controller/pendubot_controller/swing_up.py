@@ -131,22 +131,20 @@ def link2_energy(x: tuple[float, float, float, float] | list[float],
 
 @dataclass(frozen=True)
 class EnergyGains:
-    """Energy swing-up: link 1 PID on the target (kp [1/s^2], kd [1/s], ki [1/s^3],
-    |integral| <= z_max [rad s]) plus energy pumping of link 2 (ke [1/(V s^2)], pump
-    acceleration at most a_max [rad/s^2]) towards ``energy_ratio`` times the upright
-    energy th5 g0."""
+    """Energy swing-up: link 1 PD on the target (kp [1/s^2], kd [1/s]) plus energy
+    pumping of link 2 (ke [1/(V rad s^2)], pump acceleration at most a_max [rad/s^2])
+    towards ``energy_ratio`` times the upright energy th5 g0, off within coast_angle
+    [rad] of upright."""
 
     kp: float = 60.0
-    kd: float = 12.0
-    ki: float = 100.0
-    z_max: float = 0.1
+    kd: float = 9.0
     ke: float = 400.0
     a_max: float = 150.0
     energy_ratio: float = 1.0
     coast_angle: float = 0.6
 
     def __post_init__(self) -> None:
-        for f in ('kp', 'kd', 'ki', 'z_max', 'ke', 'a_max', 'energy_ratio', 'coast_angle'):
+        for f in ('kp', 'kd', 'ke', 'a_max', 'energy_ratio', 'coast_angle'):
             value = getattr(self, f)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'energy swing-up gain {f} must be >= 0, got {value!r}')
@@ -158,11 +156,12 @@ class EnergySwingUp:
     With link 1 collocated (q1'' = v by PFL), the pendulum energy E2 of link 2 changes as
     dE2/dt = -th3 cos(q2) (q1dot + q2dot) q1'' - th3 sin(q2) q1dot^2 (q1dot + q2dot), so
     the pump v_E = ke (E2* - E2) (-(q1dot + q2dot) cos q2), clipped to +-a_max, raises E2
-    towards E2* = energy_ratio th5 g0 and lowers it above. The integral on the link-1
-    error removes a constant input error (a disturbance, friction, a wrong th4) so link 1
-    ends at the target while link 2 arrives upright with little speed: the catch window.
-    With ``lower=True`` the pump takes energy out (E2* = -th5 g0, the hanging pendulum)
-    and link 1 is held hanging: the settle phase that stops a spinning arm.
+    towards E2* = energy_ratio th5 g0 and lowers it above; within coast_angle of upright
+    it is off, so link 1 comes to rest on the target while link 2 rises. The input-error
+    observer (LinkOneDisturbance) removes what the nominal model misses on link 1 (a
+    disturbance voltage, friction, wrong parameters), so link 1 follows its PD response
+    on any of these rigs.
+    `settle_voltage` is the settle phase: a brake on link 1 that stops a spinning arm.
     """
 
     def __init__(self, q1_ref: float, gains: EnergyGains = EnergyGains(),
@@ -174,27 +173,30 @@ class EnergySwingUp:
         self.gains = gains
         self.params = params
         self.dob = dob if dob is not None else LinkOneDisturbance()
-        self.z = 0.0
 
-    def reset(self, z: float = 0.0) -> None:
-        """Clear the integral (or set it) [rad s]."""
-        self.z = z
-
-    def voltage(self, x: tuple[float, float, float, float] | list[float], dt: float,
-                lower: bool = False) -> float:
-        """Motor voltage [V] for estimate x: (4,) after a step dt [s] (0 on the first)."""
+    def voltage(self, x: tuple[float, float, float, float] | list[float]) -> float:
+        """Motor voltage [V] for estimate x: (4,) [rad, rad/s] (the caller has advanced
+        the observer to this sample)."""
         g = self.gains
         p = self.params
-        q1_ref = -math.pi / 2 if lower else self.q1_ref
-        e = wrap_angle(q1_ref - x[0])
-        self.z = min(max(self.z + e * dt, -g.z_max), g.z_max)
-        target = -p.th5 * p.g0 if lower else g.energy_ratio * p.th5 * p.g0
+        e = wrap_angle(self.q1_ref - x[0])
         pump = 0.0
-        if lower or abs(wrap_angle(x[0] + x[2] - math.pi / 2)) > g.coast_angle:
-            pump = g.ke * (target - link2_energy(x, p)) * (-(x[1] + x[3]) * math.cos(x[2]))
+        if abs(wrap_angle(x[0] + x[2] - math.pi / 2)) > g.coast_angle:
+            error = g.energy_ratio * p.th5 * p.g0 - link2_energy(x, p)
+            pump = g.ke * error * (-(x[1] + x[3]) * math.cos(x[2]))
             pump = min(max(pump, -g.a_max), g.a_max)
-        v = g.kp * e - g.kd * x[1] + g.ki * self.z + pump
-        return self.dob.command(x, v, p, 0.9 * p.voltage_limit)
+        return self.dob.command(x, g.kp * e - g.kd * x[1] + pump, p, 0.9 * p.voltage_limit)
+
+    def settle_voltage(self, x: tuple[float, float, float, float] | list[float],
+                       kp: float, kd: float) -> float:
+        """Settling [V]: the brake kp wrap(-pi/2 - q1) - kd q1dot [V/rad, V s/rad] with
+        the observed input error removed, so the arm comes to hang straight down (not
+        where a disturbance would hold it). The brake only takes energy out of link 1's
+        motion, whatever link 2 does, so a spinning arm stops."""
+        gain, rest = pfl_terms(x, self.params)
+        brake = kp * wrap_angle(-math.pi / 2 - x[0]) - kd * x[1]
+        return self.dob.command(x, (brake - rest) / gain, self.params,
+                                0.9 * self.params.voltage_limit)
 
 
 #: Closed-loop poles [1/s] of the capture law (link-1 error, its rate, link-2 tilt, its
