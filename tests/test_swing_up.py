@@ -1,0 +1,157 @@
+"""The energy swing-up on rigs that are not ideal, its parts, and the retry/settle logic."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import math
+
+import numpy as np
+import pytest
+
+from pendubot_controller.closed_loop import LoopConfig, simulate
+from pendubot_controller.ensemble import perturbed
+from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
+from pendubot_controller.swing_up import (
+    CAPTURE_POLES,
+    LinkOneDisturbance,
+    PflCapture,
+    link2_energy,
+)
+from pendubot_sim.model import NOMINAL, wrap_angle
+
+THESIS_D = -1.6
+#: The rig the swing-up is designed for (docs/swing-up.md).
+FRICTION_DELAY = {'coulomb': (0.15, 0.0), 'viscous': (0.02, 0.0), 'delay_samples': 1}
+RIGS = {
+    'friction+delay': FRICTION_DELAY,
+    'th+10%': {**FRICTION_DELAY, 'th_scale': (1.1,) * 5},
+    'th-10%': {**FRICTION_DELAY, 'th_scale': (0.9,) * 5},
+}
+
+
+def energy_settings(target_deg: float, mode: str = 'integral', **kw) -> SupervisorSettings:
+    return SupervisorSettings(integrator_mode=mode, gain_source='model',
+                              target_q1=math.radians(target_deg), swing_up_method='energy',
+                              disturbance_voltage=THESIS_D, **kw)
+
+
+def upright_error(traj) -> np.ndarray:
+    return np.abs([wrap_angle(a) for a in traj.x[:, 0] + traj.x[:, 2] - math.pi / 2])
+
+
+@pytest.mark.parametrize('rig', sorted(RIGS))
+@pytest.mark.parametrize('target_deg', [60.0, 90.0, 110.0])
+def test_caught_within_5_s_and_balanced_from_any_of_a_few_starts(target_deg, rig):
+    # Three ensemble members (start and encoder zero moved within a count): success is
+    # asserted for each, catch times and balance quality only far from their spread.
+    config = LoopConfig(duration=7.0, supervisor=energy_settings(
+        target_deg, disturbance_in_swing_up=True), **RIGS[rig])
+    for run in range(3):
+        traj = simulate(perturbed(config, run))
+        caught = traj.catch_time()
+        assert caught is not None and caught < 5.0, f'run {run}: caught at {caught}'
+        after = traj.t >= caught
+        assert np.all(traj.phase[after] == PHASES.index(BALANCE)), f'run {run} fell'
+        assert upright_error(traj)[traj.t > traj.t[-1] - 2.0].max() < 0.2
+        q1_error = [abs(wrap_angle(q - math.radians(target_deg)))
+                    for q in traj.x[traj.t > traj.t[-1] - 1.0, 0]]
+        assert max(q1_error) < 0.3  # the integral law holds the target despite d
+
+
+def test_the_disturbance_in_balance_only_is_caught_as_well():
+    config = LoopConfig(duration=6.0, supervisor=energy_settings(75.0), **FRICTION_DELAY)
+    for run in range(2):
+        traj = simulate(perturbed(config, run))
+        assert traj.catch_time() is not None and traj.catch_time() < 5.0
+        assert upright_error(traj)[-500:].max() < 0.2
+
+
+def test_the_thesis_swing_up_stays_the_default():
+    s = SupervisorSettings()
+    assert (s.swing_up_method, s.swing_up_kp, s.swing_up_kd) == ('pfl', 60.0, 9.0)
+
+
+def test_settle_stops_a_spinning_arm_then_swings_up_again():
+    spinning = (0.5, -8.0, 2.0, 30.0)  # link 2 whirling at 30 rad/s
+    traj = simulate(LoopConfig(duration=12.0, x0=spinning, supervisor=energy_settings(
+        90.0, disturbance_in_swing_up=True)))
+    phase = traj.phase
+    assert phase[0] == PHASES.index('settle')
+    start = np.flatnonzero(phase == PHASES.index('swing_up'))[0]
+    # The arm was brought to hang: link 1 still near straight down, link 2's energy low.
+    x = traj.x[start]
+    assert abs(wrap_angle(x[0] + math.pi / 2)) < 0.15 and abs(x[1]) < 0.5
+    assert link2_energy(x) < -0.7 * NOMINAL.th5 * NOMINAL.g0
+    assert traj.catch_time() is not None
+    assert upright_error(traj)[-500:].max() < 0.2
+
+
+def test_a_swing_up_not_caught_in_time_settles_and_retries_with_another_energy():
+    # Far too little energy: link 2 never reaches the top, so the first try times out;
+    # the retry (+0.6, energy target 1.0) catches.
+    seen = {}
+
+    def watch(k, supervisor):
+        seen['timeouts'] = supervisor.timeouts
+        seen['ratio'] = supervisor._energy.gains.energy_ratio
+
+    settings = energy_settings(75.0, swing_up_energy=0.4, retry_energy_step=0.6,
+                               swing_up_timeout=2.0)
+    traj = simulate(LoopConfig(duration=12.0, supervisor=settings), on_sample=watch)
+    assert seen['timeouts'] == 1
+    assert seen['ratio'] == pytest.approx(1.0)
+    phases = traj.phase
+    first_settle = np.flatnonzero(phases == PHASES.index('settle'))[0]
+    assert traj.t[first_settle] == pytest.approx(2.0, abs=0.01)
+    assert traj.catch_time() is not None and traj.catch_time() > 2.0
+    assert upright_error(traj)[-500:].max() < 0.2
+
+
+# -------------------------------------------------------------------------------- parts
+def test_the_input_error_observer_follows_a_constant_error_with_its_time_constant():
+    dt, L, d = 0.002, 30.0, -72.0
+    dob = LinkOneDisturbance(L)
+    w, v = 0.0, 5.0
+    dob.advance(w, 0.0)
+    estimates = []
+    for _ in range(200):
+        dob.v_last = v
+        w += (v + d) * dt  # q1'' = v + d
+        estimates.append(dob.advance(w, dt))
+    t = dt * np.arange(1, 201)
+    # Discrete first-order lag: d_hat_k = d (1 - (1 - L dt)^k).
+    np.testing.assert_allclose(estimates, d * (1 - (1 - L * dt) ** np.arange(1, 201)),
+                               rtol=1e-9, atol=1e-9)
+    assert estimates[-1] == pytest.approx(d, rel=1e-4)
+    assert abs(estimates[round(1 / (L * dt)) - 1] / d - (1 - math.exp(-1))) < 0.02
+    assert t[-1] > 10 / L
+
+
+def test_link2_energy_is_minus_and_plus_th5_g0_hanging_and_upright():
+    e = NOMINAL.th5 * NOMINAL.g0
+    assert link2_energy((-math.pi / 2, 0.0, 0.0, 0.0)) == pytest.approx(-e)
+    assert link2_energy((1.0, 0.0, math.pi / 2 - 1.0, 0.0)) == pytest.approx(e)
+    assert link2_energy((1.0, 2.0, 0.3, -2.0)) == pytest.approx(e * math.sin(1.3))
+
+
+@pytest.mark.parametrize('target_deg', [60.0, 75.0, 110.0])
+def test_the_capture_law_places_its_poles(target_deg):
+    q1 = math.radians(target_deg)
+    capture = PflCapture(q1)
+    p = NOMINAL
+    b = -(p.th3 / p.th2) * math.cos(math.pi / 2 - q1)
+    A = np.zeros((5, 5))
+    A[0, 1] = A[2, 3] = A[4, 0] = 1.0
+    A[3, 2] = p.th5 * p.g0 / p.th2
+    B = np.array([0.0, 1.0, 0.0, b, 0.0])
+    poles = np.sort(np.linalg.eigvals(A - np.outer(B, capture.K)).real)
+    np.testing.assert_allclose(poles, sorted(CAPTURE_POLES), rtol=1e-6)
+
+
+def test_bad_swing_up_settings_are_refused():
+    with pytest.raises(ValueError, match='swing-up method'):
+        SupervisorSettings(swing_up_method='pump')
+    with pytest.raises(ValueError, match='swing_up_timeout'):
+        SupervisorSettings(swing_up_timeout=0.0)
+    with pytest.raises(ValueError, match='retry_energy_step'):
+        replace(SupervisorSettings(), retry_energy_step=-0.1)
