@@ -11,7 +11,7 @@ import pytest
 from pendubot_controller.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_msgs_py.launcher import NODES, GraphOptions
-from pendubot_msgs_py.names import SIM_NODE
+from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 
 THESIS_Q1 = math.radians(75.0)
 
@@ -76,6 +76,25 @@ def test_lockstep_graph_with_rig_effects_equals_the_in_process_loop() -> None:
     assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
     # The effects acted: the nominal loop goes elsewhere.
     assert np.max(np.abs(x[:n] - in_process(2.0, mode='integral').x)) > 1e-3
+
+
+def test_lockstep_graph_with_the_energy_swing_up_equals_the_in_process_loop() -> None:
+    # Controller parameters of the energy swing-up at another target, on a rig with
+    # friction and delay and the disturbance in the swing-up: caught and the same bits.
+    rig = {'coulomb': (0.15, 0.0), 'viscous': (0.02, 0.0), 'delay_samples': 1}
+    controller = {'swing_up_method': 'energy', 'gain_source': 'model',
+                  'target_q1': math.radians(110.0), 'disturbance_in_swing_up': True}
+    opts = lockstep('integral', node_params={SIM_NODE: dict(rig),
+                                             CONTROLLER_NODE: dict(controller)})
+    with GraphRun(opts) as run:
+        run.run_for(3.0, timeout=60)
+        t, x = run.trajectory()
+    ref = simulate(LoopConfig(duration=3.0, supervisor=SupervisorSettings(
+        integrator_mode='integral', disturbance_voltage=-1.6, **controller), **rig))
+    n = len(ref.t)
+    assert ref.catch_time() is not None and ref.catch_time() < 3.0
+    np.testing.assert_array_equal(t[:n], ref.t)
+    assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
 
 
 @pytest.mark.parametrize('order', [tuple(reversed(NODES)), (NODES[1], NODES[0], NODES[2])])
