@@ -5,7 +5,11 @@
 
 with h = C(q, qdot) qdot and phi = g(q) of the nominal model. Link 1 then follows a
 second-order reference response and link 2 swings freely; the supervisor switches to a
-balance law when the state enters the catch window.
+balance law when the state enters the catch window (`pfl_voltage`, the thesis method).
+
+For a rig that is not ideal (docs/swing-up.md): `LinkOneDisturbance` (input-error observer
+on the linearised link 1), `EnergySwingUp` (link-2 energy pumping and the settle brake)
+and `PflCapture` (the catch law on the linearised arm). Plain floats per sample.
 """
 
 from __future__ import annotations
