@@ -67,8 +67,9 @@ def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
     results = run_experiment(tmp_path, duration=2.0, in_process=False, cases=cases,
                              domain_id=domain_id())
     for case in cases:
-        assert (tmp_path / f'{case.key}.mcap').stat().st_size > 0
-        table = read_csv(tmp_path / f'{case.key}.csv')  # the CSV next to the MCAP
+        bag = tmp_path / case.key  # a rosbag2 bag directory
+        assert (bag / 'metadata.yaml').is_file() and (bag / f'{case.key}_0.mcap').stat().st_size
+        table = read_csv(tmp_path / f'{case.key}.csv')  # the CSV next to the bag
         recorded = trajectory_from_table(table)
         assert len(recorded.t) == 1001
         ref = run_in_process(case, 2.0)

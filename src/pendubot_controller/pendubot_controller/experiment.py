@@ -3,7 +3,7 @@
 Each `Case` is one balance run from hanging: swing-up, catch, then the balance law with
 its integrator mode and the disturbance. `run_on_graph` starts the three node processes in
 lockstep on their own domain (localhost only) with a `Recorder` in this process, records
-``duration`` seconds of simulated time to ``<key>.mcap`` and reads the recording back as a
+``duration`` seconds of simulated time to the bag directory ``<key>`` and reads it back as a
 `Trajectory`; `run_in_process` gets the same trajectory from `simulate` (the lockstep
 graph equals it bit for bit). `run_experiment` runs the cases one after another and writes
 the recordings (MCAP + CSV), the figures and ``metrics.md``/``metrics.json``;
@@ -153,7 +153,7 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
     from rclpy.executors import SingleThreadedExecutor
 
     from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, TRUE_STATE_TOPIC
-    from pendubot_msgs_py.recorder import McapRecordWriter, Recorder
+    from pendubot_msgs_py.recorder import Recorder, open_writer
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     n = int(round(duration / (sample_period_ns(case.rate) * 1e-9))) + 1
@@ -162,8 +162,8 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
     writer = recorder = executor = graph = None
     log_file = open(log, 'a') if log else None  # closed below
     try:
-        writer = McapRecordWriter(mcap_path, metadata={**asdict(case), 'duration': duration})
-        recorder = Recorder(writer, context=context)
+        writer = open_writer(mcap_path, metadata={**asdict(case), 'duration': duration})
+        recorder = Recorder(writer, context=context, sim_time=True)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(recorder)
         graph = GraphProcesses(case.graph_options(domain_id),
@@ -207,6 +207,8 @@ def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: 
                  attempts: int = 3, log: Path | None = None) -> Trajectory:
     """Record the case from the lockstep graph to ``mcap_path`` (and its ``.csv``).
 
+    ``mcap_path``: a bag directory, or a single ``.mcap`` file (`recorder.open_writer`).
+
     A run whose ``true_state`` and ``controller_state`` are not complete from step 0, or
     where a command was not applied as sent (a start-up race, see `Recorder`), is
     discarded and started again, up to ``attempts`` times. ``encoders`` and
@@ -214,6 +216,7 @@ def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: 
     queue; a recorder starved of CPU for a moment loses a burst) are reported, their
     columns ``nan``. ``timeout``: wall seconds per attempt (default 30 + 5 x duration).
     """
+    from pendubot_msgs_py.bag import csv_path_for
     from pendubot_msgs_py.recorder import sample_table, write_csv
 
     mcap_path = Path(mcap_path)
@@ -226,7 +229,7 @@ def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: 
         table = sample_table(mcap_path, duration=duration)
         traj = trajectory_from_table(table)
         if len(traj.t) == n and not np.isnan(traj.voltage).any() and commands_applied(traj):
-            write_csv(table, mcap_path.with_suffix('.csv'))
+            write_csv(table, csv_path_for(mcap_path))
             lost = {k: v for k, v in missing_samples(traj).items() if v}
             if lost:
                 print(f'\n{case.key}: samples missing from the recording: {lost} (publisher '
@@ -293,7 +296,7 @@ def run_cases(cases: Sequence[Case], duration: float, out_dir: Path | None,
                 write_csv(table_from_trajectory(traj), out_dir / f'{case.key}.csv')
         else:
             assert out_dir is not None
-            traj = run_on_graph(case, duration, out_dir / f'{case.key}.mcap', domain_id,
+            traj = run_on_graph(case, duration, out_dir / case.key, domain_id,
                                 bar.show, log=out_dir / f'{case.key}.log')
         trajectories[case.key] = traj
         bar.finish_one()
