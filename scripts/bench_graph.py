@@ -41,7 +41,7 @@ from rclpy.node import Node
 from pendubot_msgs_py.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_msgs_py.names import DIAGNOSTICS_TOPIC, SIM_NODE
-from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS
+from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS, status_node
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, LOOP_DEPTH
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -115,7 +115,9 @@ class GraphProbe:
                 [str(nodes.src / 'src' / package) for package in PACKAGES]
                 + [self.graph.env.get('PYTHONPATH', '')])
         self.reports: list[SimReport] = []
-        self._sim_name = '/' + '/'.join(p for p in (opts.namespace.strip('/'), SIM_NODE) if p)
+        self._namespace = opts.namespace
+        # a baseline tree's sim may name its status by its fully qualified node name
+        self._sim_fqn = '/' + '/'.join(p for p in (opts.namespace.strip('/'), SIM_NODE) if p)
         self._domain_id = opts.domain_id
 
     def __enter__(self) -> GraphProbe:
@@ -140,7 +142,8 @@ class GraphProbe:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if status.name == self._sim_name:
+            if (status_node(status, self._namespace) == SIM_NODE
+                    or status.name == self._sim_fqn):
                 cpu = {node: cpu_seconds(pid) for node, pid in self.graph.pids().items()}
                 stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
                 self.reports.append(SimReport(

@@ -48,7 +48,7 @@ from pendubot_msgs_py.names import (
     OBSERVER_NODE,
     SIM_NODE,
 )
-from pendubot_msgs_py.node_tools import SignalStop
+from pendubot_msgs_py.node_tools import SignalStop, status_node
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 
 #: The parameter changes, in turn: sane values a lab user would try while balancing.
@@ -93,8 +93,7 @@ class SoakMonitor(Node):
 
     def __init__(self, namespace: str) -> None:
         super().__init__('pendubot_soak_monitor', namespace=namespace or None)
-        prefix = '/' + namespace.strip('/') if namespace.strip('/') else ''
-        self.names = {f'{prefix}/{n}': n for n in NODES}
+        self.namespace = namespace
         self.diag: dict[str, dict[str, Any]] = {n: {} for n in NODES}
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
                                  DIAGNOSTICS_QOS)
@@ -106,7 +105,7 @@ class SoakMonitor(Node):
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            node = self.names.get(status.name)
+            node = status_node(status, self.namespace)
             if node is not None:
                 self.diag[node] = {'message': status.message, 'level': int.from_bytes(
                     status.level, 'little') if isinstance(status.level, bytes)

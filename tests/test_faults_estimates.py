@@ -38,7 +38,8 @@ def test_controller_commands_0_v_on_stale_estimates_and_swings_up_afresh(
             stopped_at = time.monotonic()
             run.wait_diag(CONTROLLER_NODE, lambda d: d.get('estimates_stale') is True, 15,
                           'the controller to report stale estimates')
-            assert run.status(CONTROLLER_NODE).level == DiagnosticStatus.WARN
+            assert run.status(CONTROLLER_NODE).level == DiagnosticStatus.ERROR
+            assert 'estimates stale' in run.status(CONTROLLER_NODE).message
             run.spin_for(0.5)
             last_t, last_v = run.voltages[-1]
             assert last_v == 0.0, f'the last command was {last_v} V'

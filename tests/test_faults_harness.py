@@ -30,6 +30,7 @@ from pendubot_msgs_py.names import (
     MOTOR_VOLTAGE_TOPIC,
     SIM_NODE,
 )
+from pendubot_msgs_py.node_tools import status_node
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, RECORD_QOS
 
 DT_NS = 2_000_000  # the sample period at 500 Hz [ns]
@@ -85,11 +86,9 @@ class FaultRun(GraphRun):
         self.graph = GraphProcesses(self.graph.opts, order, stdout=self._log)
         self.record_loop = record_loop
         self.setup = setup
-        self.diagnostics: dict[str, DiagnosticStatus] = {}
+        self.diagnostics: dict[str, DiagnosticStatus] = {}  # node base name -> newest
         self.encoders: list[tuple[int, float]] = []
         self.sim_snapshots: list[tuple[int, float, float]] = []  # (step, q1, q2)
-        ns = (opts.namespace or '').strip('/')
-        self._sim_name = '/' + '/'.join(p for p in (ns, SIM_NODE) if p)
         self.voltages: list[tuple[float, float]] = []
 
     def _subscribe_more(self) -> None:
@@ -114,8 +113,11 @@ class FaultRun(GraphRun):
     # ---------------------------------------------------------------- recording
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            self.diagnostics[status.name] = status
-            if status.name == self._sim_name:
+            node = status_node(status, self.graph.opts.namespace or '')
+            if node is None:
+                continue
+            self.diagnostics[node] = status
+            if node == SIM_NODE:
                 v = {kv.key: kv.value for kv in status.values}
                 if {'step', 'q1', 'q2'} <= v.keys():
                     self.sim_snapshots.append((int(v['step']), float(v['q1']), float(v['q2'])))
@@ -129,8 +131,7 @@ class FaultRun(GraphRun):
 
     def status(self, node: str) -> DiagnosticStatus | None:
         """Newest /diagnostics status of a node of this graph (by its base name)."""
-        ns = (self.graph.opts.namespace or '').strip('/')
-        return self.diagnostics.get('/' + '/'.join(p for p in (ns, node) if p))
+        return self.diagnostics.get(node)
 
     def diag(self, node: str) -> dict[str, object]:
         """Newest /diagnostics values of a node, as numbers where they are numbers."""

@@ -179,7 +179,7 @@ class PendubotController(Node):
             {'mode': self.supervisor.settings.integrator_mode, 'samples': self.samples,
              'catches': self.supervisor.catches, 'falls': self.supervisor.falls,
              'estimates_stale': self.stale, **self.rejects.as_values()},
-            DiagnosticStatus.WARN if self.stale else DiagnosticStatus.OK)
+            errors={'estimates stale': self.stale})
 
 
 def main(args: list[str] | None = None) -> None:

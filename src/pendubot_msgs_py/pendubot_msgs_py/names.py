@@ -27,3 +27,8 @@ CONTROLLER_NODE: Final = 'pendubot_controller'
 
 #: Joint names in message order: index 0 is the driven shoulder, index 1 the free elbow.
 JOINT_NAMES: Final = ('shoulder', 'elbow')
+
+#: The task each node's ``/diagnostics`` status reports on; the status is named
+#: ``'<node>: <task>'`` (as diagnostic_updater names it), e.g. ``'pendubot_sim: loop'``.
+DIAGNOSTIC_TASKS: Final = {SIM_NODE: 'loop', OBSERVER_NODE: 'estimate',
+                           CONTROLLER_NODE: 'supervisor'}

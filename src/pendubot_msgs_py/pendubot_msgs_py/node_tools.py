@@ -19,7 +19,7 @@ from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from .names import DIAGNOSTICS_TOPIC
+from .names import DIAGNOSTIC_TASKS, DIAGNOSTICS_TOPIC
 from .qos import DIAGNOSTICS_QOS, LOOP_QOS
 from .validation import MessageError
 
@@ -84,22 +84,92 @@ class RejectCounter:
         return {f'dropped_{topic}': n for topic, n in sorted(self.counts.items())}
 
 
-class Diagnostics:
-    """Publishes one DiagnosticStatus of this node on /diagnostics when `publish` is called."""
+#: Counters whose rise within a diagnostics period makes the status WARN (besides every
+#: ``dropped_<topic>``): the machine could not keep the rate, a watchdog applied 0 V, the
+#: observer restarted at the measurement.
+WARN_COUNTERS = ('late_samples', 'watchdog_events', 'restarts')
+#: Counters whose rise makes it ERROR: the arm fell.
+ERROR_COUNTERS = ('falls',)
 
-    def __init__(self, node: Node) -> None:
+
+def rig_hardware_id(namespace: str) -> str:
+    """``hardware_id`` of the rig in ``namespace``: ``'pendubot:/'``, ``'pendubot:/rig2'``."""
+    return 'pendubot:/' + namespace.strip('/')
+
+
+def status_name(node_name: str, task: str) -> str:
+    """A status name as diagnostic_updater forms it: ``'<node name>: <task>'``."""
+    return f'{node_name}: {task}'
+
+
+def assess(previous: Mapping[str, Any], values: Mapping[str, Any],
+           errors: Mapping[str, bool] | None = None) -> tuple[bytes, list[str]]:
+    """Level and reasons of a diagnostics report from its counters.
+
+    ERROR if a condition in ``errors`` holds (name -> holds) or an `ERROR_COUNTERS` counter
+    rose since ``previous`` (the last report's values); else WARN if a `WARN_COUNTERS` or
+    ``dropped_*`` counter rose; else OK. reasons: the conditions that hold, then each
+    counter that rose as ``'<name> +<rise>'``.
+    """
+    reasons = [name for name, holds in (errors or {}).items() if holds]
+    level = DiagnosticStatus.ERROR if reasons else DiagnosticStatus.OK
+    for key, value in values.items():
+        watched = key in WARN_COUNTERS or key in ERROR_COUNTERS or key.startswith('dropped_')
+        if not watched or isinstance(value, bool) or not isinstance(value, int):
+            continue
+        rise = value - int(previous.get(key, 0))
+        if rise <= 0:
+            continue
+        reasons.append(f'{key} +{rise}')
+        if key in ERROR_COUNTERS:
+            level = DiagnosticStatus.ERROR
+        elif level != DiagnosticStatus.ERROR:
+            level = DiagnosticStatus.WARN
+    return level, reasons
+
+
+def status_node(status: DiagnosticStatus, namespace: str = '') -> str | None:
+    """The lab node (e.g. ``'pendubot_sim'``) a /diagnostics status of the rig in
+    ``namespace`` comes from; None for a status of anything else."""
+    if status.hardware_id != rig_hardware_id(namespace):
+        return None
+    node = status.name.split(': ', 1)[0]
+    task = DIAGNOSTIC_TASKS.get(node)
+    return node if task is not None and status.name == status_name(node, task) else None
+
+
+class Diagnostics:
+    """Publishes one DiagnosticStatus of this node on /diagnostics when `publish` is called.
+
+    Its name is ``'<node name>: <task>'`` as diagnostic_updater names a task's status, its
+    ``hardware_id`` `rig_hardware_id` of the node's namespace. The level comes from `assess`
+    over the period since the previous report, and the message says why when it is not OK.
+    ``last`` is the status published last.
+    """
+
+    def __init__(self, node: Node, task: str | None = None) -> None:
+        """task: default the lab node's `DIAGNOSTIC_TASKS` entry (``'status'`` for others)."""
         self._node = node
+        self.name = status_name(node.get_name(),
+                                task or DIAGNOSTIC_TASKS.get(node.get_name(), 'status'))
+        self.hardware_id = rig_hardware_id(node.get_namespace())
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self._previous: dict[str, Any] = {}
+        self.last: DiagnosticStatus | None = None
 
     def publish(self, message: str, values: Mapping[str, Any],
-                level: bytes = DiagnosticStatus.OK) -> None:
+                errors: Mapping[str, bool] | None = None) -> None:
+        """message: the node's state; errors: conditions that make it ERROR (name -> holds)."""
+        level, reasons = assess(self._previous, values, errors)
+        self._previous = dict(values)
         status = DiagnosticStatus(
-            level=level, name=self._node.get_fully_qualified_name(), message=message,
-            hardware_id='pendubot',
+            level=level, name=self.name, hardware_id=self.hardware_id,
+            message=f"{message}: {', '.join(reasons)}" if reasons else message,
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._node.get_clock().now().to_msg()
         self._pub.publish(array)
+        self.last = status
 
 
 class HeldPublisher:
