@@ -2,7 +2,9 @@
 """Start the Pendubot lab graph (sim, observer, controller) as three processes.
 
 Prints a live status line (phase, q1, q2, voltage, sigma) a few times a second, stops
-every node on Ctrl-C or SIGTERM within 5 s, and exits non-zero if a node died.
+every node on Ctrl-C or SIGTERM within 5 s, and exits non-zero if a node died. In real
+time it warns when more than 1 % of the samples of a second came late (the machine does
+not keep the rate). --view serves the rig to Foxglove (see scripts/view.py).
 Anything after ``--`` is passed to every node as ROS arguments, e.g.
 ``-- -p pendubot_sim:hidden_torque:=0.3`` or ``-- --log-level warn``.
 
@@ -17,7 +19,7 @@ import math
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -27,10 +29,49 @@ from sensor_msgs.msg import JointState
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.conversions import parse_true_state
 from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses, namespace_remap
-from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, SIM_NODE, TRUE_STATE_TOPIC
-from pendubot_msgs_py.node_tools import SignalStop
+from pendubot_msgs_py.names import (
+    CONTROLLER_STATE_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    SIM_NODE,
+    TRUE_STATE_TOPIC,
+)
+from pendubot_msgs_py.node_tools import SignalStop, status_node
+from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 
 MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: Share of late samples in one sim report (1 s) above which the starter warns.
+LATE_WARN_SHARE = 0.01
+#: [s] the warning is repeated at most this often while the machine stays behind.
+LATE_WARN_INTERVAL = 30.0
+
+
+class LateWatch:
+    """Watches the sim's ``late_samples`` and ``step`` counters (its /diagnostics, each
+    second) and says when more than `LATE_WARN_SHARE` of a report's samples came late."""
+
+    def __init__(self, rate: float) -> None:
+        self.rate = rate
+        self._last: tuple[int, int] | None = None
+        self._warned_at: float | None = None
+
+    def update(self, values: dict[str, str]) -> str | None:
+        """The warning to print for this sim report, if any."""
+        try:
+            step, late = int(values['step']), int(values['late_samples'])
+        except (KeyError, ValueError):
+            return None
+        last, self._last = self._last, (step, late)
+        if last is None or step - last[0] < 10:
+            return None
+        share = (late - last[1]) / (step - last[0])
+        now = time.monotonic()
+        if share <= LATE_WARN_SHARE or (self._warned_at is not None
+                                        and now - self._warned_at < LATE_WARN_INTERVAL):
+            return None
+        self._warned_at = now
+        return (f'warning: {100 * share:.1f} % of the last {step - last[0]} samples came late: '
+                f'this machine does not keep {self.rate:g} Hz in real time. Try --clock '
+                'lockstep (as fast as the loop answers, on simulated time) or a lower --rate.')
 
 
 class StatusMonitor(Node):
@@ -41,8 +82,15 @@ class StatusMonitor(Node):
     waits for this ``true_state`` subscriber then starts with both topics seen from step 0.
     """
 
-    def __init__(self, staged: bool = False) -> None:
+    def __init__(self, staged: bool = False, namespace: str = '',
+                 late_watch: LateWatch | None = None) -> None:
         super().__init__('pendubot_status_monitor')
+        self.namespace = namespace
+        self.late_watch = late_watch
+        self.warnings: list[str] = []
+        if late_watch is not None:
+            self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
+                                     DIAGNOSTICS_QOS)
         self.state: dict | None = None
         self.x: tuple[float, ...] | None = None
         self.first_stamp_ns: int | None = None
@@ -58,6 +106,13 @@ class StatusMonitor(Node):
         if self._true_state_sub is None and self._state_sub.get_publisher_count() > 0:
             self._true_state_sub = self.create_subscription(
                 JointState, TRUE_STATE_TOPIC, self._on_true_state, MONITOR_QOS)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status_node(status, self.namespace) == SIM_NODE:
+                warning = self.late_watch.update({kv.key: kv.value for kv in status.values})
+                if warning:
+                    self.warnings.append(warning)
 
     def _on_state(self, msg: DiagnosticStatus) -> None:
         try:
@@ -90,31 +145,48 @@ class StatusMonitor(Node):
                 f'sigma={sigma:7.4f}')
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter,
+                    argparse.ArgumentDefaultsHelpFormatter):
+    """The docstring as written, and every option's default after its help."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is argparse.SUPPRESS or not action.option_strings:
+            return action.help or ''
+        return f'{action.help} (default: {action.default!r})'
+
+
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     ros_args: list[str] = []
     if '--' in argv:
         i = argv.index('--')
         argv, ros_args = argv[:i], argv[i + 1:]
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--clock', choices=('realtime', 'lockstep'), default='realtime')
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
+    parser.add_argument('--clock', choices=('realtime', 'lockstep'), default='realtime',
+                        help='realtime: wall-clock sampling like the hardware; lockstep: one '
+                        'step per answer, on simulated time (/clock)')
     parser.add_argument('--mode', choices=('none', 'integral', 'conditional'),
-                        default='conditional')
-    parser.add_argument('--mu', type=float, default=0.25, help='boundary layer (default 0.25)')
+                        default='conditional', help='integrator mode of the balance law')
+    parser.add_argument('--mu', type=float, default=0.25,
+                        help='boundary layer of the conditional integrator')
     parser.add_argument('--disturbance', type=float, default=0.0,
                         help='disturbance added to the balance law [V] (thesis: -1.6)')
-    parser.add_argument('--rate', type=float, default=500.0, help='sample rate [Hz]')
+    parser.add_argument('--rate', type=float, default=500.0,
+                        help='sample rate [Hz] (200 Hz to 1 kHz work)')
     parser.add_argument('--duration', type=float, default=0.0,
                         help='simulated seconds, then stop (0 = until stopped)')
     parser.add_argument('--namespace', default='', help='namespace of the whole rig')
     parser.add_argument('--domain-id', type=int, default=None,
-                        help="ROS_DOMAIN_ID (default: the environment's)")
+                        help="ROS_DOMAIN_ID (None: the environment's)")
     parser.add_argument('--restart', action='store_true',
                         help='restart a node that died instead of stopping the graph')
     parser.add_argument('--nice', type=int, default=None,
                         help='niceness of the nodes, e.g. -10 to keep real time on a busy '
-                        'machine (negative values need the privilege)')
+                        'machine (negative values need the privilege; None: unchanged)')
     parser.add_argument('--quiet', action='store_true', help='no live status line')
+    parser.add_argument('--view', action='store_true',
+                        help='serve the rig to Foxglove over its WebSocket protocol')
+    parser.add_argument('--view-port', type=int, default=8765,
+                        help='port of the Foxglove WebSocket server (with --view)')
     return parser.parse_args(argv), ros_args
 
 
@@ -134,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=['--ros-args', *namespace_remap(args.namespace)] if args.namespace else None,
                domain_id=args.domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
-    monitor = StatusMonitor(staged=lockstep)
+    monitor = StatusMonitor(staged=lockstep, namespace=args.namespace,
+                            late_watch=None if lockstep else LateWatch(args.rate))
     graph.start()
     print(f"started {', '.join(f'{n} (pid {p})' for n, p in graph.pids().items())}",
           flush=True)
@@ -144,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
         while stopping.why is None:
             rclpy.spin_once(monitor, timeout_sec=0.05)
             monitor.join()
+            while monitor.warnings:
+                print('\n' + monitor.warnings.pop(0), file=sys.stderr, flush=True)
             if args.restart:
                 for node, code in graph.restart_dead().items():
                     print(f'\n{node} died (exit code {code}); restarted it '

@@ -86,3 +86,57 @@ def test_starter_exits_non_zero_when_a_node_dies() -> None:
     assert proc.returncode != 0
     assert 'pendubot_observer' in out and 'died' in out
     assert not [n for n, pid in pids.items() if alive(pid)]
+
+
+def test_every_option_has_help_that_shows_its_default() -> None:
+    out = subprocess.run([sys.executable, str(SCRIPT), '--help'], capture_output=True,
+                         text=True, timeout=60, check=True).stdout
+    options = out[out.index('options:'):]
+    entries = re.split(r'\n  (?=-)', options)[1:]  # one per option
+    names = [e.split()[0].rstrip(',') for e in entries]
+    assert {'--clock', '--mode', '--mu', '--rate', '--duration', '--namespace', '--view',
+            '--view-port', '--nice', '--restart', '--quiet', '--domain-id'} <= set(names)
+    for entry in entries:
+        if entry.startswith('-h'):
+            continue
+        text = ' '.join(entry.split())
+        assert '(default: ' in text, f'no default shown: {text}'
+        assert len(text.split('(default: ')[0].split()) >= 3, f'no help text: {text}'
+    assert "(default: 'realtime')" in ' '.join(options.split())
+    assert '(default: 8765)' in ' '.join(options.split())
+
+
+def test_late_watch_warns_above_one_percent_once_per_interval() -> None:
+    from start_graph import LateWatch
+    watch = LateWatch(500.0)
+    assert watch.update({'step': '0', 'late_samples': '0'}) is None
+    assert watch.update({'step': '500', 'late_samples': '5'}) is None    # 1.0 %: no
+    warning = watch.update({'step': '1000', 'late_samples': '35'})       # 6.0 %
+    assert warning and '6.0 %' in warning and '--clock lockstep' in warning
+    assert 'lower --rate' in warning and '500 Hz' in warning
+    assert watch.update({'step': '1500', 'late_samples': '135'}) is None  # said already
+    assert watch.update({'bad': 'report'}) is None
+
+
+def test_realtime_starter_warns_within_5_s_when_samples_come_late() -> None:
+    """A stopped controller answers no sample, so every sample is late on any machine."""
+    proc = start('--clock', 'realtime')
+    try:
+        pids = node_pids(read_until(proc, r'started ', 30))
+        read_until(proc, r'phase=(swing_up|balance)', 60)
+        os.kill(pids['pendubot_controller'], signal.SIGSTOP)
+        t0 = time.monotonic()
+        lines = read_until(proc, r'came late', 30)
+        delay = time.monotonic() - t0
+        os.kill(pids['pendubot_controller'], signal.SIGCONT)
+        warning = lines[-1]
+        assert delay < 5.0, f'warned only {delay:.1f} s after the samples started coming late'
+        assert re.search(r'warning: \d+\.\d % of the last \d+ samples came late', warning)
+        assert '--clock lockstep' in warning and 'lower --rate' in warning
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=10)
+        assert proc.returncode == 0, out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()

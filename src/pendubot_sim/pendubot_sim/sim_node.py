@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 import math
+import sys
 import time
 from typing import Any
 
@@ -81,12 +82,30 @@ PARAMETERS = [
 ]
 
 
+class SimTimeError(ValueError):
+    """The sim was started with ``use_sim_time``: it is the source of simulated time."""
+
+
+SIM_TIME_REFUSED = (
+    'use_sim_time:=true is refused: the sim is where simulated time comes from (in lockstep '
+    'it publishes /clock itself), so it would wait for ever for a /clock nobody else '
+    'publishes. Start it without use_sim_time; for simulated time use '
+    '-p clock_mode:=lockstep (scripts/start_graph.py --clock lockstep), which the observer '
+    'and controller follow with use_sim_time.')
+
+
 class PendubotSim(Node):
     """The arm: integrates the model and samples it, in real time or in lockstep."""
 
     def __init__(self, **node_kw: Any) -> None:
-        """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
+        """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides).
+
+        Raises SimTimeError if ``use_sim_time`` is true.
+        """
         super().__init__(SIM_NODE, **node_kw)
+        if self.get_parameter('use_sim_time').value:
+            self.destroy_node()
+            raise SimTimeError(SIM_TIME_REFUSED)
         self.params = ParameterBank(self, PARAMETERS, apply=self._apply)
         p = self.params
         self.lockstep = p['clock_mode'] == 'lockstep'
@@ -289,7 +308,11 @@ class PendubotSim(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    spin_node(PendubotSim, args)
+    try:
+        spin_node(PendubotSim, args)
+    except SimTimeError as err:
+        print(f'[{SIM_NODE}] error: {err}', file=sys.stderr, flush=True)
+        sys.exit(2)
 
 
 if __name__ == '__main__':
