@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
+import subprocess
 import sys
 import time
 
@@ -28,7 +30,13 @@ from sensor_msgs.msg import JointState
 
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.conversions import parse_true_state
-from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses, namespace_remap
+from pendubot_msgs_py.isolation import localhost_only_env
+from pendubot_msgs_py.launcher import (
+    GraphOptions,
+    GraphProcesses,
+    executable,
+    namespace_remap,
+)
 from pendubot_msgs_py.names import (
     CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -190,6 +198,26 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     return parser.parse_args(argv), ros_args
 
 
+def start_view(args: argparse.Namespace) -> subprocess.Popen:
+    """The live view (``pendubot_view``, scripts/view.py) of this rig, as a process."""
+    command = [executable('pendubot_view'), '--port', str(args.view_port),
+               '--namespace', args.namespace]
+    if args.domain_id is not None:
+        command += ['--domain-id', str(args.domain_id)]
+    return subprocess.Popen(command, env=localhost_only_env(args.domain_id),
+                            start_new_session=True)
+
+
+def stop_view(view: subprocess.Popen) -> None:
+    if view.poll() is None:
+        view.send_signal(signal.SIGINT)
+        try:
+            view.wait(timeout=3.0)
+        except subprocess.TimeoutExpired:
+            view.kill()
+            view.wait()
+
+
 def main(argv: list[str] | None = None) -> int:
     args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
     lockstep = args.clock == 'lockstep'
@@ -209,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     monitor = StatusMonitor(staged=lockstep, namespace=args.namespace,
                             late_watch=None if lockstep else LateWatch(args.rate))
     graph.start()
+    view = start_view(args) if args.view else None
     print(f"started {', '.join(f'{n} (pid {p})' for n, p in graph.pids().items())}",
           flush=True)
     exit_code = 0
@@ -238,6 +267,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(monitor.status_line(), end=end, flush=True)
     finally:
         codes = graph.stop()
+        if view is not None:
+            stop_view(view)
         monitor.destroy_node()
         rclpy.try_shutdown()
     print(f"\nstopped ({stopping.why or 'a node died'}): "

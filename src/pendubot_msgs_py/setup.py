@@ -20,6 +20,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'pendubot_view = pendubot_msgs_py.live_view:main',
         ],
     },
 )

@@ -1,0 +1,391 @@
+"""The live view: a running rig served to Foxglove over its WebSocket protocol.
+
+`LiveView` is a node that runs a foxglove-sdk WebSocket server (subprotocol
+``foxglove.sdk.v1``) with
+
+- one channel per rig topic (`VIEW_TOPICS`, names fully qualified as the recorder writes
+  them), ``cdr`` encoding and a ``ros2msg`` schema with the text the recorder writes
+  (`pendubot_msgs_py.bag.message_definition`): the messages are forwarded as the bytes that
+  were published (raw subscriptions), never decoded or encoded again;
+- the 3D scene ``<namespace>/scene`` (foxglove ``SceneUpdate``), drawn `SCENE_RATE_HZ` times
+  a second (wall clock): the arm from ``true_state`` and, beside it, from the estimate
+  (``joint_states``); see `pendubot_msgs_py.view_scene`;
+- the parameters capability: the three nodes' parameters as ``<node>.<parameter>`` (e.g.
+  ``pendubot_controller.integrator_mode``), read and set through each node's parameter
+  services (`RigParameters`); a refused value stays as it was and the node's reason comes
+  back as an error status;
+- the time capability: the newest sample time seen (``/clock`` or a sample stamp), so in
+  lockstep the view runs on simulated time.
+
+Nothing is subscribed that no client looks at: a topic is subscribed while a client
+subscribes to its channel (the scene needs ``true_state`` and ``joint_states``), with a
+best-effort `VIEW_QOS` so that a view that falls behind drops messages instead of having the
+loop's publishers resend them; ``/diagnostics`` always. A loop topic or ``true_state`` is
+subscribed only once the sim reports that its loop runs: a lockstep sim and the nodes that
+hold their answers count the readers of those topics at start-up (see `recorder.Recorder`).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+import threading
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+import foxglove
+from foxglove import Channel, Parameter, ParameterType, Schema, StatusLevel
+from foxglove.channels import SceneUpdateChannel
+from foxglove.messages import (
+    Color,
+    LinePrimitive,
+    Point3,
+    Pose,
+    SceneEntity,
+    SceneUpdate,
+    TextPrimitive,
+    Timestamp,
+    Vector3,
+)
+from foxglove.websocket import Capability
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+
+from .bag import message_definition, type_hash, type_name
+from .names import (
+    CLOCK_TOPIC,
+    CONTROLLER_NODE,
+    DIAGNOSTICS_TOPIC,
+    ENCODERS_TOPIC,
+    JOINT_STATES_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
+    OBSERVER_NODE,
+    SIM_NODE,
+    TRUE_STATE_TOPIC,
+)
+from .node_tools import WALL_CLOCK, status_node
+from .param_client import ParamClient, ParamClientError
+from .qos import DIAGNOSTICS_QOS
+from .recorder import RECORDED_TOPICS, header_stamp_ns
+from .validation import MessageError
+from .view_scene import ESTIMATE_OFFSET, SCENE_FRAME, arm_points
+from .wire import decode_joint_states
+
+#: Rig topics served as channels: the recorded ones and ``/clock``.
+VIEW_TOPICS: tuple[tuple[str, type], ...] = (*RECORDED_TOPICS, (CLOCK_TOPIC, Clock))
+#: Topics the lab's nodes count the readers of at start-up (see the module docstring).
+GATED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC, TRUE_STATE_TOPIC)
+#: The view's subscriptions: best effort (a reliable writer serves them too), shallow.
+VIEW_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: [Hz] the 3D scene is drawn this often (wall clock).
+SCENE_RATE_HZ = 40.0
+RIG_NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)
+_TRUE_COLOR = Color(r=0.15, g=0.45, b=0.95, a=1.0)
+_ESTIMATE_COLOR = Color(r=0.95, g=0.55, b=0.1, a=0.8)
+
+
+def rig_prefix(namespace: str) -> str:
+    """``''`` for the root namespace, else ``'/ns'``."""
+    return '/' + namespace.strip('/') if namespace.strip('/') else ''
+
+
+def to_foxglove(name: str, value: Any) -> Parameter:
+    """A foxglove Parameter; floats keep their type (1.0 is not the integer 1)."""
+    if isinstance(value, float):
+        return Parameter(name, value=value, type=ParameterType.Float64)
+    return Parameter(name, value=value)
+
+
+class RigParameters:
+    """The three nodes' parameters as ``<node>.<parameter>``, through their parameter services.
+
+    Blocking: call it from a thread other than the one spinning ``node``.
+    """
+
+    def __init__(self, node: Node, namespace: str, timeout: float = 3.0) -> None:
+        prefix = rig_prefix(namespace)
+        self.clients = {n: ParamClient(node, f'{prefix}/{n}', timeout=timeout)
+                        for n in RIG_NODES}
+
+    def get(self, names: Sequence[str] = ()) -> list[Parameter]:
+        """The named parameters (every parameter of the reachable nodes if none is named)."""
+        found: list[Parameter] = []
+        for node, client in self.clients.items():
+            wanted = [n.split('.', 1)[1] for n in names if n.startswith(node + '.')]
+            if names and not wanted:
+                continue
+            try:
+                values = client.get_many(wanted or client.list())
+            except ParamClientError:  # node not running, or a name it does not declare
+                values = self._one_by_one(client, wanted) if wanted else {}
+            found += [to_foxglove(f'{node}.{k}', v) for k, v in values.items()]
+        return found
+
+    @staticmethod
+    def _one_by_one(client: ParamClient, names: Sequence[str]) -> dict[str, Any]:
+        values = {}
+        for name in names:
+            try:
+                values[name] = client.get(name)
+            except ParamClientError:
+                pass
+        return values
+
+    def set(self, name: str, value: Any) -> str | None:
+        """Set ``<node>.<parameter>`` = value through the node; None, or why it was refused."""
+        node, _, param = name.partition('.')
+        client = self.clients.get(node)
+        if client is None or not param:
+            return f'{name}: no such parameter (names are <node>.<parameter>, node one of ' \
+                   f"{', '.join(RIG_NODES)})"
+        try:
+            current = client.get(param)
+            if isinstance(current, float) and isinstance(value, int) \
+                    and not isinstance(value, bool):
+                value = float(value)  # a JSON number without a fraction
+            result = client.set(param, value)
+        except ParamClientError as err:
+            return f'{name}: {err}'
+        return None if result.successful else f'{name} = {value!r} refused: {result.reason}'
+
+
+class _Listener:
+    """The server's callbacks (they run in the server's threads): hand over to the view."""
+
+    def __init__(self, view: LiveView) -> None:
+        self.view = view
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self.view.client_subscribed(channel.topic, +1)
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        self.view.client_subscribed(channel.topic, -1)
+
+    def on_get_parameters(self, client: Any, param_names: list[str],
+                          request_id: str | None = None) -> list[Parameter]:
+        if self.view.rig_params is None:
+            return []
+        try:
+            return self.view.rig_params.get(param_names)
+        except Exception as err:  # noqa: BLE001 (never into the server's thread)
+            self.view.status(f'getting parameters failed: {err}', StatusLevel.Error)
+            return []
+
+    def on_set_parameters(self, client: Any, parameters: list[Parameter],
+                          request_id: str | None = None) -> list[Parameter]:
+        names = [p.name for p in parameters]
+        if self.view.rig_params is None:
+            return []
+        try:
+            for p in parameters:
+                error = self.view.rig_params.set(p.name, p.get_value())
+                if error:
+                    self.view.status(error, StatusLevel.Error)
+            values = self.view.rig_params.get(names)  # what the nodes hold now
+        except Exception as err:  # noqa: BLE001
+            self.view.status(f'setting parameters failed: {err}', StatusLevel.Error)
+            return []
+        self.view.server.publish_parameter_values(values)
+        return values
+
+
+class LiveView(Node):
+    """Serves the rig in ``namespace`` on ``host:port`` (see the module docstring).
+
+    Spin it in one thread: the server's parameter callbacks wait for the answers of the
+    nodes' parameter services, which that spinning delivers.
+    """
+
+    def __init__(self, namespace: str = '', port: int = 8765, host: str = '127.0.0.1',
+                 **node_kw: Any) -> None:
+        super().__init__('pendubot_view', namespace=namespace or None, **node_kw)
+        self.rig_namespace = namespace
+        self.fox = foxglove.Context()
+        self.channels: dict[str, tuple[Channel, str, type]] = {}
+        for topic, msg_type in VIEW_TOPICS:
+            name = self._resolve(topic)
+            kind = type_name(msg_type)
+            schema = Schema(name=kind, encoding='ros2msg',
+                            data=message_definition(kind).encode())
+            channel = Channel(name, schema=schema, message_encoding='cdr', context=self.fox,
+                              metadata={'topic_type_hash': type_hash(kind)})
+            self.channels[name] = (channel, topic, msg_type)
+        self.scene_topic = f'{rig_prefix(namespace)}/scene'
+        self.scene = SceneUpdateChannel(self.scene_topic, context=self.fox)
+        self._lock = threading.Lock()
+        self._client_subs: Counter[str] = Counter()  # channel topic -> client subscriptions
+        self._ros_subs: dict[str, Any] = {}
+        self.loop_running = False
+        self.sim_time_ns = 0
+        self.newest: dict[str, bytes] = {}  # true_state / joint_states bytes for the scene
+        self.scenes_drawn = 0
+        self.rig_params: RigParameters | None = None
+        self.server: Any = None
+        self._host, self._port = host, port
+        diagnostics = self.channels[DIAGNOSTICS_TOPIC][0]
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                 lambda data: self._on_diagnostics(data, diagnostics),
+                                 DIAGNOSTICS_QOS, raw=True)
+        self.create_timer(0.05, self._update_subscriptions, clock=WALL_CLOCK)
+        self.create_timer(1.0 / SCENE_RATE_HZ, self._draw, clock=WALL_CLOCK)
+
+    def start(self) -> None:
+        """Start the server; call once the node is in the executor that spins it (the
+        parameter clients wait on that executor)."""
+        self.rig_params = RigParameters(self, self.rig_namespace)
+        self.server = foxglove.start_server(
+            name=f'pendubot rig {rig_prefix(self.rig_namespace) or "/"}', host=self._host,
+            port=self._port, capabilities=[Capability.Parameters, Capability.Time],
+            server_listener=_Listener(self), supported_encodings=['cdr'], context=self.fox)
+
+    @property
+    def port(self) -> int:
+        """The port the server listens on (the one given, or the one chosen for 0)."""
+        return self.server.port
+
+    def _resolve(self, topic: str) -> str:
+        if topic == CLOCK_TOPIC and self.rig_namespace.strip('/'):
+            return f'{rig_prefix(self.rig_namespace)}/clock'  # the launcher's remap
+        return self.resolve_topic_name(topic)
+
+    def status(self, message: str, level: StatusLevel = StatusLevel.Info) -> None:
+        """Send a status message to every client (and log it)."""
+        if level == StatusLevel.Info:
+            self.get_logger().info(message)
+        else:
+            self.get_logger().warning(message)
+        if self.server is not None:
+            self.server.publish_status(message, level)
+
+    def stop(self) -> None:
+        if self.server is not None:
+            self.server.stop()
+
+    # ----------------------------------------------------------- subscriptions
+    def client_subscribed(self, topic: str, change: int) -> None:
+        """A client subscribed (+1) to or unsubscribed (-1) from the channel ``topic``."""
+        with self._lock:
+            self._client_subs[topic] = max(0, self._client_subs[topic] + change)
+
+    def wanted(self) -> set[str]:
+        """The ROS topics (fully qualified) the clients' subscriptions need now."""
+        with self._lock:
+            watched = {t for t, n in self._client_subs.items() if n > 0}
+        if self.scene_topic in watched:
+            watched |= {self._resolve(TRUE_STATE_TOPIC), self._resolve(JOINT_STATES_TOPIC)}
+        if watched:
+            watched.add(self._resolve(CLOCK_TOPIC))  # the time capability follows it
+        gated = {self._resolve(t) for t in GATED_TOPICS}
+        return {t for t in watched if t in self.channels and t != self._resolve(
+            DIAGNOSTICS_TOPIC) and (self.loop_running or t not in gated)}
+
+    def _update_subscriptions(self) -> None:
+        wanted = self.wanted()
+        for name in set(self._ros_subs) - wanted:
+            self.destroy_subscription(self._ros_subs.pop(name))
+        for name in wanted - set(self._ros_subs):
+            channel, topic, msg_type = self.channels[name]
+            self._ros_subs[name] = self.create_subscription(
+                msg_type, name, self._forwarder(channel, topic, msg_type), VIEW_QOS, raw=True)
+
+    def _forwarder(self, channel: Channel, topic: str, msg_type: type):
+        stamped = topic in (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC)
+        keep = topic in (TRUE_STATE_TOPIC, JOINT_STATES_TOPIC)
+        clock = topic == CLOCK_TOPIC
+
+        def forward(data: bytes) -> None:
+            if clock or stamped:
+                stamp = header_stamp_ns(data)
+                self.sim_time_ns = stamp if clock else max(self.sim_time_ns, stamp)
+                log_time = stamp
+            else:
+                log_time = self.sim_time_ns
+            if keep:
+                self.newest[topic] = data
+            channel.log(data, log_time=log_time)
+
+        return forward
+
+    def _on_diagnostics(self, data: bytes, channel: Channel) -> None:
+        channel.log(data, log_time=self.sim_time_ns)
+        if self.loop_running:
+            return
+        for status in deserialize_message(data, DiagnosticArray).status:
+            if status_node(status, self.rig_namespace) == SIM_NODE \
+                    and status.message.startswith('running'):
+                self.loop_running = True
+
+    # ------------------------------------------------------------------ scene
+    def _draw(self) -> None:
+        """Draw the arm (true state and estimate) and broadcast the newest sample time."""
+        if self.sim_time_ns and self.server is not None:
+            self.server.broadcast_time(self.sim_time_ns)
+        entities = []
+        for topic, label, y, color in ((TRUE_STATE_TOPIC, 'true state', 0.0, _TRUE_COLOR),
+                                       (JOINT_STATES_TOPIC, 'estimate', ESTIMATE_OFFSET,
+                                        _ESTIMATE_COLOR)):
+            data = self.newest.get(topic)
+            if data is None:
+                continue
+            try:
+                stamp_ns, x = decode_joint_states(data, topic)
+            except MessageError:
+                continue
+            entities.append(arm_entity(topic, label, stamp_ns, x[0], x[2], y, color))
+        if entities:
+            self.scene.log(SceneUpdate(entities=entities), log_time=self.sim_time_ns)
+            self.scenes_drawn += 1
+
+
+def arm_entity(entity_id: str, label: str, stamp_ns: int, q1: float, q2: float, y: float,
+               color: Color) -> SceneEntity:
+    """The arm at (q1, q2) [rad] as a scene entity: a line through shoulder, elbow, tip."""
+    points = [Point3(x=p[0], y=p[1], z=p[2]) for p in arm_points(q1, q2, y)]
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    label_pose = Pose(position=Vector3(x=0.0, y=y, z=-0.1))
+    return SceneEntity(
+        timestamp=Timestamp(sec=sec, nsec=nsec), frame_id=SCENE_FRAME, id=entity_id,
+        lines=[LinePrimitive(thickness=0.02, points=points, color=color)],
+        texts=[TextPrimitive(pose=label_pose, billboard=True, font_size=0.04, color=color,
+                             text=label)])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``pendubot_view``: serve a running rig to Foxglove until Ctrl-C or SIGTERM."""
+    import argparse
+    import sys
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from .node_tools import SignalStop, make_executor, spin_until_stopped
+
+    parser = argparse.ArgumentParser(
+        description='Serve a running Pendubot rig to Foxglove over its WebSocket protocol '
+        '(Foxglove: Open connection > Foxglove WebSocket > ws://HOST:PORT).',
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument('--namespace', default='', help='namespace of the rig')
+    parser.add_argument('--port', type=int, default=8765, help='WebSocket port (0: any free)')
+    parser.add_argument('--host', default='127.0.0.1',
+                        help='address to listen on (0.0.0.0: every interface)')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help="ROS_DOMAIN_ID (None: the environment's)")
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    stop = SignalStop()
+    rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    view = LiveView(args.namespace, args.port, args.host)
+    executor = make_executor()
+    try:
+        executor.add_node(view)
+        view.start()
+        print(f'serving the rig {rig_prefix(args.namespace) or "/"} to Foxglove on '
+              f'ws://{args.host}:{view.port}', flush=True)
+        spin_until_stopped(executor, stop)
+    finally:
+        view.stop()
+        executor.shutdown()
+        view.destroy_node()
+        rclpy.try_shutdown()
+    return 0
