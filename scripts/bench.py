@@ -6,6 +6,7 @@
     scripts/bench.py realtime ...    # real-time graph at 500 Hz and 1 kHz
     scripts/bench.py inprocess ...   # the closed loop without ROS
     scripts/bench.py breakdown ...   # what each lab node adds to a lockstep step
+    scripts/bench.py view ...        # lockstep with the live view, with and without a client
     scripts/bench.py all  [--quick] ...                             # every section
     scripts/bench.py all --baseline TREE   # and the nodes of an older checkout, interleaved
 
@@ -122,6 +123,7 @@ def load_sections() -> dict[str, Section]:
     import bench_graph
     import bench_inprocess
     import bench_ring
+    import bench_view
 
     registered = [
         Section('ring', bench_ring.HELP, bench_ring.add_arguments, bench_ring.run),
@@ -133,6 +135,7 @@ def load_sections() -> dict[str, Section]:
                 bench_inprocess.add_section_arguments, bench_inprocess.run_section),
         Section('breakdown', bench_breakdown.HELP, bench_breakdown.add_arguments,
                 bench_breakdown.run),
+        Section('view', bench_view.HELP, bench_view.add_arguments, bench_view.run),
     ]
     return {section.name: section for section in registered}
 

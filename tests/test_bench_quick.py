@@ -37,7 +37,8 @@ def bench(tmp_path_factory) -> dict:
 
 def test_every_section_prints_a_table_and_records_the_machine(bench: dict) -> None:
     assert bench['meta']['rmw'] and bench['meta']['cpus'] >= 1
-    assert set(bench['sections']) == {'ring', 'lockstep', 'realtime', 'inprocess', 'breakdown'}
+    assert set(bench['sections']) == {'ring', 'lockstep', 'realtime', 'inprocess', 'breakdown',
+                                      'view'}
     for name in bench['sections']:
         assert f'== {name}: ' in bench['stdout']
         assert bench['sections'][name]['config']['quick'] is True
@@ -112,3 +113,15 @@ def test_breakdown_gives_each_node_its_share_of_a_step(bench: dict) -> None:
              if row.get('node') in ('sim', 'observer', 'controller')]
     assert section['config']['predicted_us_per_step'] == pytest.approx(
         rows['bare ring']['us_per_step'] + sum(parts))
+
+
+def test_view_compares_lockstep_with_and_without_a_connected_client(bench: dict) -> None:
+    rows = {row['config']: row for row in bench['sections']['view']['rows']}
+    assert set(rows) == {'graph', 'graph + view', 'graph + view + client'}
+    for row in rows.values():
+        assert row['failed_runs'] == 0, row['runs']
+        assert finite_positive(row['steps_per_s'])
+        assert row['ratio_to_view'] == pytest.approx(
+            row['steps_per_s'] / rows['graph + view']['steps_per_s'])
+    assert finite_positive(rows['graph + view + client']['client_messages_per_s'])
+    assert 0 < rows['graph + view']['cpu_view'] < os.cpu_count()

@@ -1,0 +1,196 @@
+"""Benchmark section ``view``: does the live view slow the lockstep loop?
+
+Steps per second of the lockstep graph (the thesis run at 500 Hz, counted between two of
+the sim's ``/diagnostics`` reports after a warm-up, as in ``lockstep``) in three
+configurations, run interleaved so that changes of the machine's load hit all alike:
+
+- ``graph``: the three nodes alone;
+- ``graph + view``: with the live view (``pendubot_view``) running, no client connected;
+- ``graph + view + client``: with a Foxglove protocol client connected and subscribed to
+  what the layout (docs/foxglove_layout.json) shows: the scene, ``true_state``,
+  ``joint_states``, ``controller_state`` and ``/diagnostics``.
+
+The ratios compare each row with the ``graph + view`` row (with / without a client) and with
+the graph alone, from runs of the same invocation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import re
+import signal
+import statistics
+import subprocess
+import threading
+import time
+from typing import Any
+
+import bench_graph
+from bench_graph import (
+    THESIS_RUN,
+    GraphProbe,
+    NodeSet,
+    cpu_seconds,
+    load_note,
+    prepare_domain,
+    progress,
+    span_summary,
+)
+
+from pendubot_msgs_py.isolation import localhost_only_env
+from pendubot_msgs_py.launcher import GraphOptions, executable
+from pendubot_msgs_py.node_tools import EXECUTORS
+from pendubot_msgs_py.view_client import FoxgloveClient
+
+HELP = 'lockstep steps/s with the live view, with and without a connected Foxglove client'
+KINDS = ('graph', 'graph + view', 'graph + view + client')
+LAYOUT_TOPICS = ('/scene', '/true_state', '/joint_states', '/controller_state', '/diagnostics')
+COLUMNS = [
+    ('config', 'configuration'), ('steps_per_s', 'steps/s (median)'),
+    ('steps_per_s_min', 'min'), ('steps_per_s_max', 'max'),
+    ('ratio_to_view', 'ratio to graph + view'), ('ratio_to_graph', 'ratio to graph'),
+    ('cpu_view', 'cpu view'), ('client_messages_per_s', 'client msgs/s'),
+    ('failed_runs', 'failed runs'),
+]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--warmup', type=float, help='[s] after the first step (3, quick 1)')
+    parser.add_argument('--seconds', type=float, help='[s] measured per run (10, quick 2)')
+
+
+class ClientThread(threading.Thread):
+    """A Foxglove protocol client in a thread of its own, subscribed to ``topics``."""
+
+    def __init__(self, url: str, topics: tuple[str, ...]) -> None:
+        super().__init__(daemon=True)
+        self.url, self.topics = url, topics
+        self.subscribed = threading.Event()
+        self.stop = threading.Event()
+        self.error: BaseException | None = None
+        self.client: FoxgloveClient | None = None
+
+    def run(self) -> None:
+        try:
+            asyncio.run(self._main())
+        except BaseException as err:  # noqa: BLE001 (reported by the run)
+            self.error = err
+            self.subscribed.set()
+
+    async def _main(self) -> None:
+        self.client = FoxgloveClient(self.url)
+        await self.client.connect()
+        await self.client.wait(lambda: set(self.topics) <= set(self.client.channels), 30,
+                               'the channels')
+        await self.client.subscribe(*self.topics)
+        self.subscribed.set()
+        while not self.stop.is_set():
+            await asyncio.sleep(0.05)
+        await self.client.close()
+
+    def messages(self) -> int:
+        return 0 if self.client is None else sum(len(m) for m in self.client.messages.values())
+
+
+def start_view(domain_id: int) -> tuple[subprocess.Popen, str]:
+    view = subprocess.Popen([executable('pendubot_view'), '--port', '0', '--domain-id',
+                             str(domain_id)], env=localhost_only_env(domain_id),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    for line in view.stdout:
+        found = re.search(r'to Foxglove on (ws://\S+)', line)
+        if found:
+            threading.Thread(target=view.stdout.read, daemon=True).start()  # drain
+            return view, found.group(1)
+    raise RuntimeError(f'the view did not start (exit code {view.wait()})')
+
+
+def stop_view(view: subprocess.Popen) -> None:
+    if view.poll() is None:
+        os.killpg(view.pid, signal.SIGINT)
+        try:
+            view.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            view.kill()
+            view.wait()
+
+
+def run_one(kind: str, warmup: float, seconds: float, domain_id: int) -> dict[str, Any]:
+    opts = GraphOptions(clock='lockstep', rate=500.0, domain_id=domain_id, **THESIS_RUN)
+    probe = GraphProbe(opts, NodeSet(EXECUTORS[0]))
+    view = client = None
+    try:
+        with probe:
+            if kind != 'graph':
+                view, url = start_view(domain_id)
+            if kind.endswith('client'):
+                client = ClientThread(url, LAYOUT_TOPICS)
+                client.start()
+                client.subscribed.wait(60)
+                if client.error is not None:
+                    raise RuntimeError(f'client: {client.error}')
+            cpu0, msgs0, t0 = (cpu_seconds(view.pid) if view else 0.0,
+                               client.messages() if client else 0, time.monotonic())
+            start, end, window = probe.measure(warmup, seconds)
+            wall = time.monotonic() - t0
+            summary = span_summary(probe.graph, start, end, window)
+            if view is not None:
+                summary['cpu_view'] = (cpu_seconds(view.pid) - cpu0) / wall
+            if client is not None:
+                summary['client_messages_per_s'] = (client.messages() - msgs0) / wall
+    except RuntimeError as err:
+        return {'completed': False, 'error': f'{err}; output: {probe.output[-1500:]}'}
+    finally:
+        if client is not None:
+            client.stop.set()
+            client.join(10)
+        if view is not None:
+            stop_view(view)
+    return summary
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    quick = args.quick
+    repeats = args.repeats or (1 if quick else 3)
+    warmup = args.warmup if args.warmup is not None else (1.0 if quick else 3.0)
+    seconds = args.seconds or (2.0 if quick else 10.0)
+    domain_id = prepare_domain()
+    runs: dict[str, list[dict]] = {kind: [] for kind in KINDS}
+    loads = []
+    for repeat in range(repeats):
+        for kind in KINDS:
+            loads.append(os.getloadavg()[0])
+            result = run_one(kind, warmup, seconds, domain_id)
+            runs[kind].append(result)
+            state = (f"{result['steps_per_s']:.0f} steps/s" if result.get('completed')
+                     else 'FAILED')
+            progress('view', f'run {repeat + 1}/{repeats} {kind}: {state}')
+    rows = []
+    for kind in KINDS:
+        done = [r for r in runs[kind] if r.get('completed')]
+        rates = [r['steps_per_s'] for r in done]
+        rows.append({'config': kind, 'runs': runs[kind],
+                     'failed_runs': len(runs[kind]) - len(done),
+                     'steps_per_s': statistics.median(rates) if rates else float('nan'),
+                     'steps_per_s_min': min(rates, default=float('nan')),
+                     'steps_per_s_max': max(rates, default=float('nan')),
+                     'cpu_view': bench_graph.median_of(runs[kind], 'cpu_view'),
+                     'client_messages_per_s': bench_graph.median_of(
+                         runs[kind], 'client_messages_per_s')})
+    by = {row['config']: row for row in rows}
+    for row in rows:
+        row['ratio_to_view'] = row['steps_per_s'] / by['graph + view']['steps_per_s']
+        row['ratio_to_graph'] = row['steps_per_s'] / by['graph']['steps_per_s']
+    notes = [
+        f'{repeats} run(s) per row, interleaved; the thesis run in lockstep at 500 Hz, '
+        f'{seconds:g} s measured after a {warmup:g} s warm-up; the client subscribes to '
+        f"{', '.join(LAYOUT_TOPICS)}; cpu view: share of one core.",
+        load_note(loads),
+    ]
+    notes += [f"failed {row['config']}: {r.get('error', '')[-300:]}"
+              for row in rows for r in row['runs'] if not r.get('completed')]
+    config = {'repeats': repeats, 'warmup_s': warmup, 'seconds': seconds, 'quick': quick,
+              'load_1min': loads, 'topics': list(LAYOUT_TOPICS)}
+    return {'columns': COLUMNS, 'rows': rows, 'config': config, 'notes': notes}
