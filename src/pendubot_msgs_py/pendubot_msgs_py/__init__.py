@@ -12,6 +12,10 @@ The one place for the interface of spec section 8:
 * ``validation``: ``MessageError`` and the checks the parsers use.
 * ``isolation``: localhost-only environments and per-run ROS domain ids.
 * ``param_client``: synchronous client of any node's parameter services.
+* ``recorder``, ``recording``, ``bag``: recording the rig as a rosbag2 bag directory and
+  reading recordings back.
+* ``live_view``, ``view_scene``, ``view_client``: the rig served to Foxglove, its 3D scene,
+  a client of the Foxglove WebSocket protocol.
 
 The names most nodes need are re-exported here.
 """
