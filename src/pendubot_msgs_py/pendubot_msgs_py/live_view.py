@@ -21,8 +21,9 @@ Nothing is subscribed that no client looks at: a topic is subscribed while a cli
 subscribes to its channel (the scene needs ``true_state`` and ``joint_states``), with a
 best-effort `VIEW_QOS` so that a view that falls behind drops messages instead of having the
 loop's publishers resend them; ``/diagnostics`` always. A loop topic or ``true_state`` is
-subscribed only once the sim reports that its loop runs: a lockstep sim and the nodes that
-hold their answers count the readers of those topics at start-up (see `recorder.Recorder`).
+subscribed only once the sim reports a step after step 0 (the loop has answered): a lockstep
+sim and the nodes that hold their answers count the readers of those topics at start-up
+(see `recorder.Recorder`), and an answer held for the first reader could go to the view.
 """
 
 from __future__ import annotations
@@ -313,8 +314,12 @@ class LiveView(Node):
         if self.loop_running:
             return
         for status in deserialize_message(data, DiagnosticArray).status:
-            if status_node(status, self.rig_namespace) == SIM_NODE \
-                    and status.message.startswith('running'):
+            if status_node(status, self.rig_namespace) != SIM_NODE:
+                continue
+            step = next((kv.value for kv in status.values if kv.key == 'step'), '0')
+            # step 0 published is not enough: until it is answered the observer and the
+            # controller may still hold their answers for the first reader to appear
+            if step.isdigit() and int(step) > 0:
                 self.loop_running = True
 
     # ------------------------------------------------------------------ scene
