@@ -8,7 +8,9 @@ configurations, run interleaved so that changes of the machine's load hit all al
 - ``graph + view``: with the live view (``pendubot_view``) running, no client connected;
 - ``graph + view + client``: with a Foxglove protocol client connected and subscribed to
   what the layout (docs/foxglove_layout.json) shows: the scene, ``true_state``,
-  ``joint_states``, ``controller_state`` and ``/diagnostics``.
+  ``joint_states``, ``controller_state`` and ``/diagnostics``;
+- ``graph + view + client (scene only)``: the client watches the 3D scene only (the view
+  still takes ``true_state`` and ``joint_states`` for it, and sends 40 scenes a second).
 
 The ratios compare each row with the ``graph + view`` row (with / without a client) and with
 the graph alone, from runs of the same invocation.
@@ -45,8 +47,11 @@ from pendubot_msgs_py.node_tools import EXECUTORS
 from pendubot_msgs_py.view_client import FoxgloveClient
 
 HELP = 'lockstep steps/s with the live view, with and without a connected Foxglove client'
-KINDS = ('graph', 'graph + view', 'graph + view + client')
 LAYOUT_TOPICS = ('/scene', '/true_state', '/joint_states', '/controller_state', '/diagnostics')
+#: configuration -> the topics its client subscribes to (None: no view, (): no client)
+KINDS: dict[str, tuple[str, ...] | None] = {
+    'graph': None, 'graph + view': (), 'graph + view + client': LAYOUT_TOPICS,
+    'graph + view + client (scene only)': ('/scene',)}
 COLUMNS = [
     ('config', 'configuration'), ('steps_per_s', 'steps/s (median)'),
     ('steps_per_s_min', 'min'), ('steps_per_s_max', 'max'),
@@ -123,10 +128,10 @@ def run_one(kind: str, warmup: float, seconds: float, domain_id: int) -> dict[st
     view = client = None
     try:
         with probe:
-            if kind != 'graph':
+            if KINDS[kind] is not None:
                 view, url = start_view(domain_id)
-            if kind.endswith('client'):
-                client = ClientThread(url, LAYOUT_TOPICS)
+            if KINDS[kind]:
+                client = ClientThread(url, KINDS[kind])
                 client.start()
                 client.subscribed.wait(60)
                 if client.error is not None:
@@ -186,7 +191,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     notes = [
         f'{repeats} run(s) per row, interleaved; the thesis run in lockstep at 500 Hz, '
         f'{seconds:g} s measured after a {warmup:g} s warm-up; the client subscribes to '
-        f"{', '.join(LAYOUT_TOPICS)}; cpu view: share of one core.",
+        f"{', '.join(LAYOUT_TOPICS)} (or the scene only); cpu view: share of one core; client "
+        'msgs/s: what the client received (the view sends at most 1000 a second and topic).',
         load_note(loads),
     ]
     notes += [f"failed {row['config']}: {r.get('error', '')[-300:]}"

@@ -17,6 +17,8 @@
 - the time capability: the newest sample time seen (``/clock`` or a sample stamp), so in
   lockstep the view runs on simulated time.
 
+At most `DEFAULT_MAX_RATE` messages a second and topic go to the clients (``--max-rate``):
+every message of a real-time rig, an even selection of a fast lockstep one.
 Nothing is subscribed that no client looks at: a topic is subscribed while a client
 subscribes to its channel (the scene needs ``true_state`` and ``joint_states``), with a
 best-effort `VIEW_QOS` so that a view that falls behind drops messages instead of having the
@@ -29,13 +31,13 @@ sim and the nodes that hold their answers count the readers of those topics at s
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Sequence
 import threading
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 import foxglove
-from foxglove import Channel, Parameter, ParameterType, Schema, StatusLevel
+from foxglove import Channel, Parameter, Schema, StatusLevel
 from foxglove.channels import SceneUpdateChannel
 from foxglove.messages import (
     Color,
@@ -57,20 +59,18 @@ from rosgraph_msgs.msg import Clock
 from .bag import message_definition, type_hash, type_name
 from .names import (
     CLOCK_TOPIC,
-    CONTROLLER_NODE,
     DIAGNOSTICS_TOPIC,
     ENCODERS_TOPIC,
     JOINT_STATES_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
-    OBSERVER_NODE,
     SIM_NODE,
     TRUE_STATE_TOPIC,
 )
 from .node_tools import WALL_CLOCK, status_node
-from .param_client import ParamClient, ParamClientError
 from .qos import DIAGNOSTICS_QOS
 from .recorder import RECORDED_TOPICS, header_stamp_ns
 from .validation import MessageError
+from .view_params import RigParameters, rig_prefix
 from .view_scene import ESTIMATE_OFFSET, SCENE_FRAME, arm_points
 from .wire import decode_joint_states
 
@@ -80,76 +80,17 @@ VIEW_TOPICS: tuple[tuple[str, type], ...] = (*RECORDED_TOPICS, (CLOCK_TOPIC, Clo
 GATED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC, TRUE_STATE_TOPIC)
 #: The view's subscriptions: best effort (a reliable writer serves them too), shallow.
 VIEW_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: [1/s] messages per topic sent to clients at most, by default: every message of a real-time
+#: rig (up to 1 kHz); of a lockstep rig (several thousand steps/s) an even selection, which
+#: keeps the view and its clients from taking the loop's CPU (see ``scripts/bench.py view``).
+DEFAULT_MAX_RATE = 1000.0
+#: Niceness the view process adds to its own: on a busy machine the loop's nodes get the CPU
+#: before the view (whose scene and plots can wait a few milliseconds).
+VIEW_NICENESS = 10
 #: [Hz] the 3D scene is drawn this often (wall clock).
 SCENE_RATE_HZ = 40.0
-RIG_NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)
 _TRUE_COLOR = Color(r=0.15, g=0.45, b=0.95, a=1.0)
 _ESTIMATE_COLOR = Color(r=0.95, g=0.55, b=0.1, a=0.8)
-
-
-def rig_prefix(namespace: str) -> str:
-    """``''`` for the root namespace, else ``'/ns'``."""
-    return '/' + namespace.strip('/') if namespace.strip('/') else ''
-
-
-def to_foxglove(name: str, value: Any) -> Parameter:
-    """A foxglove Parameter; floats keep their type (1.0 is not the integer 1)."""
-    if isinstance(value, float):
-        return Parameter(name, value=value, type=ParameterType.Float64)
-    return Parameter(name, value=value)
-
-
-class RigParameters:
-    """The three nodes' parameters as ``<node>.<parameter>``, through their parameter services.
-
-    Blocking: call it from a thread other than the one spinning ``node``.
-    """
-
-    def __init__(self, node: Node, namespace: str, timeout: float = 3.0) -> None:
-        prefix = rig_prefix(namespace)
-        self.clients = {n: ParamClient(node, f'{prefix}/{n}', timeout=timeout)
-                        for n in RIG_NODES}
-
-    def get(self, names: Sequence[str] = ()) -> list[Parameter]:
-        """The named parameters (every parameter of the reachable nodes if none is named)."""
-        found: list[Parameter] = []
-        for node, client in self.clients.items():
-            wanted = [n.split('.', 1)[1] for n in names if n.startswith(node + '.')]
-            if names and not wanted:
-                continue
-            try:
-                values = client.get_many(wanted or client.list())
-            except ParamClientError:  # node not running, or a name it does not declare
-                values = self._one_by_one(client, wanted) if wanted else {}
-            found += [to_foxglove(f'{node}.{k}', v) for k, v in values.items()]
-        return found
-
-    @staticmethod
-    def _one_by_one(client: ParamClient, names: Sequence[str]) -> dict[str, Any]:
-        values = {}
-        for name in names:
-            try:
-                values[name] = client.get(name)
-            except ParamClientError:
-                pass
-        return values
-
-    def set(self, name: str, value: Any) -> str | None:
-        """Set ``<node>.<parameter>`` = value through the node; None, or why it was refused."""
-        node, _, param = name.partition('.')
-        client = self.clients.get(node)
-        if client is None or not param:
-            return f'{name}: no such parameter (names are <node>.<parameter>, node one of ' \
-                   f"{', '.join(RIG_NODES)})"
-        try:
-            current = client.get(param)
-            if isinstance(current, float) and isinstance(value, int) \
-                    and not isinstance(value, bool):
-                value = float(value)  # a JSON number without a fraction
-            result = client.set(param, value)
-        except ParamClientError as err:
-            return f'{name}: {err}'
-        return None if result.successful else f'{name} = {value!r} refused: {result.reason}'
 
 
 class _Listener:
@@ -200,9 +141,12 @@ class LiveView(Node):
     """
 
     def __init__(self, namespace: str = '', port: int = 8765, host: str = '127.0.0.1',
-                 **node_kw: Any) -> None:
+                 max_rate: float = DEFAULT_MAX_RATE, **node_kw: Any) -> None:
+        """max_rate: messages per second and topic sent to clients at most (wall clock; 0:
+        every message)."""
         super().__init__('pendubot_view', namespace=namespace or None, **node_kw)
         self.rig_namespace = namespace
+        self.period = 1.0 / max_rate if max_rate > 0 else 0.0
         self.fox = foxglove.Context()
         self.channels: dict[str, tuple[Channel, str, type]] = {}
         for topic, msg_type in VIEW_TOPICS:
@@ -295,6 +239,8 @@ class LiveView(Node):
         stamped = topic in (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC)
         keep = topic in (TRUE_STATE_TOPIC, JOINT_STATES_TOPIC)
         clock = topic == CLOCK_TOPIC
+        period = self.period
+        next_at = [0.0]
 
         def forward(data: bytes) -> None:
             if clock or stamped:
@@ -305,6 +251,11 @@ class LiveView(Node):
                 log_time = self.sim_time_ns
             if keep:
                 self.newest[topic] = data
+            if period:
+                now = time.monotonic()
+                if now < next_at[0]:
+                    return
+                next_at[0] = max(next_at[0] + period, now - period)
             channel.log(data, log_time=log_time)
 
         return forward
@@ -360,6 +311,7 @@ def arm_entity(entity_id: str, label: str, stamp_ns: int, q1: float, q2: float, 
 def main(argv: list[str] | None = None) -> int:
     """``pendubot_view``: serve a running rig to Foxglove until Ctrl-C or SIGTERM."""
     import argparse
+    import os
     import sys
 
     import rclpy
@@ -377,10 +329,15 @@ def main(argv: list[str] | None = None) -> int:
                         help='address to listen on (0.0.0.0: every interface)')
     parser.add_argument('--domain-id', type=int, default=None,
                         help="ROS_DOMAIN_ID (None: the environment's)")
+    parser.add_argument('--max-rate', type=float, default=DEFAULT_MAX_RATE,
+                        help='messages per second and topic sent to clients at most (0: all)')
+    parser.add_argument('--nice', type=int, default=VIEW_NICENESS,
+                        help='niceness added to the view, so that the loop comes first')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    os.nice(args.nice)
     stop = SignalStop()
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    view = LiveView(args.namespace, args.port, args.host)
+    view = LiveView(args.namespace, args.port, args.host, args.max_rate)
     executor = make_executor()
     try:
         executor.add_node(view)
