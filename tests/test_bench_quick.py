@@ -117,11 +117,13 @@ def test_breakdown_gives_each_node_its_share_of_a_step(bench: dict) -> None:
 
 def test_view_compares_lockstep_with_and_without_a_connected_client(bench: dict) -> None:
     rows = {row['config']: row for row in bench['sections']['view']['rows']}
-    assert set(rows) == {'graph', 'graph + view', 'graph + view + client'}
+    assert set(rows) == {'graph', 'graph + view', 'graph + view + client',
+                         'graph + view + client (scene only)'}
     for row in rows.values():
         assert row['failed_runs'] == 0, row['runs']
         assert finite_positive(row['steps_per_s'])
         assert row['ratio_to_view'] == pytest.approx(
             row['steps_per_s'] / rows['graph + view']['steps_per_s'])
     assert finite_positive(rows['graph + view + client']['client_messages_per_s'])
+    assert finite_positive(rows['graph + view + client (scene only)']['client_messages_per_s'])
     assert 0 < rows['graph + view']['cpu_view'] < os.cpu_count()
