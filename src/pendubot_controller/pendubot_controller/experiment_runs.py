@@ -5,7 +5,8 @@ Every case (and every value of a sweep) runs ``runs`` ensemble members (`Case.ru
 pool by default, a Dask cluster on request), or one after another on the lockstep graph.
 Files in the output folder, per case key:
 
-- ``<key>.csv`` (and, from the graph, ``<key>.mcap``): run 0, the unperturbed thesis run;
+- ``<key>.csv`` (and, from the graph, the bag directory ``<key>/``): run 0, the
+  unperturbed thesis run;
 - ``<key>_ensemble.npz``: every run's true angles, command and catch time, from which the
   metrics and figures are redrawn (``--replot``);
 
@@ -19,6 +20,7 @@ from collections.abc import Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from pathlib import Path
+import shutil
 
 import numpy as np
 
@@ -37,6 +39,7 @@ from pendubot_controller.experiment import (
 )
 from pendubot_controller.figures import Band, plot_cases, plot_sweep, write_report
 from pendubot_controller.metrics import balance_metrics
+from pendubot_msgs_py.bag import csv_path_for
 from pendubot_msgs_py.isolation import claim_free_domain_id
 from pendubot_msgs_py.recorder import write_csv
 
@@ -143,12 +146,12 @@ def run_ensembles(cases: Sequence[Case], duration: float, runs: int, out_dir: Pa
         for member in jobs:
             bar.start(f'{member.key} #{member.run}')
             stem = member.key if member.run == 0 else f'{member.key}_run{member.run}'
-            path = out_dir / f'{stem}.mcap'
+            path = out_dir / stem  # a bag directory
             traj = run_on_graph(member, duration, path, domain_id, bar.show,
                                 log=out_dir / f'{member.key}.log')
             if member.run:  # keep run 0's recording; the ensemble file keeps the rest
-                path.unlink()
-                path.with_suffix('.csv').unlink(missing_ok=True)
+                shutil.rmtree(path)
+                csv_path_for(path).unlink(missing_ok=True)
             outcomes.append(outcome_of(member, traj))
             bar.finish_one()
     results: dict[str, CaseEnsemble] = {}
