@@ -1,6 +1,6 @@
 """Shared helpers for the tests of the ROS-free core: cached closed-loop runs and analysis.
 
-The lab experiment (spec section 7) is run once per configuration and shared by every test
+The lab experiment (docs/design.md) is run once per configuration and shared by every test
 module through `lab_run` and `thesis_ensemble`, so the expensive 60 s runs are paid for
 once per session. A quantised closed loop is sensitive to one ulp, so a claim about a
 sensitive quantity is tested on the ensemble (median, or every run where the margin is

@@ -1,4 +1,4 @@
-"""The in-process closed loop: the thesis experiment (spec section 7) as the emulator runs it.
+"""The in-process closed loop: the thesis experiment (docs/design.md) as the emulator runs it.
 
 500 Hz, 1250-count encoders, observer eps = 8 ms, d = -1.6 V added to the balance law's
 output, swing-up from hanging. The 60 s runs are shared with the other test modules

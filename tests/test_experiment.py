@@ -1,5 +1,5 @@
 """The experiment runner: its files, graph equals in-process, and what the emulator shows of
-the thesis's claims (section 7 of the lab spec)."""
+the thesis's claims (docs/design.md)."""
 
 from __future__ import annotations
 
@@ -199,7 +199,7 @@ def test_conditional_mu_025_offset_decays_slowly_towards_zero(runs: dict) -> Non
 def test_smaller_mu_lowers_the_peak_and_iae_but_the_offset_stalls(metrics, runs) -> None:
     """The thesis: the transient improves as mu decreases. The emulator: mu = 0.15 has
     the lower peak and IAE, but with quantised encoders and the observer its offset stalls
-    near 0.05 rad instead of decaying to zero (spec section 7: reported as it is)."""
+    near 0.05 rad instead of decaying to zero (docs/design.md: reported as it is)."""
     m25, m15 = metrics['conditional_mu0.25'], metrics['conditional_mu0.15']
     peak = {k: np.median([np.max(t.x[:, 0]) for t in runs[k]])
             for k in ('conditional_mu0.25', 'conditional_mu0.15')}

@@ -1,6 +1,6 @@
 """A short soak: scripts/soak.py for 45 s of real-time balance with parameter changes.
 
-The long run (10 min) is in the README; this one checks the script and that nothing
+The long run (10 min) is in docs/faults.md; this one checks the script and that nothing
 grows or drifts within a generous bound: the arm stays up (or is lost only while the
 machine holds the rig up, and caught again), no node's memory grows by more than 20 MB,
 the late-sample share stays below a half.

@@ -3,7 +3,7 @@
 Each node is constructed in this process on an rclpy Context of its own (nothing spins);
 the hypothesis-generated messages go straight to its ``_on_*`` handler, serialized as a raw
 subscription delivers them. For every message
-an oracle written from the interface (spec section 8) says whether it must be accepted;
+an oracle written from the interface (docs/design.md) says whether it must be accepted;
 a refused one must be counted (``RejectCounter``) and leave the node's state exactly as it
 was, an accepted one must move the node on.
 """

@@ -19,7 +19,7 @@ from pendubot_controller.gains import (
 
 TARGET_Q1 = math.radians(75.0)
 
-# Appendix A as printed, u = G e (spec section 4).
+# Appendix A as printed, u = G e (docs/design.md).
 THESIS_G_LINEAR = np.array([16.4615, 3.1287, 16.242, 2.0658])
 THESIS_G_INTEGRAL = np.array([51.5023, 8.6022, 40.0770, 5.1840, 23.3882])
 THESIS_Y = 3.5 * np.array([-0.811, -0.145, -0.8045, -0.1])

@@ -95,7 +95,7 @@ def rk4(f, x, u, h):
 
 
 def chapter_2_plant(x, u):
-    """x1' = -x1 - x2, x2' = x1 + u + 1 (spec section 7)."""
+    """x1' = -x1 - x2, x2' = x1 + u + 1 (docs/design.md)."""
     return np.array([-x[0] - x[1], x[0] + u + 1.0])
 
 

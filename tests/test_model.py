@@ -21,7 +21,7 @@ from pendubot_sim.plant import Plant, rk4_substeps
 TARGET_Q1 = math.radians(75.0)
 HANGING_STATE = np.array([-math.pi / 2, 0.0, 0.0, 0.0])
 
-# Appendix A's linearisation at q1 = 75 deg, q2 = 15 deg (spec section 1): entries
+# Appendix A's linearisation at q1 = 75 deg, q2 = 15 deg (docs/design.md): entries
 # A[1, 0], A[1, 2], A[3, 0], A[3, 2] and B[1], B[3]; all others are 0 or 1.
 THESIS_A = {(1, 0): 63.29, (1, 2): -23.82, (3, 0): -60.39, (3, 2): 102.91}
 THESIS_B = {1: 44.07, 3: -82.63}
@@ -129,7 +129,7 @@ def test_analytic_linearisation_agrees_elsewhere_on_the_manifold(q1_deg):
 
 
 def test_linearisation_matches_our_printed_values():
-    # Spec section 1: A = [[0,1,0,0],[63.11,0,-23.41,0],[0,0,0,1],[-59.45,0,101.98,0]],
+    # docs/design.md: A = [[0,1,0,0],[63.11,0,-23.41,0],[0,0,0,1],[-59.45,0,101.98,0]],
     # B = [0, 43.75, 0, -81.63].
     for A, B in (model_linearisation(), analytic_linearisation(TARGET_Q1)):
         np.testing.assert_allclose(A, [[0, 1, 0, 0], [63.11, 0, -23.41, 0], [0, 0, 0, 1],

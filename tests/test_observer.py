@@ -143,7 +143,7 @@ def test_hiding_the_disturbance_biases_the_velocity_by_two_eps_a_err(
     print(f'hidden -1.6 V: velocity bias {bias.round(3)} rad/s, 2 eps a_err predicts '
           f'{predicted.round(3)}')
     np.testing.assert_allclose(bias, predicted, rtol=0.1)
-    assert np.abs(bias).min() > 0.8  # about 1 rad/s (spec section 3)
+    assert np.abs(bias).min() > 0.8  # about 1 rad/s (docs/design.md)
 
 
 def test_hidden_disturbance_leaves_the_conditional_integrator_a_large_offset(

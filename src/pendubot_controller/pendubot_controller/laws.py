@@ -1,4 +1,4 @@
-"""Balance laws (spec section 4) and the generic conditional integrator (chapter 2).
+"""Balance laws (docs/design.md) and the generic conditional integrator (chapter 2).
 
 Each balance law maps the error ``e = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot)`` [rad,
 rad/s] to the law's output ``u_law`` [V] (the disturbance is added later, by the

@@ -1,4 +1,4 @@
-"""Swing-up by partial feedback linearisation of link 1 (spec section 6).
+"""Swing-up by partial feedback linearisation of link 1 (docs/design.md).
 
     tau = d11bar v + h1bar + phi1bar,     v = kp (q1_ref - q1) - kd q1dot
     d11bar = d11 - d12^2 / d22,  h1bar = h1 - d12 h2 / d22,  phi1bar = phi1 - d12 phi2 / d22

@@ -1,6 +1,6 @@
 """Topic names, joint names, QoS profiles and message/numpy conversions of the Pendubot lab.
 
-The one place for the interface of spec section 8:
+The one place for the interface of docs/design.md ("Interface"):
 
 * ``names``: topic, node and joint names.
 * ``qos``: ``LOOP_QOS``, ``RECORD_QOS`` (= ``STATE_QOS``), ``DIAGNOSTICS_QOS``.

@@ -1,4 +1,4 @@
-"""Conversions between the loop messages and numpy arrays (spec section 8).
+"""Conversions between the loop messages and numpy arrays (docs/design.md).
 
 Layouts (joint order is always ``JOINT_NAMES = ('shoulder', 'elbow')``):
 

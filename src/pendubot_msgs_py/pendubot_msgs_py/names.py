@@ -1,4 +1,4 @@
-"""Topic, node and joint names of the Pendubot lab interface (spec section 8).
+"""Topic, node and joint names of the Pendubot lab interface (docs/design.md).
 
 Topic names are relative (no leading slash) so that ``__ns`` remaps a whole rig; only
 ``/diagnostics`` and ``/clock`` are absolute, as ROS 2 tools expect them there.

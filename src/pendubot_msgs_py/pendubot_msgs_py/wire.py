@@ -1,4 +1,4 @@
-"""The loop messages as serialized bytes: the lab nodes' message path (spec section 8).
+"""The loop messages as serialized bytes: the lab nodes' message path (docs/design.md).
 
 The nodes of the loop take their input with raw subscriptions and publish serialized bytes,
 so no Python message object is built or converted on the way: on this machine that is about

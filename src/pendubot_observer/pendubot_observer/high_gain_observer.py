@@ -1,4 +1,4 @@
-"""High-gain observer of the Pendubot joint velocities (spec section 3).
+"""High-gain observer of the Pendubot joint velocities (docs/design.md).
 
 Per joint i, with y_i the measured angle and phi0 the nominal model acceleration
 ``D^-1(qhat) ([V, 0] - C(qhat, qdot_hat) qdot_hat - g(qhat))``::

@@ -6,7 +6,8 @@ relative to link 1. Hanging straight down is ``q1 = -pi/2, q2 = 0``; link 2 upri
 ``q1 + q2 = pi/2``.
 
 Equations of motion ``D(q) qddot + C(q, qdot) qdot + g(q) = [tau, 0]`` with the
-identified parameters th1..th5 (spec section 1; th2 = 0.0106, not the OCR's 0.016). The
+identified parameters th1..th5 (docs/design.md; th2 = 0.0106, not the 0.016 of the thesis
+text). The
 input ``tau`` is the amplifier command in volts (unit gain), saturated at
 ``voltage_limit``. Optional viscous and Coulomb friction act on each joint and default
 to zero, as in the thesis model.
