@@ -102,6 +102,11 @@ SUPERVISOR_PARAMETERS = [
               'below this [rad/s]', float_range=(1e-3, 100.0)),
     ParamSpec('catch_rate_link1', _D.catch_rate_link1, 'energy swing-up: catch only with '
               '|q1dot| below this [rad/s]', float_range=(1e-3, 100.0)),
+    ParamSpec('swing_up_estimate', _D.swing_up_estimate, 'energy swing-up: estimate link '
+              "2's th5 g0 / th2 and th3 / th2 from its swings and pump and capture with them"),
+    ParamSpec('swing_up_apex_gain', _D.swing_up_apex_gain, 'energy swing-up: gain of the '
+              'energy-target correction from link 2 turning back short of upright or passing '
+              'over it (0: off)', float_range=(0.0, 10.0)),
     ParamSpec('capture_time', _D.capture_time, 'energy swing-up: the capture law holds the '
               'arm this long before the balance law takes over [s]', float_range=(0.0, 60.0)),
 ]

@@ -32,6 +32,7 @@ from pendubot_controller.swing_up import (
     EnergyGains,
     EnergySwingUp,
     LinkOneDisturbance,
+    LinkTwoEstimate,
     PflCapture,
     SwingUpGains,
     link2_energy,
@@ -71,7 +72,10 @@ class SupervisorSettings:
     the catch also needs |q1dot| < catch_rate_link1 and |q1dot + q2dot| < catch_rate
     [rad/s]; the capture law holds the arm for capture_time before the balance law takes
     over (0: at once); a swing-up not caught within swing_up_timeout settles and retries
-    with the energy target moved by +-retry_energy_step, +-2 retry_energy_step, ...
+    with the energy target moved by +-retry_energy_step, +-2 retry_energy_step, ...;
+    swing_up_estimate: pump and capture with link 2's th5 g0 / th2 and th3 / th2 estimated
+    from its swings (LinkTwoEstimate); swing_up_apex_gain: the energy target is corrected
+    by this times the energy error seen at the top (0: off).
     """
 
     integrator_mode: str = 'conditional'
@@ -96,8 +100,10 @@ class SupervisorSettings:
     capture_time: float = 1.0
     swing_up_coast: float = 0.6
     swing_up_energy: float = 1.0
-    swing_up_dob: float = 30.0
+    swing_up_dob: float = 50.0
     retry_energy_step: float = 0.05
+    swing_up_estimate: bool = True
+    swing_up_apex_gain: float = 0.5
 
     def __post_init__(self) -> None:
         if self.integrator_mode not in MODES:
@@ -115,7 +121,7 @@ class SupervisorSettings:
         if self.swing_up_method not in SWING_UP_METHODS:
             raise ValueError(f'unknown swing-up method {self.swing_up_method!r}; expected '
                              f'one of {SWING_UP_METHODS}')
-        for name in ('retry_energy_step', 'capture_time'):
+        for name in ('retry_energy_step', 'capture_time', 'swing_up_apex_gain'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
         for name in ('catch_window', 'fall_angle', 'settle_kp', 'settle_kd', 'settle_time',
@@ -160,6 +166,8 @@ class Supervisor:
         self.timeouts = 0
         self._swing_started = 0.0
         self._dob = LinkOneDisturbance(self.settings.swing_up_dob)
+        self._estimate = LinkTwoEstimate(params.th5 * params.g0 / params.th2,
+                                         params.th3 / params.th2, dead_zone=0.03)
         self._energy = self._make_energy(0)
         self._capture: PflCapture | None = None
         self._capture_until = 0.0
@@ -202,10 +210,14 @@ class Supervisor:
         s = self.settings
         k = (attempt + 1) // 2
         offset = k * s.retry_energy_step * (1.0 if attempt % 2 else -1.0)
-        return EnergySwingUp(self.gains.q_ref[0], EnergyGains(
+        energy = EnergySwingUp(self.gains.q_ref[0], EnergyGains(
             s.swing_up_kp, s.swing_up_kd, s.swing_up_ke, s.swing_up_a_max,
-            max(s.swing_up_energy + offset, 0.1), s.swing_up_coast),
+            max(s.swing_up_energy + offset, 0.1), s.swing_up_coast, s.swing_up_apex_gain),
             self.params, self._dob)
+        energy.trim = getattr(self, '_energy', energy).trim
+        if self.settings.swing_up_estimate:
+            energy.estimate = self._estimate
+        return energy
 
     def _replace_law(self) -> None:
         law = make_law(self.settings.integrator_mode, self.gains, self.settings.mu)
@@ -292,7 +304,10 @@ class Supervisor:
             self.law = make_law(s.integrator_mode, self.gains, s.mu)
             self._capture = None
             if s.swing_up_method == 'energy' and s.capture_time > 0.0:
-                self._capture = PflCapture(self.gains.q_ref[0], self.params, dob=self._dob)
+                link2 = ((self._estimate.a, self._estimate.b) if s.swing_up_estimate
+                         else None)
+                self._capture = PflCapture(self.gains.q_ref[0], self.params, dob=self._dob,
+                                           link2=link2)
                 self._capture_until = t + s.capture_time
         if self.phase == BALANCE:
             e = self.balance_error(x)
@@ -307,6 +322,7 @@ class Supervisor:
             self._last_e = e
             d = s.disturbance_voltage
         elif self.phase == SWING_UP and s.swing_up_method == 'energy':
+            self._estimate.advance(x, self._dob.v_last + self._dob.d_hat, dt)
             u = self._energy.voltage(x)
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
         elif self.phase == SWING_UP:

@@ -133,6 +133,74 @@ def link2_energy(x: tuple[float, float, float, float] | list[float],
     return 0.5 * params.th2 * w * w + params.th5 * params.g0 * math.sin(x[0] + x[2])
 
 
+def _dead_zone(value: float, nominal: float, dead_zone: float) -> float:
+    """value moved towards nominal by dead_zone * nominal (not past it), kept within
+    +-30 % of nominal: the model stands until the data say it is off by more."""
+    d = value - nominal
+    d = math.copysign(max(abs(d) - dead_zone * nominal, 0.0), d)
+    return nominal + min(max(d, -0.3 * nominal), 0.3 * nominal)
+
+
+class LinkTwoEstimate:
+    """Least-squares estimate of link 2's a = th5 g0 / th2 [1/s^2] and b = th3 / th2 [-].
+
+    Link 2 obeys w' = -a cos(theta) - b (cos(q2) q1'' + sin(q2) q1dot^2), theta = q1 + q2,
+    w = q1dot + q2dot; over a window [t0, t1] of ``window`` samples this is, without
+    differentiating a measurement,
+
+        a (sin theta1 - sin theta0) + b I = -(w1^2 - w0^2) / 2,
+        I = integral of w (cos(q2) q1'' + sin(q2) q1dot^2) dt
+
+    (q1'' is the link-1 acceleration asked of the feedback linearisation). The windows'
+    normal equations are summed with a prior at the nominal (a0, b0) of weight ``prior``
+    [rad^2] so the estimate starts there; the swing itself then moves it.
+    """
+
+    def __init__(self, a0: float, b0: float, window: int = 25, prior: float = 0.5,
+                 dead_zone: float = 0.0) -> None:
+        self.a0, self.b0, self.window, self.prior = a0, b0, window, prior
+        self.dead_zone = dead_zone
+        self.a, self.b = a0, b0
+        self._m = [prior, 0.0, prior]  # normal matrix [saa, sab, sbb]
+        self._r = [prior * a0, prior * b0]
+        self._start: tuple[float, float] | None = None
+        self._integral = 0.0
+        self._n = 0
+
+    def advance(self, x: tuple[float, float, float, float] | list[float], q1acc: float,
+                dt: float) -> None:
+        """Add the sample x: (4,) [rad, rad/s] with link-1 acceleration q1acc [rad/s^2]
+        after a step dt [s]."""
+        w = x[1] + x[3]
+        theta = x[0] + x[2]
+        if self._start is None:
+            self._start = (math.sin(theta), w)
+            return
+        self._integral += w * (math.cos(x[2]) * q1acc + math.sin(x[2]) * x[1] * x[1]) * dt
+        self._n += 1
+        if self._n < self.window:
+            return
+        s0, w0 = self._start
+        ra, rb = math.sin(theta) - s0, self._integral
+        y = -0.5 * (w * w - w0 * w0)
+        m, r = self._m, self._r
+        m[0] += ra * ra
+        m[1] += ra * rb
+        m[2] += rb * rb
+        r[0] += ra * y
+        r[1] += rb * y
+        det = m[0] * m[2] - m[1] * m[1]
+        if det > 0.0:
+            a = (m[2] * r[0] - m[1] * r[1]) / det
+            b = (m[0] * r[1] - m[1] * r[0]) / det
+            # A 10 % error is what it is for; far outside, keep the model.
+            self.a = _dead_zone(a, self.a0, self.dead_zone)
+            self.b = _dead_zone(b, self.b0, self.dead_zone)
+        self._start = (math.sin(theta), w)
+        self._integral = 0.0
+        self._n = 0
+
+
 @dataclass(frozen=True)
 class EnergyGains:
     """Energy swing-up: link 1 PD on the target (kp [1/s^2], kd [1/s]) plus energy
@@ -146,9 +214,12 @@ class EnergyGains:
     a_max: float = 150.0
     energy_ratio: float = 1.0
     coast_angle: float = 0.6
+    apex_gain: float = 0.0
+    apex_window: float = 1.0
 
     def __post_init__(self) -> None:
-        for f in ('kp', 'kd', 'ke', 'a_max', 'energy_ratio', 'coast_angle'):
+        for f in ('kp', 'kd', 'ke', 'a_max', 'energy_ratio', 'coast_angle', 'apex_gain',
+                  'apex_window'):
             value = getattr(self, f)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'energy swing-up gain {f} must be >= 0, got {value!r}')
@@ -177,6 +248,10 @@ class EnergySwingUp:
         self.gains = gains
         self.params = params
         self.dob = dob if dob is not None else LinkOneDisturbance()
+        self.estimate: LinkTwoEstimate | None = None
+        #: Correction of energy_ratio from what link 2 did at the top (apex_gain > 0).
+        self.trim = 0.0
+        self._top: tuple[float, float] | None = None  # last (tilt, w) near the top
 
     def voltage(self, x: tuple[float, float, float, float] | list[float]) -> float:
         """Motor voltage [V] for estimate x: (4,) [rad, rad/s] (the caller has advanced
@@ -185,11 +260,41 @@ class EnergySwingUp:
         p = self.params
         e = wrap_angle(self.q1_ref - x[0])
         pump = 0.0
+        if g.apex_gain > 0.0:
+            self._observe_top(x)
         if abs(wrap_angle(x[0] + x[2] - math.pi / 2)) > g.coast_angle:
-            error = g.energy_ratio * p.th5 * p.g0 - link2_energy(x, p)
+            if self.estimate is None:
+                error = (g.energy_ratio + self.trim) * p.th5 * p.g0 - link2_energy(x, p)
+            else:  # link 2's energy per th2 with the estimated a = th5 g0 / th2
+                a = self.estimate.a
+                w = x[1] + x[3]
+                error = p.th2 * ((g.energy_ratio + self.trim) * a - 0.5 * w * w
+                                 - a * math.sin(x[0] + x[2]))
             pump = g.ke * error * (-(x[1] + x[3]) * math.cos(x[2]))
             pump = min(max(pump, -g.a_max), g.a_max)
         return self.dob.command(x, g.kp * e - g.kd * x[1] + pump, p, 0.9 * p.voltage_limit)
+
+    def _observe_top(self, x: tuple[float, float, float, float] | list[float]) -> None:
+        """Energy error seen at the top: link 2 turning back at tilt phi from upright
+        lacks about 1 - cos(phi) of its upright energy, link 2 passing upright at rate w
+        has w^2 / (2 a) too much (a = th5 g0 / th2); trim moves by apex_gain times that."""
+        g = self.gains
+        phi = wrap_angle(x[0] + x[2] - math.pi / 2)
+        w = x[1] + x[3]
+        resting = abs(x[1]) < 1.5 and abs(wrap_angle(self.q1_ref - x[0])) < 0.3
+        if abs(phi) > g.apex_window or not resting:  # only a free link 2 tells its energy
+            self._top = None
+            return
+        if self._top is not None:
+            phi0, w0 = self._top
+            p = self.params
+            a = self.estimate.a if self.estimate is not None else p.th5 * p.g0 / p.th2
+            if w0 * w < 0.0 and w0 != 0.0:  # an apex short of upright
+                self.trim += g.apex_gain * (1.0 - math.cos(phi))
+            elif phi0 * phi < 0.0:  # passing over the top
+                self.trim -= g.apex_gain * 0.5 * w * w / a
+            self.trim = min(max(self.trim, -0.3), 0.3)
+        self._top = (phi, w)
 
     def settle_voltage(self, x: tuple[float, float, float, float] | list[float],
                        kp: float, kd: float) -> float:
@@ -205,7 +310,7 @@ class EnergySwingUp:
 
 #: Closed-loop poles [1/s] of the capture law (link-1 error, its rate, link-2 tilt, its
 #: rate, link-1 error integral).
-CAPTURE_POLES = (-3.0, -5.0, -7.0, -9.0, -11.0)
+CAPTURE_POLES = (-2.0, -3.0, -6.0, -9.0, -12.0)
 
 
 class PflCapture:
@@ -226,14 +331,17 @@ class PflCapture:
 
     def __init__(self, q1_ref: float, params: PendubotParams = NOMINAL,
                  poles: tuple[float, ...] = CAPTURE_POLES,
-                 dob: LinkOneDisturbance | None = None) -> None:
+                 dob: LinkOneDisturbance | None = None,
+                 link2: tuple[float, float] | None = None) -> None:
+        """link2: (a, b) = (th5 g0 / th2 [1/s^2], th3 / th2) to design for, e.g. from
+        LinkTwoEstimate; the nominal model's if None."""
         p = params
         self.dob = dob if dob is not None else LinkOneDisturbance()
         self.q1_ref = q1_ref
         self.params = params
         q2_ref = math.pi / 2 - q1_ref
-        b = -(p.th3 / p.th2) * math.cos(q2_ref)
-        a = p.th5 * p.g0 / p.th2
+        a, b2 = link2 if link2 is not None else (p.th5 * p.g0 / p.th2, p.th3 / p.th2)
+        b = -b2 * math.cos(q2_ref)
         A = [[0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0],
              [0.0, 0.0, a, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0, 0.0]]
         self.K = tuple(place_single_input(A, [0.0, 1.0, 0.0, b, 0.0], poles))
