@@ -13,7 +13,10 @@ from pendubot_controller.ensemble import perturbed
 from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
 from pendubot_controller.swing_up import (
     CAPTURE_POLES,
+    EnergyGains,
+    EnergySwingUp,
     LinkOneDisturbance,
+    LinkTwoEstimate,
     PflCapture,
     link2_energy,
 )
@@ -56,6 +59,24 @@ def test_caught_within_5_s_and_balanced_from_any_of_a_few_starts(target_deg, rig
         q1_error = [abs(wrap_angle(q - math.radians(target_deg)))
                     for q in traj.x[traj.t > traj.t[-1] - 1.0, 0]]
         assert max(q1_error) < 0.3  # the integral law holds the target despite d
+
+
+@pytest.mark.parametrize('th_scale, target_deg', [
+    ((1.0, 1.1, 1.0, 1.0, 1.0), 90.0),   # link 2's inertia th2 10 % high
+    ((1.0, 1.1, 1.0, 1.0, 1.0), 60.0),
+    ((1.0, 1.0, 1.0, 1.0, 0.9), 110.0),  # link 2's gravity term th5 10 % low
+])
+def test_link_2_parameters_off_by_10_percent_are_caught_within_5_s(th_scale, target_deg):
+    # Link 2's own pendulum (th5 g0 / th2) 10 % off the model: without the estimate of it
+    # from the swings these were never caught in time (docs/swing-up.md).
+    config = LoopConfig(duration=7.0, th_scale=th_scale, supervisor=energy_settings(
+        target_deg, disturbance_in_swing_up=True), **FRICTION_DELAY)
+    for run in range(3):
+        traj = simulate(perturbed(config, run))
+        caught = traj.catch_time()
+        assert caught is not None and caught < 5.0, f'run {run}: caught at {caught}'
+        assert np.all(traj.phase[traj.t >= caught] == PHASES.index(BALANCE)), f'run {run}'
+        assert upright_error(traj)[traj.t > traj.t[-1] - 1.0].max() < 0.3
 
 
 def test_the_disturbance_in_balance_only_is_caught_as_well():
@@ -125,6 +146,45 @@ def test_the_input_error_observer_follows_a_constant_error_with_its_time_constan
     assert estimates[-1] == pytest.approx(d, rel=1e-4)
     assert abs(estimates[round(1 / (L * dt)) - 1] / d - (1 - math.exp(-1))) < 0.02
     assert t[-1] > 10 / L
+
+
+def test_the_link_2_estimate_finds_a_pendulum_frequency_10_percent_off():
+    # Link 1 held still: link 2 swings as a pendulum w' = -a cos(theta); fine RK4 steps
+    # of that, sampled at 500 Hz, must give back a (the b regressor is zero, b stays);
+    # near hanging sin(theta) hardly changes, so the prior weighs, 2 % of a off at most.
+    a0, b0 = 58.3, 0.9
+    a_true = 1.1 * a0
+    est = LinkTwoEstimate(a0, b0)
+    q1, theta, w, h = 0.3, -math.pi / 2 + 2.8, 0.0, 0.002 / 20  # a swing of 160 deg
+
+    def f(th, om):
+        return om, -a_true * math.cos(th)
+
+    for k in range(1000):
+        est.advance((q1, 0.0, theta - q1, w), 0.0, 0.0 if k == 0 else 0.002)
+        for _ in range(20):
+            k1 = f(theta, w)
+            k2 = f(theta + h / 2 * k1[0], w + h / 2 * k1[1])
+            k3 = f(theta + h / 2 * k2[0], w + h / 2 * k2[1])
+            k4 = f(theta + h * k3[0], w + h * k3[1])
+            theta += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            w += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    assert est.a == pytest.approx(a_true, rel=0.02)
+    assert est.b == pytest.approx(b0)
+
+
+def test_an_apex_short_of_upright_raises_the_energy_target_by_the_missing_energy():
+    q1 = math.radians(90.0)
+    swing = EnergySwingUp(q1, EnergyGains(apex_gain=0.5))
+    tilt = -0.3  # link 2 turns back 0.3 rad short of upright, link 1 still on target
+    swing.voltage((q1, 0.0, tilt, 0.2))
+    swing.voltage((q1, 0.0, tilt, -0.2))
+    assert swing.trim == pytest.approx(0.5 * (1.0 - math.cos(tilt)))
+    over = EnergySwingUp(q1, EnergyGains(apex_gain=0.5))
+    over.voltage((q1, 0.0, -0.05, 3.0))  # over the top at 3 rad/s: w^2 / 2 too much
+    over.voltage((q1, 0.0, 0.05, 3.0))
+    a = NOMINAL.th5 * NOMINAL.g0 / NOMINAL.th2
+    assert over.trim == pytest.approx(-0.5 * 4.5 / a)
 
 
 def test_link2_energy_is_minus_and_plus_th5_g0_hanging_and_upright():
