@@ -98,8 +98,9 @@ SUPERVISOR_PARAMETERS = [
               'this long, settle and try again [s]', float_range=(1e-3, 600.0)),
     ParamSpec('retry_energy_step', _D.retry_energy_step, 'energy swing-up: change of the '
               'energy target per retry (+, -, +2x, -2x, ...)', float_range=(0.0, 1.0)),
-    ParamSpec('catch_rate', _D.catch_rate, 'energy swing-up: catch only with |q1dot + q2dot| '
-              'below this [rad/s]', float_range=(1e-3, 100.0)),
+    ParamSpec('catch_rate', _D.catch_rate, 'energy swing-up: catch only with '
+              '(tilt / catch_window)^2 + ((q1dot + q2dot) / catch_rate)^2 < 1 [rad/s]',
+              float_range=(1e-3, 100.0)),
     ParamSpec('catch_rate_link1', _D.catch_rate_link1, 'energy swing-up: catch only with '
               '|q1dot| below this [rad/s]', float_range=(1e-3, 100.0)),
     ParamSpec('swing_up_estimate', _D.swing_up_estimate, 'energy swing-up: estimate link '

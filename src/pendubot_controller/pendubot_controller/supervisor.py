@@ -69,8 +69,9 @@ class SupervisorSettings:
     1, pumps link 2 towards swing_up_energy times its upright energy with gain swing_up_ke
     [1/(V rad s^2)] and at most swing_up_a_max [rad/s^2], not within swing_up_coast [rad]
     of upright; swing_up_dob [1/s] is the bandwidth of the link-1 input-error observer;
-    the catch also needs |q1dot| < catch_rate_link1 and |q1dot + q2dot| < catch_rate
-    [rad/s]; the capture law holds the arm for capture_time before the balance law takes
+    the catch also needs |q1dot| < catch_rate_link1 [rad/s] and link 2 inside the ellipse
+    (tilt / catch_window)^2 + ((q1dot + q2dot) / catch_rate)^2 < 1; the capture law
+    holds the arm for capture_time before the balance law takes
     over (0: at once); a swing-up not caught within swing_up_timeout settles and retries
     with the energy target moved by +-retry_energy_step, +-2 retry_energy_step, ...;
     swing_up_estimate: pump and capture with link 2's th5 g0 / th2 and th3 / th2 estimated
@@ -242,9 +243,13 @@ class Supervisor:
     def _in_catch_window(self, x: State) -> bool:
         s = self.settings
         w = s.catch_window
-        if s.swing_up_method == 'energy' and not (abs(x[1]) < s.catch_rate_link1
-                                                  and abs(x[1] + x[3]) < s.catch_rate):
-            return False
+        if s.swing_up_method == 'energy':
+            # link 2: inside the ellipse (tilt / window)^2 + (rate / catch_rate)^2 < 1, so
+            # a link 2 far from upright is caught only when it is nearly still
+            tilt = wrap_angle(x[0] + x[2] - math.pi / 2) / w
+            rate = (x[1] + x[3]) / s.catch_rate
+            if not (abs(x[1]) < s.catch_rate_link1 and tilt * tilt + rate * rate < 1.0):
+                return False
         return (abs(wrap_angle(x[0] - self.gains.q_ref[0])) < w
                 and abs(wrap_angle(x[0] + x[2] - math.pi / 2)) < w)
 
