@@ -42,6 +42,15 @@ def pfl_voltage(x: tuple[float, float, float, float] | list[float], q1_ref: floa
     x: (4,) [q1, q1dot, q2, q2dot] in rad, rad/s; q1_ref [rad]. The q1 error is wrapped,
     so link 1 takes the short way round.
     """
+    d11bar, h1bar, phi1bar = pfl_parts(x, params)
+    v = gains.kp * wrap_angle(q1_ref - x[0]) - gains.kd * x[1]
+    return d11bar * v + h1bar + phi1bar
+
+
+def pfl_parts(x: tuple[float, float, float, float] | list[float],
+              params: PendubotParams = NOMINAL) -> tuple[float, float, float]:
+    """(d11bar, h1bar, phi1bar) of the nominal model at x: (4,) [rad, rad/s]: the motor
+    voltage for link-1 acceleration v is d11bar v + h1bar + phi1bar [V s^2/rad, V, V]."""
     q1, w1, q2, w2 = x[0], x[1], x[2], x[3]
     p = params
     c2 = math.cos(q2)
@@ -54,29 +63,16 @@ def pfl_voltage(x: tuple[float, float, float, float] | list[float], q1_ref: floa
     g12 = p.th5 * p.g0 * math.cos(q1 + q2)
     phi1 = p.th4 * p.g0 * math.cos(q1) + g12
     phi2 = g12
-    v = gains.kp * wrap_angle(q1_ref - q1) - gains.kd * w1
     r = d12 / d22
-    return (d11 - d12 * r) * v + (h1 - r * h2) + (phi1 - r * phi2)
+    return d11 - d12 * r, h1 - r * h2, phi1 - r * phi2
 
 
 def pfl_terms(x: tuple[float, float, float, float] | list[float],
               params: PendubotParams = NOMINAL) -> tuple[float, float]:
     """(d11bar, h1bar + phi1bar) at x: the motor voltage for link-1 acceleration v is
     d11bar v + (h1bar + phi1bar) (nominal model) [V s^2/rad, V]."""
-    q1, w1, q2, w2 = x[0], x[1], x[2], x[3]
-    p = params
-    c2 = math.cos(q2)
-    s2 = p.th3 * math.sin(q2)
-    d11 = p.th1 + p.th2 + 2.0 * p.th3 * c2
-    d12 = p.th2 + p.th3 * c2
-    d22 = p.th2
-    h1 = -s2 * w2 * (2.0 * w1 + w2)
-    h2 = s2 * w1 * w1
-    g12 = p.th5 * p.g0 * math.cos(q1 + q2)
-    phi1 = p.th4 * p.g0 * math.cos(q1) + g12
-    phi2 = g12
-    r = d12 / d22
-    return d11 - d12 * r, (h1 - r * h2) + (phi1 - r * phi2)
+    d11bar, h1bar, phi1bar = pfl_parts(x, params)
+    return d11bar, h1bar + phi1bar
 
 
 def pfl_torque(x: tuple[float, float, float, float] | list[float], v: float,
