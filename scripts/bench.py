@@ -148,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     common.add_argument('--json', type=Path, default=DEFAULT_JSON, help='results file')
     common.add_argument(
         '--baseline', type=Path, metavar='TREE',
-        help='lockstep, realtime: also run the nodes of another checkout of this repository '
+        help='lockstep, realtime: also run the nodes (view: the live view) of another checkout '
+             'of this repository '
              '(e.g. `git worktree add TREE <commit>`), interleaved, for before/after numbers')
     common.add_argument(
         '--baseline-executors', nargs='+', choices=EXECUTORS, default=['single'],

@@ -12,6 +12,10 @@ configurations, run interleaved so that changes of the machine's load hit all al
 - ``graph + view + client (scene only)``: the client watches the 3D scene only (the view
   still takes ``true_state`` and ``joint_states`` for it, and sends 40 scenes a second).
 
+With ``--baseline TREE`` the client rows run once more with the view of another checkout
+(``graph + baseline view + client ...``; the graph is this tree's), interleaved with the
+others, for before/after numbers from one invocation.
+
 The ratios compare each row with the ``graph + view`` row (with / without a client) and with
 the graph alone, from runs of the same invocation.
 """
@@ -21,6 +25,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
+from pathlib import Path
 import re
 import signal
 import statistics
@@ -52,6 +57,9 @@ LAYOUT_TOPICS = ('/scene', '/true_state', '/joint_states', '/controller_state', 
 KINDS: dict[str, tuple[str, ...] | None] = {
     'graph': None, 'graph + view': (), 'graph + view + client': LAYOUT_TOPICS,
     'graph + view + client (scene only)': ('/scene',)}
+#: configurations run with the baseline's view too (``--baseline``)
+BASELINE_KINDS = ('graph + view + client', 'graph + view + client (scene only)')
+BASELINE_LABEL = 'baseline view'
 COLUMNS = [
     ('config', 'configuration'), ('steps_per_s', 'steps/s (median)'),
     ('steps_per_s_min', 'min'), ('steps_per_s_max', 'max'),
@@ -99,9 +107,18 @@ class ClientThread(threading.Thread):
         return 0 if self.client is None else sum(len(m) for m in self.client.messages.values())
 
 
-def start_view(domain_id: int) -> tuple[subprocess.Popen, str]:
+def baseline_kind(kind: str) -> str:
+    return kind.replace('+ view', f'+ {BASELINE_LABEL}')
+
+
+def start_view(domain_id: int, src: Path | None = None) -> tuple[subprocess.Popen, str]:
+    """This tree's view, or that of the checkout ``src``, on a free port; and its URL."""
+    env = localhost_only_env(domain_id)
+    if src is not None:
+        env['PYTHONPATH'] = os.pathsep.join([str(src / 'src' / 'pendubot_msgs_py'),
+                                             env.get('PYTHONPATH', '')])
     view = subprocess.Popen([executable('pendubot_view'), '--port', '0', '--domain-id',
-                             str(domain_id)], env=localhost_only_env(domain_id),
+                             str(domain_id)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     for line in view.stdout:
@@ -122,14 +139,16 @@ def stop_view(view: subprocess.Popen) -> None:
             view.wait()
 
 
-def run_one(kind: str, warmup: float, seconds: float, domain_id: int) -> dict[str, Any]:
+def run_one(kind: str, warmup: float, seconds: float, domain_id: int,
+            view_src: Path | None = None) -> dict[str, Any]:
+    """One run of the configuration ``kind``, with the view of ``view_src`` if given."""
     opts = GraphOptions(clock='lockstep', rate=500.0, domain_id=domain_id, **THESIS_RUN)
     probe = GraphProbe(opts, NodeSet(EXECUTORS[0]))
     view = client = None
     try:
         with probe:
             if KINDS[kind] is not None:
-                view, url = start_view(domain_id)
+                view, url = start_view(domain_id, view_src)
             if KINDS[kind]:
                 client = ClientThread(url, KINDS[kind])
                 client.start()
@@ -162,18 +181,22 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     warmup = args.warmup if args.warmup is not None else (1.0 if quick else 3.0)
     seconds = args.seconds or (2.0 if quick else 10.0)
     domain_id = prepare_domain()
-    runs: dict[str, list[dict]] = {kind: [] for kind in KINDS}
+    baseline = getattr(args, 'baseline', None)
+    plan = [(kind, kind, None) for kind in KINDS]  # (row, configuration, view tree)
+    if baseline is not None:
+        plan += [(baseline_kind(kind), kind, baseline.resolve()) for kind in BASELINE_KINDS]
+    runs: dict[str, list[dict]] = {row: [] for row, _, _ in plan}
     loads = []
     for repeat in range(repeats):
-        for kind in KINDS:
+        for row, kind, view_src in plan:
             loads.append(os.getloadavg()[0])
-            result = run_one(kind, warmup, seconds, domain_id)
-            runs[kind].append(result)
+            result = run_one(kind, warmup, seconds, domain_id, view_src)
+            runs[row].append(result)
             state = (f"{result['steps_per_s']:.0f} steps/s" if result.get('completed')
                      else 'FAILED')
-            progress('view', f'run {repeat + 1}/{repeats} {kind}: {state}')
+            progress('view', f'run {repeat + 1}/{repeats} {row}: {state}')
     rows = []
-    for kind in KINDS:
+    for kind in runs:
         done = [r for r in runs[kind] if r.get('completed')]
         rates = [r['steps_per_s'] for r in done]
         rows.append({'config': kind, 'runs': runs[kind],
@@ -198,5 +221,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     notes += [f"failed {row['config']}: {r.get('error', '')[-300:]}"
               for row in rows for r in row['runs'] if not r.get('completed')]
     config = {'repeats': repeats, 'warmup_s': warmup, 'seconds': seconds, 'quick': quick,
-              'load_1min': loads, 'topics': list(LAYOUT_TOPICS)}
+              'load_1min': loads, 'topics': list(LAYOUT_TOPICS),
+              'baseline': None if baseline is None else str(baseline)}
     return {'columns': COLUMNS, 'rows': rows, 'config': config, 'notes': notes}
