@@ -17,22 +17,27 @@
 - the time capability: the newest sample time seen (``/clock`` or a sample stamp), so in
   lockstep the view runs on simulated time.
 
-At most `DEFAULT_MAX_RATE` messages a second and topic go to the clients (``--max-rate``):
-every message of a real-time rig, an even selection of a fast lockstep one.
+The view's cost is bounded by the wall clock, not by the loop's rate (a lockstep loop runs
+thousands of steps a second): its rig subscriptions live on a second node that no executor
+spins (`reader`), so no callback runs per message; each is a best-effort, keep-last-1 reader
+(`POLL_QOS`) whose history DDS keeps at the newest sample, and a wall-clock timer takes that
+sample `DEFAULT_MAX_RATE` times a second (``--max-rate``; 0: every message, drained from a
+deeper history at `DRAIN_RATE_HZ`) and forwards it, the bytes as published, with its log
+time (the sample's stamp, else the newest ``/clock`` or stamp seen). Topics only the scene
+needs (``true_state``, ``joint_states``) are taken when the scene is drawn. ``/diagnostics``
+(a few messages a second, every one of which matters) keeps a callback on the spun node.
 Nothing is subscribed that no client looks at: a topic is subscribed while a client
-subscribes to its channel (the scene needs ``true_state`` and ``joint_states``), with a
-best-effort `VIEW_QOS` so that a view that falls behind drops messages instead of having the
-loop's publishers resend them; ``/diagnostics`` always. A loop topic or ``true_state`` is
-subscribed only once the sim reports a step after step 0 (the loop has answered): a lockstep
-sim and the nodes that hold their answers count the readers of those topics at start-up
-(see `recorder.Recorder`), and an answer held for the first reader could go to the view.
+subscribes to its channel (the scene needs ``true_state`` and ``joint_states``). A loop
+topic or ``true_state`` is subscribed only once the sim reports a step after step 0 (the loop
+has answered): a lockstep sim and the nodes that hold their answers count the readers of
+those topics at start-up (see `recorder.Recorder`), and an answer held for the first reader
+could go to the view.
 """
 
 from __future__ import annotations
 
 from collections import Counter
 import threading
-import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -52,7 +57,7 @@ from foxglove.messages import (
 )
 from foxglove.websocket import Capability
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
@@ -78,12 +83,23 @@ from .wire import decode_joint_states
 VIEW_TOPICS: tuple[tuple[str, type], ...] = (*RECORDED_TOPICS, (CLOCK_TOPIC, Clock))
 #: Topics the lab's nodes count the readers of at start-up (see the module docstring).
 GATED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC, TRUE_STATE_TOPIC)
-#: The view's subscriptions: best effort (a reliable writer serves them too), shallow.
-VIEW_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-#: [1/s] messages per topic sent to clients at most, by default: every message of a real-time
-#: rig (up to 1 kHz); of a lockstep rig (several thousand steps/s) an even selection, which
-#: keeps the view and its clients from taking the loop's CPU (see ``scripts/bench.py view``).
-DEFAULT_MAX_RATE = 1000.0
+#: Topics whose samples carry their time (header stamp): while one of them is read, the time
+#: capability follows their stamps and ``/clock`` is read only if a client watches it.
+STAMPED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC)
+#: The polled readers: best effort (a reliable writer serves them too), keep-last 1, so DDS
+#: holds only the newest sample until the view takes it.
+POLL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.BEST_EFFORT)
+#: The readers with ``max_rate`` 0 (every message): deep enough for `DRAIN_RATE_HZ` polls of a
+#: lockstep loop.
+DRAIN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.BEST_EFFORT)
+#: [Hz] each watched topic is polled this often by default (wall clock), its newest sample
+#: forwarded: plots at 200 samples a second, whatever the loop's rate, for a view whose cost
+#: is bounded by the wall clock (see ``scripts/bench.py view`` and docs/performance.md).
+DEFAULT_MAX_RATE = 200.0
+#: [Hz] with ``max_rate`` 0 the readers are drained this often.
+DRAIN_RATE_HZ = 100.0
 #: Niceness the view process adds to its own: on a busy machine the loop's nodes get the CPU
 #: before the view (whose scene and plots can wait a few milliseconds).
 VIEW_NICENESS = 10
@@ -142,11 +158,14 @@ class LiveView(Node):
 
     def __init__(self, namespace: str = '', port: int = 8765, host: str = '127.0.0.1',
                  max_rate: float = DEFAULT_MAX_RATE, **node_kw: Any) -> None:
-        """max_rate: messages per second and topic sent to clients at most (wall clock; 0:
-        every message)."""
+        """max_rate: [Hz] how often each watched topic is polled, its newest sample sent to
+        the clients (wall clock; 0: every message)."""
         super().__init__('pendubot_view', namespace=namespace or None, **node_kw)
         self.rig_namespace = namespace
-        self.period = 1.0 / max_rate if max_rate > 0 else 0.0
+        self.drain = max_rate <= 0
+        #: the rig subscriptions' node: never spun, its readers are polled (module docstring)
+        self.reader = Node('pendubot_view_reader', namespace=namespace or None,
+                           context=self.context)
         self.fox = foxglove.Context()
         self.channels: dict[str, tuple[Channel, str, type]] = {}
         for topic, msg_type in VIEW_TOPICS:
@@ -161,7 +180,9 @@ class LiveView(Node):
         self.scene = SceneUpdateChannel(self.scene_topic, context=self.fox)
         self._lock = threading.Lock()
         self._client_subs: Counter[str] = Counter()  # channel topic -> client subscriptions
-        self._ros_subs: dict[str, Any] = {}
+        self._ros_subs: dict[str, Any] = {}  # topic -> its subscription on `reader`
+        self._forwarded: list[str] = []  # topics sent to clients, /clock first
+        self._scene_only: list[str] = []  # topics taken only for the scene
         self.loop_running = False
         self.sim_time_ns = 0
         self.newest: dict[str, bytes] = {}  # true_state / joint_states bytes for the scene
@@ -173,7 +194,11 @@ class LiveView(Node):
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                  lambda data: self._on_diagnostics(data, diagnostics),
                                  DIAGNOSTICS_QOS, raw=True)
+        # wall-clock timers on purpose: the view's work is paced by the wall clock (the
+        # client's screen), not by the rig's (simulated) time
         self.create_timer(0.05, self._update_subscriptions, clock=WALL_CLOCK)
+        poll_rate = DRAIN_RATE_HZ if self.drain else max_rate
+        self.create_timer(1.0 / poll_rate, self._poll, clock=WALL_CLOCK)
         self.create_timer(1.0 / SCENE_RATE_HZ, self._draw, clock=WALL_CLOCK)
 
     def start(self) -> None:
@@ -208,6 +233,10 @@ class LiveView(Node):
         if self.server is not None:
             self.server.stop()
 
+    def destroy_node(self) -> None:
+        self.reader.destroy_node()
+        super().destroy_node()
+
     # ----------------------------------------------------------- subscriptions
     def client_subscribed(self, topic: str, change: int) -> None:
         """A client subscribed (+1) to or unsubscribed (-1) from the channel ``topic``."""
@@ -220,45 +249,65 @@ class LiveView(Node):
             watched = {t for t, n in self._client_subs.items() if n > 0}
         if self.scene_topic in watched:
             watched |= {self._resolve(TRUE_STATE_TOPIC), self._resolve(JOINT_STATES_TOPIC)}
-        if watched:
-            watched.add(self._resolve(CLOCK_TOPIC))  # the time capability follows it
         gated = {self._resolve(t) for t in GATED_TOPICS}
-        return {t for t in watched if t in self.channels and t != self._resolve(
+        wanted = {t for t in watched if t in self.channels and t != self._resolve(
             DIAGNOSTICS_TOPIC) and (self.loop_running or t not in gated)}
+        if watched and not wanted & {self._resolve(t) for t in STAMPED_TOPICS}:
+            wanted.add(self._resolve(CLOCK_TOPIC))  # the time capability follows it
+        return wanted
 
     def _update_subscriptions(self) -> None:
         wanted = self.wanted()
         for name in set(self._ros_subs) - wanted:
-            self.destroy_subscription(self._ros_subs.pop(name))
+            self.reader.destroy_subscription(self._ros_subs.pop(name))
         for name in wanted - set(self._ros_subs):
-            channel, topic, msg_type = self.channels[name]
-            self._ros_subs[name] = self.create_subscription(
-                msg_type, name, self._forwarder(channel, topic, msg_type), VIEW_QOS, raw=True)
+            msg_type = self.channels[name][2]
+            self._ros_subs[name] = self.reader.create_subscription(
+                msg_type, name, _never_called, DRAIN_QOS if self.drain else POLL_QOS,
+                raw=True)
+        with self._lock:
+            watched = {t for t, n in self._client_subs.items() if n > 0}
+        clock = self._resolve(CLOCK_TOPIC)
+        stamped = {self._resolve(t) for t in STAMPED_TOPICS}
+        self._forwarded = sorted(wanted & (watched | {clock}),  # the sample times first
+                                 key=lambda name: (name != clock, name not in stamped))
+        self._scene_only = sorted(wanted - set(self._forwarded))
 
-    def _forwarder(self, channel: Channel, topic: str, msg_type: type):
-        stamped = topic in (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC)
-        keep = topic in (TRUE_STATE_TOPIC, JOINT_STATES_TOPIC)
-        clock = topic == CLOCK_TOPIC
-        period = self.period
-        next_at = [0.0]
+    def _take(self, name: str) -> list[bytes]:
+        """The samples of ``name`` DDS holds now (the newest, or all when draining), oldest
+        first; none if it is not subscribed (any more)."""
+        sub = self._ros_subs.get(name)
+        if sub is None:
+            return []
+        taken = []
+        with sub.handle:
+            while (got := sub.handle.take_message(sub.msg_type, True)) is not None:
+                taken.append(got[0])  # (serialised message, message info)
+                if not self.drain:
+                    break
+        return taken
 
-        def forward(data: bytes) -> None:
-            if clock or stamped:
-                stamp = header_stamp_ns(data)
-                self.sim_time_ns = stamp if clock else max(self.sim_time_ns, stamp)
-                log_time = stamp
-            else:
-                log_time = self.sim_time_ns
-            if keep:
-                self.newest[topic] = data
-            if period:
-                now = time.monotonic()
-                if now < next_at[0]:
-                    return
-                next_at[0] = max(next_at[0] + period, now - period)
-            channel.log(data, log_time=log_time)
+    def _poll(self) -> None:
+        """Forward what the forwarded topics' readers hold (``/clock`` first), with its log
+        time: the sample's stamp, else the newest sample time seen."""
+        for name in self._forwarded:
+            channel, topic, _ = self.channels[name]
+            for data in self._take(name):
+                log_time = self._note_time(topic, data)
+                if topic in (TRUE_STATE_TOPIC, JOINT_STATES_TOPIC):
+                    self.newest[topic] = data
+                channel.log(data, log_time=log_time)
 
-        return forward
+    def _note_time(self, topic: str, data: bytes) -> int:
+        """[ns] the log time of a sample of ``topic``; a ``/clock`` sample or a stamp moves
+        the view's sim time on."""
+        if topic == CLOCK_TOPIC:
+            self.sim_time_ns = header_stamp_ns(data)
+        elif topic in STAMPED_TOPICS:
+            stamp = header_stamp_ns(data)
+            self.sim_time_ns = max(self.sim_time_ns, stamp)
+            return stamp
+        return self.sim_time_ns
 
     def _on_diagnostics(self, data: bytes, channel: Channel) -> None:
         channel.log(data, log_time=self.sim_time_ns)
@@ -276,6 +325,11 @@ class LiveView(Node):
     # ------------------------------------------------------------------ scene
     def _draw(self) -> None:
         """Draw the arm (true state and estimate) and broadcast the newest sample time."""
+        for name in self._scene_only:
+            topic = self.channels[name][1]
+            for data in self._take(name):
+                self._note_time(topic, data)
+                self.newest[topic] = data
         if self.sim_time_ns and self.server is not None:
             self.server.broadcast_time(self.sim_time_ns)
         entities = []
@@ -293,6 +347,10 @@ class LiveView(Node):
         if entities:
             self.scene.log(SceneUpdate(entities=entities), log_time=self.sim_time_ns)
             self.scenes_drawn += 1
+
+
+def _never_called(data: bytes) -> None:
+    """The callback of the polled readers, whose node no executor spins."""
 
 
 def arm_entity(entity_id: str, label: str, stamp_ns: int, q1: float, q2: float, y: float,
@@ -330,7 +388,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--domain-id', type=int, default=None,
                         help="ROS_DOMAIN_ID (None: the environment's)")
     parser.add_argument('--max-rate', type=float, default=DEFAULT_MAX_RATE,
-                        help='messages per second and topic sent to clients at most (0: all)')
+                        help='[Hz] each watched topic is polled this often (wall clock) and its '
+                        'newest sample sent (0: every message)')
     parser.add_argument('--nice', type=int, default=VIEW_NICENESS,
                         help='niceness added to the view, so that the loop comes first')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
