@@ -48,6 +48,7 @@ from bench_graph import (
 
 from pendubot_msgs_py.isolation import localhost_only_env
 from pendubot_msgs_py.launcher import GraphOptions, executable
+from pendubot_msgs_py.live_view import DEFAULT_MAX_RATE
 from pendubot_msgs_py.node_tools import EXECUTORS
 from pendubot_msgs_py.view_client import FoxgloveClient
 
@@ -215,7 +216,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         f'{repeats} run(s) per row, interleaved; the thesis run in lockstep at 500 Hz, '
         f'{seconds:g} s measured after a {warmup:g} s warm-up; the client subscribes to '
         f"{', '.join(LAYOUT_TOPICS)} (or the scene only); cpu view: share of one core; client "
-        'msgs/s: what the client received (the view sends at most 1000 a second and topic).',
+        'msgs/s: what the client received (the view sends at most '
+        f'{DEFAULT_MAX_RATE:g} a second and topic).',
         load_note(loads),
     ]
     notes += [f"failed {row['config']}: {r.get('error', '')[-300:]}"

@@ -17,10 +17,11 @@
 - the time capability: the newest sample time seen (``/clock`` or a sample stamp), so in
   lockstep the view runs on simulated time.
 
-The view's cost is bounded by the wall clock, not by the loop's rate (a lockstep loop runs
-thousands of steps a second): its rig subscriptions live on a second node that no executor
-spins (`reader`), so no callback runs per message; each is a best-effort, keep-last-1 reader
-(`POLL_QOS`) whose history DDS keeps at the newest sample, and a wall-clock timer takes that
+The view's Python work is bounded by the wall clock, not by the loop's rate (thousands of
+steps a second in lockstep; DDS still receives every sample, see docs/performance.md): its
+rig subscriptions live on a second node that no executor spins (`reader`), so no callback
+runs per message; each is a best-effort, keep-last-1 reader (`POLL_QOS`) whose history DDS
+keeps at the newest sample, and a wall-clock timer takes that
 sample `DEFAULT_MAX_RATE` times a second (``--max-rate``; 0: every message, drained from a
 deeper history at `DRAIN_RATE_HZ`) and forwards it, the bytes as published, with its log
 time (the sample's stamp, else the newest ``/clock`` or stamp seen). Topics only the scene
@@ -83,20 +84,17 @@ from .wire import decode_joint_states
 VIEW_TOPICS: tuple[tuple[str, type], ...] = (*RECORDED_TOPICS, (CLOCK_TOPIC, Clock))
 #: Topics the lab's nodes count the readers of at start-up (see the module docstring).
 GATED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC, TRUE_STATE_TOPIC)
-#: Topics whose samples carry their time (header stamp): while one of them is read, the time
-#: capability follows their stamps and ``/clock`` is read only if a client watches it.
+#: Topics stamped with their sample time: while one is read, ``/clock`` is read only if watched.
 STAMPED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC)
 #: The polled readers: best effort (a reliable writer serves them too), keep-last 1, so DDS
 #: holds only the newest sample until the view takes it.
 POLL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                       reliability=ReliabilityPolicy.BEST_EFFORT)
-#: The readers with ``max_rate`` 0 (every message): deep enough for `DRAIN_RATE_HZ` polls of a
-#: lockstep loop.
+#: The readers with ``max_rate`` 0 (every message), drained `DRAIN_RATE_HZ` times a second.
 DRAIN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.BEST_EFFORT)
 #: [Hz] each watched topic is polled this often by default (wall clock), its newest sample
-#: forwarded: plots at 200 samples a second, whatever the loop's rate, for a view whose cost
-#: is bounded by the wall clock (see ``scripts/bench.py view`` and docs/performance.md).
+#: sent on: plots at 200 samples a second whatever the loop's rate (``scripts/bench.py view``).
 DEFAULT_MAX_RATE = 200.0
 #: [Hz] with ``max_rate`` 0 the readers are drained this often.
 DRAIN_RATE_HZ = 100.0
