@@ -172,6 +172,15 @@ def wait_for_size(paths: list[Path], size: int, timeout: float) -> None:
         time.sleep(0.1)
 
 
+def wait_for_topic(path: Path, topic: str, timeout: float) -> None:
+    """Until the recording being written at ``path`` holds a message of ``topic`` (read up
+    to its last flushed chunk)."""
+    deadline = time.monotonic() + timeout
+    while not any(c.topic == topic for c, _, _ in read_messages(path, lambda err: None)):
+        assert time.monotonic() < deadline, f'no {topic} in the recording'
+        time.sleep(0.2)
+
+
 def test_sigint_closes_the_file_and_sigkill_keeps_what_was_flushed(tmp_path: Path) -> None:
     """Finding: a SIGKILLed recording has no summary or footer. mcap's seeking reader
     (``make_reader`` on a file) refuses it; the non-seeking reader in file order, and
@@ -191,10 +200,11 @@ def test_sigint_closes_the_file_and_sigkill_keeps_what_was_flushed(tmp_path: Pat
         graph.start()
         recorders = [start_recorder(p, dom) for p in paths]
         wait_for_size(paths, 150_000, timeout=60.0)
+        wait_for_topic(paths[0], '/encoders', timeout=60.0)  # the stall must hit it
         os.killpg(recorders[0].pid, signal.SIGSTOP)
         time.sleep(1.0)
         os.killpg(recorders[0].pid, signal.SIGCONT)
-        wait_for_size(paths, 400_000, timeout=30.0)
+        wait_for_size(paths, 1_000_000, timeout=60.0)  # > 1 s of every topic after it
         os.killpg(recorders[1].pid, signal.SIGKILL)
         os.killpg(recorders[0].pid, signal.SIGINT)
         assert recorders[0].wait(timeout=20) == 0
