@@ -119,24 +119,37 @@ def test_late_watch_warns_above_one_percent_once_per_interval() -> None:
 
 
 def test_realtime_starter_warns_within_5_s_when_samples_come_late() -> None:
-    """A stopped controller answers no sample, so every sample is late on any machine."""
+    """A stopped controller answers no sample, so every sample is late on any machine.
+
+    A machine that was already late during the start-up has had its warning then; the
+    next comes only LATE_WARN_INTERVAL later, so the test waits for that one instead."""
+    from start_graph import LATE_WARN_INTERVAL
     proc = start('--clock', 'realtime')
+    pids: dict[str, int] = {}
     try:
-        pids = node_pids(read_until(proc, r'started ', 30))
-        read_until(proc, r'phase=(swing_up|balance)', 60)
+        started = read_until(proc, r'started ', 30)
+        pids = node_pids(started)
+        before = started + read_until(proc, r'phase=(swing_up|balance)', 60)
+        warned_before = any('came late' in line for line in before)
         os.kill(pids['pendubot_controller'], signal.SIGSTOP)
         t0 = time.monotonic()
-        lines = read_until(proc, r'came late', 30)
+        lines = read_until(proc, r'came late', 30 + LATE_WARN_INTERVAL * warned_before)
         delay = time.monotonic() - t0
         os.kill(pids['pendubot_controller'], signal.SIGCONT)
         warning = lines[-1]
-        assert delay < 5.0, f'warned only {delay:.1f} s after the samples started coming late'
+        if not warned_before:
+            assert delay < 5.0, f'warned only {delay:.1f} s after the samples started coming late'
         assert re.search(r'warning: \d+\.\d % of the last \d+ samples came late', warning)
         assert '--clock lockstep' in warning and 'lower --rate' in warning
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=10)
         assert proc.returncode == 0, out
     finally:
+        if 'pendubot_controller' in pids:  # never leave it stopped, holding the pipe
+            try:
+                os.kill(pids['pendubot_controller'], signal.SIGCONT)
+            except ProcessLookupError:
+                pass
         if proc.poll() is None:
             proc.kill()
-            proc.communicate()
+            proc.communicate(timeout=30)
