@@ -79,7 +79,7 @@ def test_lockstep_sim_restart_is_followed_from_its_new_clock(tmp_path: Path) -> 
     answer costs ``lockstep_timeout``, step 0 ``lockstep_start_timeout``) and swing up
     afresh."""
     opts = GraphOptions(clock='lockstep', mode='conditional', disturbance=-1.6,
-                        node_params={SIM_NODE: {'lockstep_timeout': 0.1,
+                        node_params={SIM_NODE: {'lockstep_timeout': 0.3,
                                                 'lockstep_start_timeout': 1.0}})
     with FaultRun(opts, tmp_path / 'nodes.log') as run:
         run.run_for(2.0, timeout=60)
