@@ -1,11 +1,12 @@
 # Sourced by scripts/run and scripts/test: create or reuse .venv at the repository root and
-# install the pinned dependencies and the four packages into it. Reinstalls only when
+# install the pinned dependencies and the six packages into it. Reinstalls only when
 # requirements.txt or a package's setup.py/package.xml changed.
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${PENDUBOT_VENV:-$REPO_ROOT/.venv}"
 PYTHON_BIN="${PYTHON:-python3}"
-PACKAGES=(pendubot_msgs_py pendubot_sim pendubot_observer pendubot_controller)
+PACKAGES=(pendubot_msgs_py pendubot_model pendubot_sim pendubot_observer pendubot_controller
+          pendubot_lab)
 
 if [ ! -x "$VENV/bin/python" ]; then
   echo "[setup] creating virtual environment $VENV" >&2

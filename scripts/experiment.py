@@ -1,127 +1,13 @@
 #!/usr/bin/env python3
-"""Reproduce the thesis experiment (figures 4.3-4.5) from the running graph.
+"""The thesis experiment: runs, figures and metrics (see --help).
 
-Runs the five cases of the thesis, each as an ensemble of --runs runs from hanging (run 0
-unperturbed, the others with the start and the encoders' zero moved within one count), in
-lockstep on its own ROS domain (localhost only), records run 0 (MCAP + CSV), and writes
-fig_4_3.png, fig_4_4.png, fig_4_5.png (median run, p5-p95 band), metrics.md and
-metrics.json (median, p5, p95, min, max and every run's value) to --output.
-
-    scripts/experiment.py                         # the graph, 16 x 60 s per case
-    scripts/experiment.py --in-process            # the same with the in-process loop
-    scripts/experiment.py --runs 1                # the thesis run alone
-    scripts/experiment.py --duration 10 --output out/quick
-    scripts/experiment.py --replot                # figures + metrics from the saved runs
-    scripts/experiment.py --sweep mu=0.05,0.1,0.15,0.25,0.5          # in-process
-    scripts/experiment.py --sweep disturbance=-2,-1.6,-1,0 --graph   # from the graph
-    scripts/experiment.py --sweep counts=1250,5000,20000 --base conditional_mu0.15
-    scripts/experiment.py --in-process --dask-scheduler tcp://10.0.0.5:8786  # a cluster
-    scripts/experiment.py --in-process --plant coulomb=0.15,0 --plant delay_samples=1 \
-        --controller gain_source=model --controller target_q1=1.9199   # another rig
-
-In-process runs go to a local process pool over the machine's cores (--workers), or to a
-Dask distributed cluster (--dask-scheduler); the results are the same bits either way.
+The same as the installed `experiment` command; this wrapper keeps the command line of
+`scripts/experiment.py`.
 """
 
-from __future__ import annotations
-
-import argparse
-from concurrent.futures import Executor
-from pathlib import Path
 import sys
-import time
 
-from pendubot_controller.ensemble import lab_executor
-from pendubot_controller.experiment import SWEEP_BASE, THESIS_CASES, parse_sweep
-from pendubot_controller.experiment_runs import run_experiment, run_sweep
-from pendubot_controller.overrides import Overrides
-
-
-def parse_args(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--output', type=Path, default=Path('out/experiment'),
-                        help='output folder (default out/experiment)')
-    parser.add_argument('--duration', type=float, default=60.0,
-                        help='simulated seconds per case (default 60)')
-    parser.add_argument('--in-process', action='store_true',
-                        help='run the cases with the in-process loop instead of the graph')
-    parser.add_argument('--cases', default=','.join(c.key for c in THESIS_CASES),
-                        help='comma-separated case keys (default: all five)')
-    parser.add_argument('--sweep', metavar='NAME=V1,V2,...',
-                        help='sweep mu, disturbance, rate, counts (encoder counts/rev) or '
-                        'epsilon (observer) of the base case')
-    parser.add_argument('--base', default=SWEEP_BASE.key,
-                        help=f'case a sweep varies (default {SWEEP_BASE.key})')
-    parser.add_argument('--graph', action='store_true',
-                        help='run a sweep on the graph (default: in-process)')
-    parser.add_argument('--runs', type=int, default=16,
-                        help='ensemble size per case or sweep value; 1 = the unperturbed '
-                        'run alone (default 16)')
-    parser.add_argument('--workers', type=int, default=None,
-                        help='local processes for in-process runs (default: one per core)')
-    parser.add_argument('--dask-scheduler', metavar='ADDRESS',
-                        help='send in-process runs to this Dask distributed scheduler '
-                        '(e.g. tcp://host:8786) instead of a local process pool')
-    parser.add_argument('--plant', action='append', metavar='NAME=VALUE',
-                        help='a rig setting of every case, by its sim parameter name, e.g. '
-                        'coulomb=0.15,0 viscous=0.02,0 th_scale=1.1,1,1,0.9,1 delay_samples=1 '
-                        '(repeatable; see docs/plant-effects.md)')
-    parser.add_argument('--controller', action='append', metavar='NAME=VALUE',
-                        help='a controller parameter of every case, e.g. target_q1=1.9199 '
-                        'gain_source=model disturbance_in_swing_up=true (repeatable)')
-    parser.add_argument('--replot', action='store_true',
-                        help='run nothing: redraw figures and metrics from the runs saved '
-                        'in --output')
-    args = parser.parse_args(argv)
-    if args.duration <= 0:
-        parser.error('--duration must be positive')
-    if args.runs < 1:
-        parser.error('--runs must be at least 1')
-    if args.workers is not None and args.workers < 1:
-        parser.error('--workers must be at least 1')
-    return args
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(sys.argv[1:] if argv is None else argv)
-    start = time.monotonic()
-    with lab_executor(args.workers, args.dask_scheduler) as executor:
-        status = run(args, executor)
-    print(f'done in {time.monotonic() - start:.0f} s', flush=True)
-    return status
-
-
-def run(args: argparse.Namespace, executor: Executor) -> int:
-    try:
-        overrides = Overrides.parse(args.plant, args.controller)
-    except ValueError as err:
-        print(f'bad --plant/--controller setting: {err}', file=sys.stderr)
-        return 2
-    if args.sweep:
-        name, values = parse_sweep(args.sweep)
-        base = {c.key: c for c in THESIS_CASES}.get(args.base)
-        if base is None:
-            print(f'unknown base case {args.base!r}', file=sys.stderr)
-            return 2
-        base = overrides.on_case(base)
-        results = run_sweep(name, values, args.output, args.duration, graph=args.graph,
-                            base=base, runs=args.runs, executor=executor)
-        print(f'sweep of {name} over {len(results)} values written to {args.output}',
-              flush=True)
-    else:
-        wanted = args.cases.split(',')
-        cases = [overrides.on_case(c) for c in THESIS_CASES if c.key in wanted]
-        unknown = set(wanted) - {c.key for c in cases}
-        if unknown:
-            print(f'unknown case(s) {sorted(unknown)}', file=sys.stderr)
-            return 2
-        run_experiment(args.output, args.duration, args.in_process, cases, runs=args.runs,
-                       reuse=args.replot, executor=executor)
-        print(f'wrote {args.output}/metrics.md and the figures', flush=True)
-        print((args.output / 'metrics.md').read_text().split('## Definitions')[0])
-    return 0
-
+from pendubot_lab.tools.experiment import main
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -1,69 +1,13 @@
 #!/usr/bin/env python3
-"""Robustness benchmark of the balance laws (none, integral, conditional mu 0.25 / 0.15).
+"""Robustness benchmark of the balance laws (see --help).
 
-Each criterion (model inaccuracy, encoder resolution, torque noise, amplifier response,
-delay, perturbations) varies one rig setting; every level runs each law from hanging
-(energy swing-up, thesis disturbance -1.6 V in balance) over an ensemble, and writes
-robustness_<criterion>.png, robustness.md and robustness.json to --output.
-
-    scripts/robustness.py                              # 4 runs x 20 s per condition
-    scripts/robustness.py --criteria delay,model --runs 8 --duration 40
-    scripts/robustness.py --dask-scheduler tcp://10.0.0.5:8786 --runs 32   # a cluster
+The same as the installed `robustness` command; this wrapper keeps the command line of
+`scripts/robustness.py`.
 """
 
-from __future__ import annotations
-
-import argparse
-from pathlib import Path
 import sys
-import time
 
-from pendubot_controller.ensemble import lab_executor
-from pendubot_controller.robustness import (
-    CRITERIA,
-    CRITERIA_BY_KEY,
-    LAWS,
-    run_benchmark,
-    write_outputs,
-)
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--output', type=Path, default=Path('out/robustness'))
-    parser.add_argument('--criteria', default=','.join(c.key for c in CRITERIA),
-                        help='comma-separated criteria (default: all)')
-    parser.add_argument('--laws', default=','.join(LAWS), help='comma-separated laws')
-    parser.add_argument('--runs', type=int, default=4, help='ensemble size per condition')
-    parser.add_argument('--duration', type=float, default=20.0, help='simulated s per run')
-    parser.add_argument('--workers', type=int, default=None, help='local processes')
-    parser.add_argument('--dask-scheduler', metavar='ADDRESS',
-                        help='run on this Dask distributed scheduler instead')
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    try:
-        criteria = tuple(CRITERIA_BY_KEY[k] for k in args.criteria.split(','))
-        laws = tuple(args.laws.split(','))
-        unknown = set(laws) - set(LAWS)
-        if unknown:
-            raise KeyError(sorted(unknown)[0])
-    except KeyError as err:
-        parser.error(f'unknown criterion or law {err}')
-    if args.runs < 1 or args.duration <= 6.0:
-        parser.error('--runs must be >= 1 and --duration > 6 s (swing-up and balance)')
-    start = time.monotonic()
-
-    def progress(done: int, total: int) -> None:
-        print(f'\r{done}/{total} runs, {time.monotonic() - start:.0f} s', end='',
-              flush=True)
-
-    with lab_executor(args.workers, args.dask_scheduler) as executor:
-        results = run_benchmark(criteria, laws, args.runs, args.duration, executor, progress)
-    print()
-    for path in write_outputs(results, args.output):
-        print(f'wrote {path}')
-    return 0
-
+from pendubot_lab.tools.robustness import main
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -7,7 +7,7 @@ inherit the environment.
 
 import os
 
-from pendubot_msgs_py.isolation import claim_free_domain_id
+from pendubot_lab.isolation import claim_free_domain_id
 
 
 def pytest_configure(config) -> None:

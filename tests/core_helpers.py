@@ -16,11 +16,11 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from pendubot_controller.closed_loop import LoopConfig, Trajectory, simulate
-from pendubot_controller.ensemble import lab_executor, map_runs
-from pendubot_controller.experiment import THESIS_CASES
 from pendubot_controller.gains import BalanceGains
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
+from pendubot_lab.closed_loop import LoopConfig, Trajectory, simulate
+from pendubot_lab.ensemble import lab_executor, map_runs
+from pendubot_lab.experiment import THESIS_CASES
 
 TARGET_Q1 = math.radians(75.0)
 THESIS_DISTURBANCE = -1.6

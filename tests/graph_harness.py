@@ -20,8 +20,8 @@ from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
+from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_msgs_py.controller_state import parse_controller_state
-from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, SIM_NODE, TRUE_STATE_TOPIC
 from pendubot_msgs_py.qos import RECORD_QOS
 from pendubot_msgs_py.wire import decode_joint_states

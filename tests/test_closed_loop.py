@@ -5,10 +5,8 @@ output, swing-up from hanging. The 60 s runs are shared with the other test modu
 through `core_helpers.lab_run`.
 """
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 from core_helpers import (
     BALANCE,
@@ -23,10 +21,11 @@ from core_helpers import (
 import numpy as np
 import pytest
 
-from pendubot_controller.closed_loop import LoopConfig, sample_period_ns, simulate
 from pendubot_controller.gains import thesis_gains
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_sim.model import NOMINAL
+from pendubot_lab.bench import inprocess as bench
+from pendubot_lab.closed_loop import LoopConfig, sample_period_ns, simulate
+from pendubot_model.model import NOMINAL
 
 RESOLUTION = 2 * math.pi / 1250
 MODES = [('none', 0.25), ('integral', 0.25), ('conditional', 0.25), ('conditional', 0.15)]
@@ -222,17 +221,7 @@ def test_catch_time_is_none_when_never_caught():
 
 
 # ------------------------------------------------------------------------ benchmark
-def load_bench():
-    path = Path(__file__).resolve().parent.parent / 'scripts' / 'bench_inprocess.py'
-    spec = importlib.util.spec_from_file_location('bench_inprocess', path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module, path
-
-
 def test_bench_quick_mode_reports_sane_numbers_and_writes_json(tmp_path, capsys):
-    bench, path = load_bench()
-    assert path.read_text().startswith('#!/usr/bin/env python3')
     out = tmp_path / 'nested' / 'bench.json'
     assert bench.main(['--quick', '--duration', '1.0', '--json', str(out)]) == 0
     printed = capsys.readouterr().out
@@ -252,7 +241,6 @@ def test_bench_quick_mode_reports_sane_numbers_and_writes_json(tmp_path, capsys)
 
 
 def test_bench_function_takes_the_median_of_repeats():
-    bench, _ = load_bench()
     result = bench.measure_inprocess(0.5, 1000.0, 3)
     assert len(result['wall_s']) == 3
     assert result['wall_median_s'] == sorted(result['wall_s'])[1]

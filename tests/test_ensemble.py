@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from pendubot_controller.closed_loop import LoopConfig, simulate
-from pendubot_controller.ensemble import (
+from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.ensemble import (
     distribution,
     lab_executor,
     map_runs,
@@ -18,10 +18,10 @@ from pendubot_controller.ensemble import (
     perturbation,
     perturbed,
 )
-from pendubot_controller.experiment import THESIS_CASES
-from pendubot_controller.experiment_runs import members, run_member
+from pendubot_lab.experiment import THESIS_CASES
+from pendubot_lab.experiment_runs import members, run_member
+from pendubot_model.model import HANGING
 from pendubot_sim.encoders import Encoders
-from pendubot_sim.model import HANGING
 
 HALF_COUNT = math.pi / 1250
 

@@ -13,7 +13,7 @@ from core_helpers import thesis_ensemble
 import numpy as np
 import pytest
 
-from pendubot_controller.experiment import (
+from pendubot_lab.experiment import (
     FIGURES,
     THESIS_CASES,
     case_metrics,
@@ -24,14 +24,14 @@ from pendubot_controller.experiment import (
     table_from_trajectory,
     trajectory_from_table,
 )
-from pendubot_controller.experiment_runs import (
+from pendubot_lab.experiment_runs import (
     CaseEnsemble,
     outcome_of,
     run_experiment,
     run_sweep,
 )
-from pendubot_msgs_py.isolation import claim_free_domain_id
-from pendubot_msgs_py.recorder import read_csv
+from pendubot_lab.isolation import claim_free_domain_id
+from pendubot_lab.recorder import read_csv
 
 CASES = {c.key: c for c in THESIS_CASES}
 
@@ -130,7 +130,7 @@ def test_a_perturbed_ensemble_member_on_the_graph_equals_in_process(tmp_path: Pa
 
 
 def test_csv_of_an_in_process_run_round_trips(tmp_path: Path) -> None:
-    from pendubot_msgs_py.recorder import write_csv
+    from pendubot_lab.recorder import write_csv
     traj = run_in_process(CASES['conditional_mu0.25'], 1.5)
     write_csv(table_from_trajectory(traj), tmp_path / 'c.csv')
     back = trajectory_from_table(read_csv(tmp_path / 'c.csv'))

@@ -22,8 +22,8 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from pendubot_controller.closed_loop import Trajectory
-from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_lab.closed_loop import Trajectory
+from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_msgs_py.names import (
     DIAGNOSTICS_TOPIC,
     ENCODERS_TOPIC,

@@ -23,9 +23,9 @@ from test_faults_harness import (
     seconds_seen,
 )
 
-from pendubot_controller.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_msgs_py.launcher import GraphOptions
+from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.launcher import GraphOptions
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
 #: (node, parameter, refused value, words of the reason) beyond test_graph_parameters.

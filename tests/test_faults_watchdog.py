@@ -28,7 +28,8 @@ from test_faults_harness import (
     realtime,
 )
 
-from pendubot_msgs_py.launcher import GraphOptions
+from pendubot_lab.launcher import GraphOptions
+from pendubot_model.model import HANGING, NOMINAL
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
     ENCODERS_TOPIC,
@@ -37,7 +38,6 @@ from pendubot_msgs_py.names import (
 )
 from pendubot_msgs_py.node_tools import WALL_CLOCK, HeldPublisher
 from pendubot_msgs_py.qos import LOOP_QOS
-from pendubot_sim.model import HANGING, NOMINAL
 from pendubot_sim.plant import Plant
 
 DT_NS = 2_000_000

@@ -6,10 +6,11 @@ import json
 from pathlib import Path
 import re
 
-from foxglove_layout import DEFAULT_OUTPUT, layout_json
+from pendubot_lab.recorder import RECORDED_TOPICS
+from pendubot_lab.recorder import resolve as resolve_topic
+from pendubot_lab.tools.foxglove_layout import layout_json
 
-from pendubot_msgs_py.recorder import RECORDED_TOPICS
-from pendubot_msgs_py.recorder import resolve as resolve_topic
+DEFAULT_OUTPUT = Path(__file__).resolve().parents[1] / 'docs' / 'foxglove_layout.json'
 
 
 def strings(node: object) -> list[str]:

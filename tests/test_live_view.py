@@ -23,9 +23,9 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from test_recorder import TYPES
 
-from pendubot_msgs_py.bag import message_definition
+from pendubot_lab.bag import message_definition
+from pendubot_lab.view_client import SUBPROTOCOL, FoxgloveClient
 from pendubot_msgs_py.controller_state import parse_controller_state
-from pendubot_msgs_py.view_client import SUBPROTOCOL, FoxgloveClient
 
 SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'start_graph.py'
 RIG_TOPICS = {**TYPES, '/clock': 'rosgraph_msgs/msg/Clock'}

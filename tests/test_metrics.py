@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pendubot_controller.metrics import (
+from pendubot_lab.metrics import (
     balance_metrics,
     final_value,
     hysteresis_crossings,

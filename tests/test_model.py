@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 import numpy as np
 import pytest
 
-from pendubot_sim.model import (
+from pendubot_model.model import (
     NOMINAL,
     PendubotParams,
     accelerations,

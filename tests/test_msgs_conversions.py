@@ -13,6 +13,11 @@ from rclpy.qos import HistoryPolicy, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from pendubot_lab.isolation import (
+    claim_free_domain_id,
+    localhost_only_env,
+    release_domain_id,
+)
 from pendubot_msgs_py import (
     JOINT_NAMES,
     LOOP_QOS,
@@ -29,11 +34,6 @@ from pendubot_msgs_py import (
     parse_true_state,
     parse_voltage,
     stamp_to_ns,
-)
-from pendubot_msgs_py.isolation import (
-    claim_free_domain_id,
-    localhost_only_env,
-    release_domain_id,
 )
 from pendubot_msgs_py.stamps import MAX_STAMP_NS
 
@@ -273,7 +273,7 @@ def test_claimed_domain_ids_are_distinct_and_stable(tmp_path):
     first = claim_free_domain_id(tmp_path)
     assert claim_free_domain_id(tmp_path) == first  # same process, same id
     other = subprocess.run(
-        [sys.executable, '-c', 'import sys; from pendubot_msgs_py.isolation import '
+        [sys.executable, '-c', 'import sys; from pendubot_lab.isolation import '
          'claim_free_domain_id; print(claim_free_domain_id(sys.argv[1]))', str(tmp_path)],
         capture_output=True, text=True, check=True,
     )
@@ -281,7 +281,7 @@ def test_claimed_domain_ids_are_distinct_and_stable(tmp_path):
     assert int(other.stdout) != first  # held by this process while the child runs
     release_domain_id(tmp_path)
     again = subprocess.run(
-        [sys.executable, '-c', 'import sys; from pendubot_msgs_py.isolation import '
+        [sys.executable, '-c', 'import sys; from pendubot_lab.isolation import '
          'claim_free_domain_id; print(claim_free_domain_id(sys.argv[1]))', str(tmp_path)],
         capture_output=True, text=True, check=True,
     )

@@ -7,15 +7,15 @@ from core_helpers import BALANCE, TARGET_Q1, lab_run
 import numpy as np
 import pytest
 
-from pendubot_controller.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_model.model import mass_matrix, upright_equilibrium
 from pendubot_observer.high_gain_observer import (
     DEFAULT_ALPHA,
     DEFAULT_EPSILON,
     HighGainObserver,
     observer_coefficients,
 )
-from pendubot_sim.model import mass_matrix, upright_equilibrium
 
 EPS = DEFAULT_EPSILON
 RATES = (200.0, 500.0, 1000.0)

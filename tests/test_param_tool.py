@@ -12,7 +12,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from pendubot_msgs_py.param_client import (
+from pendubot_lab.param_client import (
     TYPE_NAMES,
     NodeNotFoundError,
     ParamClient,

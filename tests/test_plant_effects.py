@@ -8,8 +8,9 @@ import random
 import numpy as np
 import pytest
 
-from pendubot_controller.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_model.model import HANGING, NOMINAL, energy, upright_equilibrium
 from pendubot_sim.effects import (
     NO_EFFECTS,
     RIG_DEFAULTS,
@@ -19,7 +20,6 @@ from pendubot_sim.effects import (
     build_rig,
     dac_output,
 )
-from pendubot_sim.model import HANGING, NOMINAL, energy, upright_equilibrium
 from pendubot_sim.plant import Plant
 
 DT = 0.002

@@ -10,7 +10,7 @@ from scipy.linalg import expm as scipy_expm
 from scipy.linalg import solve_continuous_lyapunov
 from scipy.signal import place_poles
 
-from pendubot_sim import portable_linalg as pl
+from pendubot_model import portable_linalg as pl
 
 
 def random_matrix(seed: int, n: int, scale: float = 1.0) -> np.ndarray:

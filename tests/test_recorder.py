@@ -18,12 +18,10 @@ import pytest
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-from pendubot_controller.experiment import THESIS_CASES, record_case
-from pendubot_msgs_py.controller_state import make_controller_state
-from pendubot_msgs_py.conversions import make_encoders, make_true_state
-from pendubot_msgs_py.isolation import claim_free_domain_id, localhost_only_env
-from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
-from pendubot_msgs_py.recorder import (
+from pendubot_lab.experiment import THESIS_CASES, record_case
+from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
+from pendubot_lab.launcher import GraphOptions, GraphProcesses
+from pendubot_lab.recorder import (
     RECORDED_TOPICS,
     McapRecordWriter,
     header_stamp_ns,
@@ -32,6 +30,8 @@ from pendubot_msgs_py.recorder import (
     sample_table,
     type_name,
 )
+from pendubot_msgs_py.controller_state import make_controller_state
+from pendubot_msgs_py.conversions import make_encoders, make_true_state
 
 RECORD_SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'record.py'
 DT_NS = 2_000_000

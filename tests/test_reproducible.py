@@ -17,13 +17,13 @@ import sys
 
 import pytest
 
-from pendubot_controller.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.closed_loop import LoopConfig, simulate
 
 RUN = """
 import json
 import numpy as np
-from pendubot_controller.closed_loop import LoopConfig, simulate
+from pendubot_lab.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
 rng = np.random.default_rng(7)
 fingerprint = sum(float(rng.standard_normal(4) @ rng.standard_normal(4)) for _ in range(2000))

@@ -8,8 +8,8 @@ from inprocess_nodes import rclpy_context
 import pytest
 from rclpy.parameter import Parameter
 
-from pendubot_msgs_py.isolation import localhost_only_env
-from pendubot_msgs_py.launcher import executable
+from pendubot_lab.isolation import localhost_only_env
+from pendubot_lab.launcher import executable
 from pendubot_sim.sim_node import PendubotSim, SimTimeError
 
 
@@ -25,7 +25,7 @@ def test_sim_node_refuses_use_sim_time_in_process() -> None:
 @pytest.mark.parametrize('mode', ['realtime', 'lockstep'])
 def test_sim_process_exits_with_a_clear_error_instead_of_freezing(mode: str) -> None:
     proc = subprocess.run(
-        [executable('pendubot_sim'), '--ros-args', '-p', 'use_sim_time:=true',
+        [executable('pendubot_sim', 'pendubot_sim'), '--ros-args', '-p', 'use_sim_time:=true',
          '-p', f'clock_mode:={mode}'], env=localhost_only_env(None), capture_output=True,
         text=True, timeout=60)
     assert proc.returncode == 2

@@ -12,6 +12,8 @@ import time
 
 import pytest
 
+from pendubot_lab.tools.start_graph import LATE_WARN_INTERVAL, LateWatch
+
 SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'start_graph.py'
 
 
@@ -107,7 +109,6 @@ def test_every_option_has_help_that_shows_its_default() -> None:
 
 
 def test_late_watch_warns_above_one_percent_once_per_interval() -> None:
-    from start_graph import LateWatch
     watch = LateWatch(500.0)
     assert watch.update({'step': '0', 'late_samples': '0'}) is None
     assert watch.update({'step': '500', 'late_samples': '5'}) is None    # 1.0 %: no
@@ -123,7 +124,6 @@ def test_realtime_starter_warns_within_5_s_when_samples_come_late() -> None:
 
     A machine that was already late during the start-up has had its warning then; the
     next comes only LATE_WARN_INTERVAL later, so the test waits for that one instead."""
-    from start_graph import LATE_WARN_INTERVAL
     proc = start('--clock', 'realtime')
     pids: dict[str, int] = {}
     try:

@@ -13,12 +13,12 @@ from core_helpers import (
 import numpy as np
 import pytest
 
-from pendubot_controller.closed_loop import LoopConfig, simulate
-from pendubot_controller.ensemble import perturbed
 from pendubot_controller.laws import ConditionalLaw, IntegralLaw
 from pendubot_controller.supervisor import Supervisor, SupervisorSettings
 from pendubot_controller.swing_up import SwingUpGains, pfl_voltage
-from pendubot_sim.model import upright_equilibrium
+from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.ensemble import perturbed
+from pendubot_model.model import upright_equilibrium
 
 DT = 0.002
 UPRIGHT = upright_equilibrium(TARGET_Q1).x

@@ -8,8 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from pendubot_controller.closed_loop import LoopConfig, simulate
-from pendubot_controller.ensemble import perturbed
 from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
 from pendubot_controller.swing_up import (
     CAPTURE_POLES,
@@ -20,7 +18,9 @@ from pendubot_controller.swing_up import (
     PflCapture,
     link2_energy,
 )
-from pendubot_sim.model import NOMINAL, wrap_angle
+from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.ensemble import perturbed
+from pendubot_model.model import NOMINAL, wrap_angle
 
 THESIS_D = -1.6
 #: The rig the swing-up is designed for (docs/swing-up.md).

@@ -15,7 +15,8 @@ setup(
     maintainer='Pendubot lab emulator maintainers',
     maintainer_email='pendubot-lab@example.org',
     description=(
-        'Pendubot swing-up and balance supervisor: linear, integral, conditional integrator.'
+        'Pendubot swing-up and balance supervisor and its node: linear, integral, conditional '
+        'integrator.'
     ),
     license='Apache-2.0',
     entry_points={

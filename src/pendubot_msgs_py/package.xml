@@ -3,17 +3,17 @@
 <package format="3">
   <name>pendubot_msgs_py</name>
   <version>0.1.0</version>
-  <description>Topic names, joint names, QoS profiles and message/numpy conversions of the Pendubot lab.</description>
+  <description>The Pendubot lab interface: topic and joint names, QoS, messages and their conversions, validation, parameter declaration, diagnostics and the node run-time every rig node shares.</description>
   <maintainer email="pendubot-lab@example.org">Pendubot lab emulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -15,12 +15,13 @@ setup(
     maintainer='Pendubot lab emulator maintainers',
     maintainer_email='pendubot-lab@example.org',
     description=(
-        'Topic names, joint names, QoS profiles and message/numpy conversions of the Pendubot lab.'
+        'The Pendubot lab interface: topic and joint names, QoS, messages and their '
+        'conversions, validation, parameter declaration, diagnostics and the node run-time '
+        'every rig node shares.'
     ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'pendubot_view = pendubot_msgs_py.live_view:main',
         ],
     },
 )

@@ -3,13 +3,14 @@
 <package format="3">
   <name>pendubot_observer</name>
   <version>0.1.0</version>
-  <description>High-gain observer of the Pendubot joint velocities.</description>
+  <description>High-gain observer of the Pendubot joint velocities and its node.</description>
   <maintainer email="pendubot-lab@example.org">Pendubot lab emulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>pendubot_sim</exec_depend>
+  <exec_depend>pendubot_model</exec_depend>
   <exec_depend>pendubot_msgs_py</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

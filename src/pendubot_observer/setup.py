@@ -15,7 +15,7 @@ setup(
     maintainer='Pendubot lab emulator maintainers',
     maintainer_email='pendubot-lab@example.org',
     description=(
-        'High-gain observer of the Pendubot joint velocities.'
+        'High-gain observer of the Pendubot joint velocities and its node.'
     ),
     license='Apache-2.0',
     entry_points={

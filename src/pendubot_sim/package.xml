@@ -3,14 +3,17 @@
 <package format="3">
   <name>pendubot_sim</name>
   <version>0.1.0</version>
-  <description>Pendubot plant model and simulator node: dynamics, encoders, amplifier.</description>
+  <description>Pendubot simulator node: the arm with its plant effects, the amplifier and the encoders.</description>
   <maintainer email="pendubot-lab@example.org">Pendubot lab emulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>pendubot_model</exec_depend>
   <exec_depend>pendubot_msgs_py</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

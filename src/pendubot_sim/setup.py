@@ -15,7 +15,8 @@ setup(
     maintainer='Pendubot lab emulator maintainers',
     maintainer_email='pendubot-lab@example.org',
     description=(
-        'Pendubot plant model and simulator node: dynamics, encoders, amplifier.'
+        'Pendubot simulator node: the arm with its plant effects, the amplifier and the '
+        'encoders.'
     ),
     license='Apache-2.0',
     entry_points={

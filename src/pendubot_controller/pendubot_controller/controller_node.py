@@ -28,6 +28,7 @@ from std_msgs.msg import Float64
 from pendubot_controller.gains import GAIN_SOURCES, gains_for
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SWING_UP_METHODS, Supervisor, SupervisorSettings
+from pendubot_model.model import NOMINAL
 from pendubot_msgs_py.controller_state import make_controller_state
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
@@ -50,7 +51,6 @@ from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.wire import decode_joint_states, encode_voltage
-from pendubot_sim.model import NOMINAL
 
 _D = SupervisorSettings()
 SUPERVISOR_PARAMETERS = [

@@ -9,7 +9,7 @@ Design from the model, for any target on the equilibrium manifold q1 + q2 = pi/2
 - integral: the same on the system augmented with ``zeta' = e1``, thesis poles;
 - conditional: output ``y = 2 B^T P e`` with ``(A - BK)^T P + P (A - BK) = -q I``.
 
-The design runs in `pendubot_sim.portable_linalg` (Ackermann's formula, the Lyapunov
+The design runs in `pendubot_model.portable_linalg` (Ackermann's formula, the Lyapunov
 equation's Kronecker form), not LAPACK, so the gains have the same bits on any machine.
 """
 
@@ -20,14 +20,14 @@ import math
 
 import numpy as np
 
-from pendubot_sim.model import (
+from pendubot_model.model import (
     NOMINAL,
     THESIS_TARGET_Q1,
     PendubotParams,
     linearise,
     upright_equilibrium,
 )
-from pendubot_sim.portable_linalg import (
+from pendubot_model.portable_linalg import (
     add,
     identity,
     matvec,

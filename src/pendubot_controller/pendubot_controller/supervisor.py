@@ -38,7 +38,7 @@ from pendubot_controller.swing_up import (
     link2_energy,
     pfl_voltage,
 )
-from pendubot_sim.model import NOMINAL, THESIS_TARGET_Q1, PendubotParams, wrap_angle
+from pendubot_model.model import NOMINAL, THESIS_TARGET_Q1, PendubotParams, wrap_angle
 
 SWING_UP, BALANCE, SETTLE = 'swing_up', 'balance', 'settle'
 PHASES = (SWING_UP, BALANCE, SETTLE)

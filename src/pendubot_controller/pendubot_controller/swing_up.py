@@ -17,8 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-from pendubot_sim.model import NOMINAL, PendubotParams, wrap_angle
-from pendubot_sim.portable_linalg import place_single_input
+from pendubot_model.model import NOMINAL, PendubotParams, wrap_angle
+from pendubot_model.portable_linalg import place_single_input
 
 
 @dataclass(frozen=True)

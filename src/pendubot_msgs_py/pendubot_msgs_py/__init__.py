@@ -1,6 +1,6 @@
-"""Topic names, joint names, QoS profiles and message/numpy conversions of the Pendubot lab.
+"""The Pendubot lab interface: what a program needs to take part in a rig's graph.
 
-The one place for the interface of docs/design.md ("Interface"):
+The one place for the interface of docs/interface.md:
 
 * ``names``: topic, node and joint names.
 * ``qos``: ``LOOP_QOS``, ``RECORD_QOS`` (= ``STATE_QOS``), ``DIAGNOSTICS_QOS``.
@@ -9,16 +9,15 @@ The one place for the interface of docs/design.md ("Interface"):
   ``motor_voltage``; ``controller_state``: the controller's per-step record.
 * ``wire``: ``encode_*``/``decode_*``, the same messages as serialized bytes (raw
   subscriptions, no message objects): the loop nodes' message path.
-* ``validation``: ``MessageError`` and the checks the parsers use.
-* ``isolation``: localhost-only environments and per-run ROS domain ids.
-* ``param_client``: synchronous client of any node's parameter services.
-* ``recorder``, ``recording``, ``bag``: recording the rig as a rosbag2 bag directory and
-  reading recordings back.
-* ``live_view``, ``view_scene``, ``view_client``: the rig served to Foxglove, its 3D scene,
-  a client of the Foxglove WebSocket protocol.
+* ``validation``, ``stamp_guard``: ``MessageError``, the checks the parsers use, the
+  plausibility bounds of a message, and the order of lockstep stamps.
+* ``node_params``: how the nodes declare and validate their parameters.
+* ``node_tools``: what every rig node shares at run time: ``/diagnostics`` in the lab's
+  form (levels, names, hardware id), lockstep answers, executors, signal handling.
 
 The names most nodes need are re-exported here.
 """
+
 
 from .controller_state import make_controller_state, parse_controller_state
 from .conversions import (

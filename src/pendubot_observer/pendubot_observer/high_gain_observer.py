@@ -22,8 +22,8 @@ import math
 
 import numpy as np
 
-from pendubot_sim.model import NOMINAL, PendubotParams, accelerations
-from pendubot_sim.portable_linalg import expm, scaled
+from pendubot_model.model import NOMINAL, PendubotParams, accelerations
+from pendubot_model.portable_linalg import expm, scaled
 
 DEFAULT_EPSILON = 0.008
 DEFAULT_ALPHA = (2.0, 1.0)

@@ -18,6 +18,7 @@ from typing import Any
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from pendubot_model.model import NOMINAL
 from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, OBSERVER_NODE
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import (
@@ -37,7 +38,6 @@ from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.wire import decode_encoders, encode_joint_states
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
-from pendubot_sim.model import NOMINAL
 
 PARAMETERS = [
     ParamSpec('epsilon', DEFAULT_EPSILON, 'observer time scale eps [s]: poles at -1/eps',

@@ -1,1 +1,1 @@
-"""Pendubot plant model and simulator node: dynamics, encoders, amplifier."""
+"""Pendubot simulator node: the arm with its plant effects, the amplifier and the encoders."""

@@ -29,7 +29,7 @@ from dataclasses import dataclass, fields
 import math
 import random
 
-from pendubot_sim.model import PendubotParams
+from pendubot_model.model import PendubotParams
 
 
 @dataclass(frozen=True)

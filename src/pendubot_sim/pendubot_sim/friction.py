@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-from pendubot_sim.model import PendubotParams
+from pendubot_model.model import PendubotParams
 
 State = tuple[float, float, float, float]
 

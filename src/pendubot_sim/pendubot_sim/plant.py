@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from pendubot_model.model import NOMINAL, PendubotParams, rk4_step, saturate_voltage
 from pendubot_sim.effects import (
     NO_EFFECTS,
     DelayLine,
@@ -23,7 +24,6 @@ from pendubot_sim.effects import (
 )
 from pendubot_sim.encoders import Encoders
 from pendubot_sim.friction import stick_slip_substep
-from pendubot_sim.model import NOMINAL, PendubotParams, rk4_step, saturate_voltage
 
 
 def rk4_substeps(dt: float) -> int:

@@ -30,6 +30,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from pendubot_model.model import HANGING, NOMINAL, PendubotParams
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     ENCODERS_TOPIC,
@@ -49,7 +50,6 @@ from pendubot_msgs_py.wire import (
 )
 from pendubot_sim.effects import RIG_DEFAULTS, PlantEffects, build_rig
 from pendubot_sim.encoders import Encoders
-from pendubot_sim.model import HANGING, NOMINAL, PendubotParams
 from pendubot_sim.plant import Plant
 
 PARAMETERS = [

@@ -5,7 +5,7 @@ the sim's ``/diagnostics`` reports after a warm-up, as in ``lockstep``) in three
 configurations, run interleaved so that changes of the machine's load hit all alike:
 
 - ``graph``: the three nodes alone;
-- ``graph + view``: with the live view (``pendubot_view``) running, no client connected;
+- ``graph + view``: with the live view (the ``view`` tool) running, no client connected;
 - ``graph + view + client``: with a Foxglove protocol client connected and subscribed to
   what the layout (docs/foxglove_layout.json) shows: the scene, ``true_state``,
   ``joint_states``, ``controller_state`` and ``/diagnostics``;
@@ -30,12 +30,13 @@ import re
 import signal
 import statistics
 import subprocess
+import sys
 import threading
 import time
 from typing import Any
 
-import bench_graph
-from bench_graph import (
+from pendubot_lab.bench import graph as bench_graph
+from pendubot_lab.bench.graph import (
     THESIS_RUN,
     GraphProbe,
     NodeSet,
@@ -45,12 +46,11 @@ from bench_graph import (
     progress,
     span_summary,
 )
-
-from pendubot_msgs_py.isolation import localhost_only_env
-from pendubot_msgs_py.launcher import GraphOptions, executable
-from pendubot_msgs_py.live_view import DEFAULT_MAX_RATE
+from pendubot_lab.isolation import localhost_only_env
+from pendubot_lab.launcher import GraphOptions, checkout_pythonpath, executable
+from pendubot_lab.live_view import DEFAULT_MAX_RATE
+from pendubot_lab.view_client import FoxgloveClient
 from pendubot_msgs_py.node_tools import EXECUTORS
-from pendubot_msgs_py.view_client import FoxgloveClient
 
 HELP = 'lockstep steps/s with the live view, with and without a connected Foxglove client'
 LAYOUT_TOPICS = ('/scene', '/true_state', '/joint_states', '/controller_state', '/diagnostics')
@@ -115,11 +115,14 @@ def baseline_kind(kind: str) -> str:
 def start_view(domain_id: int, src: Path | None = None) -> tuple[subprocess.Popen, str]:
     """This tree's view, or that of the checkout ``src``, on a free port; and its URL."""
     env = localhost_only_env(domain_id)
+    command = [executable('view', 'pendubot_lab')]
     if src is not None:
-        env['PYTHONPATH'] = os.pathsep.join([str(src / 'src' / 'pendubot_msgs_py'),
-                                             env.get('PYTHONPATH', '')])
-    view = subprocess.Popen([executable('pendubot_view'), '--port', '0', '--domain-id',
-                             str(domain_id)], env=env,
+        env['PYTHONPATH'] = checkout_pythonpath(src, env.get('PYTHONPATH', ''))
+        old_home = src / 'src' / 'pendubot_msgs_py' / 'pendubot_msgs_py' / 'live_view.py'
+        module = 'pendubot_msgs_py' if old_home.exists() else 'pendubot_lab'
+        command = [sys.executable, '-c', f'import sys; from {module}.live_view import main; '
+                   'sys.exit(main())']
+    view = subprocess.Popen(command + ['--port', '0', '--domain-id', str(domain_id)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     for line in view.stdout:

@@ -24,9 +24,10 @@ import shutil
 
 import numpy as np
 
-from pendubot_controller.closed_loop import Trajectory
-from pendubot_controller.ensemble import distribution, map_runs, median_run
-from pendubot_controller.experiment import (
+from pendubot_lab.bag import csv_path_for
+from pendubot_lab.closed_loop import Trajectory
+from pendubot_lab.ensemble import distribution, map_runs, median_run
+from pendubot_lab.experiment import (
     FIGURES,
     SWEEP_BASE,
     THESIS_CASES,
@@ -37,11 +38,10 @@ from pendubot_controller.experiment import (
     run_on_graph,
     table_from_trajectory,
 )
-from pendubot_controller.figures import Band, plot_cases, plot_sweep, write_report
-from pendubot_controller.metrics import balance_metrics
-from pendubot_msgs_py.bag import csv_path_for
-from pendubot_msgs_py.isolation import claim_free_domain_id
-from pendubot_msgs_py.recorder import write_csv
+from pendubot_lab.figures import Band, plot_cases, plot_sweep, write_report
+from pendubot_lab.isolation import claim_free_domain_id
+from pendubot_lab.metrics import balance_metrics
+from pendubot_lab.recorder import write_csv
 
 #: The metric that picks an ensemble's median run for the figures.
 MEDIAN_BY = 'q1_iae_rad_s'

@@ -1,7 +1,7 @@
 """Breakdown benchmark: what each of the lab's nodes adds to one lockstep step.
 
 The lockstep graph runs with its observer, its controller or both replaced by the bare
-ring's roles (``bench_ring.py`` with ``--clock --wire``: they take the message, build the
+ring's roles (``pendubot_lab.bench.ring`` with ``--clock --wire``: they take the message, build the
 answer and publish it, on ``/clock`` time and as serialized bytes like the lab's nodes, and
 compute nothing), driven by the lab's sim. Next to them runs the bare ring with ``/clock``
 on the same message path (the ring's sim too). A node's cost per step is the step time
@@ -28,7 +28,8 @@ import sys
 import time
 from typing import Any
 
-from bench_graph import (
+from pendubot_lab.bench import ring as bench_ring
+from pendubot_lab.bench.graph import (
     THESIS_RUN,
     GraphProbe,
     NodeSet,
@@ -37,10 +38,8 @@ from bench_graph import (
     progress,
     span_summary,
 )
-import bench_ring
-
-from pendubot_msgs_py.isolation import localhost_only_env
-from pendubot_msgs_py.launcher import GraphOptions
+from pendubot_lab.isolation import localhost_only_env
+from pendubot_lab.launcher import GraphOptions
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_msgs_py.node_tools import EXECUTORS
 from pendubot_msgs_py.qos import LOOP_DEPTH

@@ -11,7 +11,7 @@ zero within a count; noise and pulses also drawn with the run's seed).
 Per condition: the success rate (caught within 5 s and in balance to the end, link 2
 within 0.3 rad of upright over the last second) and, over the successful runs, median and
 p5-p95 of the q1 steady-state error |e_ss| [deg], the q1 IAE [rad s] and the voltage RMS
-[V] after the catch (pendubot_controller.metrics). Runs go through an executor
+[V] after the catch (pendubot_lab.metrics). Runs go through an executor
 (`ensemble.lab_executor`: a local process pool or a Dask cluster).
 """
 
@@ -25,13 +25,14 @@ import math
 from pathlib import Path
 from typing import Any
 
+from matplotlib.figure import Figure
 import numpy as np
 
-from pendubot_controller.closed_loop import LoopConfig, simulate
-from pendubot_controller.ensemble import distribution, map_runs, perturbed
-from pendubot_controller.metrics import balance_metrics
 from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
-from pendubot_sim.model import wrap_angle
+from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.ensemble import distribution, map_runs, perturbed
+from pendubot_lab.metrics import balance_metrics
+from pendubot_model.model import wrap_angle
 
 THESIS_DISTURBANCE = -1.6
 #: Law key -> (integrator mode, mu).
@@ -165,17 +166,13 @@ def write_outputs(results: dict[str, dict[str, list[dict[str, Any]]]], out_dir: 
                   ) -> list[Path]:
     """robustness_<criterion>.png (success, e_ss, IAE, V rms against the level, median
     with p5-p95 bars, one line per law), robustness.md and robustness.json."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for key, by_law in results.items():
         c = CRITERIA_BY_KEY[key]
-        fig, axes = plt.subplots(1, 4, figsize=(16, 3.8))
+        fig = Figure(figsize=(16, 3.8))
+        axes = fig.subplots(1, 4)
         labels = [r['level'] for r in next(iter(by_law.values()))]
         x = np.arange(len(labels))
         for j, (law, rows) in enumerate(by_law.items()):
@@ -200,7 +197,6 @@ def write_outputs(results: dict[str, dict[str, list[dict[str, Any]]]], out_dir: 
         fig.tight_layout()
         path = out / f'robustness_{key}.png'
         fig.savefig(path, dpi=90)
-        plt.close(fig)
         written.append(path)
     (out / 'robustness.md').write_text(table(results))
     (out / 'robustness.json').write_text(json.dumps(results, indent=1))

@@ -15,8 +15,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, fields, replace
 from typing import TypeVar
 
-from pendubot_controller.closed_loop import LoopConfig
 from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.closed_loop import LoopConfig
 from pendubot_sim.effects import RIG_DEFAULTS
 
 #: Plant settings by name with their defaults (their types are the values' types).

@@ -5,11 +5,11 @@
 
 - one channel per rig topic (`VIEW_TOPICS`, names fully qualified as the recorder writes
   them), ``cdr`` encoding and a ``ros2msg`` schema with the text the recorder writes
-  (`pendubot_msgs_py.bag.message_definition`): the messages are forwarded as the bytes that
+  (`pendubot_lab.bag.message_definition`): the messages are forwarded as the bytes that
   were published (raw subscriptions), never decoded or encoded again;
 - the 3D scene ``<namespace>/scene`` (foxglove ``SceneUpdate``), drawn `SCENE_RATE_HZ` times
   a second (wall clock): the arm from ``true_state`` and, beside it, from the estimate
-  (``joint_states``); see `pendubot_msgs_py.view_scene`;
+  (``joint_states``); see `pendubot_lab.view_scene`;
 - the parameters capability: the three nodes' parameters as ``<node>.<parameter>`` (e.g.
   ``pendubot_controller.integrator_mode``), read and set through each node's parameter
   services (`RigParameters`); a refused value stays as it was and the node's reason comes
@@ -37,7 +37,10 @@ could go to the view.
 
 from __future__ import annotations
 
+import argparse
 from collections import Counter
+import os
+import sys
 import threading
 from typing import Any
 
@@ -57,13 +60,14 @@ from foxglove.messages import (
     Vector3,
 )
 from foxglove.websocket import Capability
+import rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from .bag import message_definition, type_hash, type_name
-from .names import (
+from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     DIAGNOSTICS_TOPIC,
     ENCODERS_TOPIC,
@@ -72,13 +76,21 @@ from .names import (
     SIM_NODE,
     TRUE_STATE_TOPIC,
 )
-from .node_tools import WALL_CLOCK, status_node
-from .qos import DIAGNOSTICS_QOS
+from pendubot_msgs_py.node_tools import (
+    WALL_CLOCK,
+    SignalStop,
+    make_executor,
+    spin_until_stopped,
+    status_node,
+)
+from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
+from pendubot_msgs_py.validation import MessageError
+from pendubot_msgs_py.wire import decode_joint_states
+
+from .bag import message_definition, type_hash, type_name
 from .recorder import RECORDED_TOPICS, header_stamp_ns
-from .validation import MessageError
 from .view_params import RigParameters, rig_prefix
 from .view_scene import ESTIMATE_OFFSET, SCENE_FRAME, arm_points
-from .wire import decode_joint_states
 
 #: Rig topics served as channels: the recorded ones and ``/clock``.
 VIEW_TOPICS: tuple[tuple[str, type], ...] = (*RECORDED_TOPICS, (CLOCK_TOPIC, Clock))
@@ -365,16 +377,7 @@ def arm_entity(entity_id: str, label: str, stamp_ns: int, q1: float, q2: float, 
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``pendubot_view``: serve a running rig to Foxglove until Ctrl-C or SIGTERM."""
-    import argparse
-    import os
-    import sys
-
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    from .node_tools import SignalStop, make_executor, spin_until_stopped
-
+    """``view``: serve a running rig to Foxglove until Ctrl-C or SIGTERM."""
     parser = argparse.ArgumentParser(
         description='Serve a running Pendubot rig to Foxglove over its WebSocket protocol '
         '(Foxglove: Open connection > Foxglove WebSocket > ws://HOST:PORT).',

@@ -1,4 +1,4 @@
-"""Figures and tables of the experiment (matplotlib, Agg backend: no display needed).
+"""Figures and tables of the experiment (matplotlib figures saved as PNG, no display).
 
 `plot_cases` draws one joint angle of several runs like the thesis's figures 4.3-4.5: the
 whole run on top, the balance phase enlarged below, angles in degrees, time in seconds,
@@ -15,11 +15,10 @@ import json
 import math
 from pathlib import Path
 
-import matplotlib
+from matplotlib.figure import Figure
+import numpy as np
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402 (the backend must be chosen first)
-import numpy as np  # noqa: E402
+from pendubot_lab import metrics
 
 STYLES = ('-', '--', ':', '-.', (0, (5, 1, 1, 1)))
 COLOURS = ('tab:blue', 'tab:red', 'tab:green', 'tab:purple', 'tab:orange')
@@ -53,7 +52,7 @@ def plot_cases(path: Path | str, bands: Sequence[Band], joint: int, target: floa
     the p5-p95 band of its ensemble shaded; target [rad] drawn as a line; a dotted
     vertical marks each median run's switch from swing-up to balance.
     """
-    fig = plt.figure(figsize=(10, 8))
+    fig = Figure(figsize=(10, 8))
     grid = fig.add_gridspec(2, 2, height_ratios=(1, 1.15))
     full = fig.add_subplot(grid[0, :])
     early = fig.add_subplot(grid[1, 0])
@@ -98,7 +97,6 @@ def plot_cases(path: Path | str, bands: Sequence[Band], joint: int, target: floa
     full.legend(fontsize=8, loc='lower right')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 #: (metrics key, axis label) of the sweep panels
@@ -122,7 +120,8 @@ def plot_sweep(path: Path | str, name: str, values: Sequence[float],
     median is drawn with a p5-p95 bar. A metric whose median is None (never settled,
     never within the band) is a red x on the panel's bottom edge.
     """
-    fig, axes = plt.subplots(2, 4, figsize=(14, 6.5))
+    fig = Figure(figsize=(14, 6.5))
+    axes = fig.subplots(2, 4)
     x = np.asarray(values, dtype=float)
     log_x = bool(np.all(x > 0) and x.max() / x.min() > 10)
 
@@ -150,7 +149,6 @@ def plot_sweep(path: Path | str, name: str, values: Sequence[float],
     fig.suptitle(f'Sweep of {name} ({base_label} otherwise)')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 # ------------------------------------------------------------------------------ tables
@@ -208,8 +206,6 @@ def write_report(out_dir: Path, rows: Sequence[tuple[str, dict]], title: str,
     the JSON holds them under ``cases``. missing: per case, samples of run 0 whose
     encoders / joint_states message the recording lacks.
     """
-    from pendubot_controller import metrics
-
     lost = ''
     if missing:
         lost = ('## Recording\n\nSamples without their message in the recording (the '

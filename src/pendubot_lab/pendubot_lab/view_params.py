@@ -8,7 +8,8 @@ from typing import Any
 from foxglove import Parameter, ParameterType
 from rclpy.node import Node
 
-from .names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+
 from .param_client import ParamClient, ParamClientError
 
 RIG_NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)

@@ -27,9 +27,10 @@ import multiprocessing
 import os
 from typing import Any, TypeVar
 
+from distributed import Client
 import numpy as np
 
-from pendubot_controller.closed_loop import LoopConfig
+from pendubot_lab.closed_loop import LoopConfig
 
 #: Seed of the ensembles' perturbations (the thesis's year).
 ENSEMBLE_SEED = 2004
@@ -119,8 +120,6 @@ def lab_executor(workers: int | None = None, dask_scheduler: str | None = None
     with 'spawn' so a process that already runs ROS threads forks nothing of them.
     """
     if dask_scheduler:
-        from distributed import Client  # optional at run time: only for a cluster
-
         with Client(dask_scheduler) as client:
             yield client.get_executor()
         return

@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Graph benchmarks: the lab's three nodes as processes, in lockstep and in real time.
 
 ``lockstep`` (section of ``scripts/bench.py``)
@@ -38,14 +37,12 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from pendubot_msgs_py.isolation import claim_free_domain_id, localhost_only_env
-from pendubot_msgs_py.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_lab.bench import ring as bench_ring
+from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
+from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
 from pendubot_msgs_py.names import DIAGNOSTICS_TOPIC, SIM_NODE
 from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS, status_node
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, LOOP_DEPTH
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import bench_ring  # noqa: E402  (next to this script)
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 #: The graph as the thesis experiment runs it.
@@ -53,7 +50,6 @@ THESIS_RUN = {'mode': 'conditional', 'mu': 0.25, 'disturbance': -1.6}
 START_TIMEOUT = 60.0  # [s] wall clock until the sim reports its first step
 
 
-PACKAGES = ('pendubot_msgs_py', 'pendubot_sim', 'pendubot_observer', 'pendubot_controller')
 
 
 class NodeSet:
@@ -111,9 +107,8 @@ class GraphProbe:
         self._start_delay = start_delay
         self.graph.env[EXECUTOR_ENV] = nodes.executor
         if nodes.src is not None:
-            self.graph.env['PYTHONPATH'] = os.pathsep.join(
-                [str(nodes.src / 'src' / package) for package in PACKAGES]
-                + [self.graph.env.get('PYTHONPATH', '')])
+            self.graph.env['PYTHONPATH'] = checkout_pythonpath(
+                nodes.src, self.graph.env.get('PYTHONPATH', ''))
         self.reports: list[SimReport] = []
         self._namespace = opts.namespace
         # a baseline tree's sim may name its status by its fully qualified node name

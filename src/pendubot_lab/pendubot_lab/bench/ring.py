@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Ring benchmark: the transport's own limit for the lockstep loop.
 
 Three bare processes mirror the real graph with no computation:
@@ -20,15 +19,15 @@ the message path of the lab's nodes, instead of message objects. If no answer
 arrives within ``--retry-timeout`` the sim sends step ``k`` again and counts a retry (a lost
 message, possible with best effort).
 
-Run as ``bench_ring.py --role {sim,observer,controller} ...``; ``bench.py ring`` starts the
-three roles for every executor/QoS combination and reports. The sim prints one JSON line.
+Run as ``python -m pendubot_lab.bench.ring --role {sim,observer,controller} ...``;
+``bench.py ring`` starts the three roles for every executor/QoS combination and reports.
+The sim prints one JSON line.
 """
 
 import argparse
 import itertools
 import json
 import os
-from pathlib import Path
 import signal
 import statistics
 import subprocess
@@ -49,6 +48,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_msgs_py.conversions import (
     make_encoders,
     make_joint_states,
@@ -57,7 +57,6 @@ from pendubot_msgs_py.conversions import (
     parse_joint_states,
     parse_voltage,
 )
-from pendubot_msgs_py.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     ENCODERS_TOPIC,
@@ -289,7 +288,6 @@ def main(argv: list[str] | None = None) -> int:
 # --- the section: start the three roles for every configuration -----------------------------
 
 HELP = 'lockstep ring sim -> observer -> controller -> sim, bare transport (steps/s)'
-ROLE_SCRIPT = Path(__file__).resolve()
 COLUMNS = [
     ('executor', 'executor'), ('reliability', 'reliability'), ('depth', 'depth'),
     ('clock', '/clock'), ('wire', 'bytes'),
@@ -313,7 +311,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def role_command(config: dict[str, Any]) -> list[str]:
     """Command line of a ring role for ``config`` (add ``--role`` and its options)."""
     return [
-        sys.executable, str(ROLE_SCRIPT), '--executor', config['executor'],
+        sys.executable, '-m', 'pendubot_lab.bench.ring', '--executor', config['executor'],
         '--depth', str(config['depth']), '--reliability', config['reliability'],
     ] + (['--clock'] if config.get('clock') else []) + (['--wire'] if config.get('wire') else [])
 

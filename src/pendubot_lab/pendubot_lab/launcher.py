@@ -12,14 +12,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
 import time
 
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+
 from .isolation import localhost_only_env
-from .names import CLOCK_TOPIC, CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
 NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)
 
@@ -70,7 +74,7 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
     commands = {}
     for node in NODES:
         merged = {**params[node], **opts.node_params.get(node, {})}
-        args = [executable(node), '--ros-args']
+        args = [executable(node, node), '--ros-args']  # each node is named as its package
         for name, value in merged.items():
             args += _param(name, value)
         args += namespace_remap(opts.namespace)
@@ -86,14 +90,38 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
     return commands
 
 
-def executable(name: str) -> str:
-    """Path of a console script: beside the running interpreter, else on PATH."""
+def checkout_pythonpath(tree: Path, current: str = '') -> str:
+    """``PYTHONPATH`` that puts the packages of another checkout ``tree`` (its ``src/*``)
+    before ``current``: to run that tree's code with this environment's dependencies."""
+    return os.pathsep.join([str(p) for p in sorted((tree / 'src').iterdir()) if p.is_dir()]
+                           + ([current] if current else []))
+
+
+def executable(name: str, package: str) -> str:
+    """Path of the executable ``name`` of ``package``.
+
+    In a ROS 2 workspace (``AMENT_PREFIX_PATH`` set, e.g. after sourcing a colcon install
+    space's ``setup.bash``) that is ``<prefix>/lib/<package>/<name>``, found through the
+    ament index as ``ros2 run`` finds it; else the console script beside the running
+    interpreter (a virtual environment), else on ``PATH``.
+    """
+    if os.environ.get('AMENT_PREFIX_PATH'):
+        try:
+            prefix = get_package_prefix(package)
+        except PackageNotFoundError:
+            pass
+        else:
+            candidate = os.path.join(prefix, 'lib', package, name)
+            if os.access(candidate, os.X_OK):
+                return candidate
     candidate = os.path.join(os.path.dirname(sys.executable), name)
-    if os.path.exists(candidate):
+    if os.access(candidate, os.X_OK):
         return candidate
     found = shutil.which(name)
     if found is None:
-        raise FileNotFoundError(f'console script {name!r} not found; is the package installed?')
+        raise FileNotFoundError(
+            f'executable {name!r} of {package} not found in the ament index, beside '
+            f'{sys.executable} or on PATH; is the package installed?')
     return found
 
 

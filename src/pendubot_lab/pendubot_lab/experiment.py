@@ -21,17 +21,28 @@ import sys
 import time
 
 import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
 
-from pendubot_controller.closed_loop import LoopConfig, Trajectory, sample_period_ns, simulate
-from pendubot_controller.ensemble import perturbed
 from pendubot_controller.gains import gains_for
-from pendubot_controller.metrics import balance_metrics
-from pendubot_controller.overrides import NO_OVERRIDES, Overrides
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
-from pendubot_msgs_py.launcher import GraphOptions, GraphProcesses
-from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+from pendubot_lab.bag import csv_path_for
+from pendubot_lab.closed_loop import LoopConfig, Trajectory, sample_period_ns, simulate
+from pendubot_lab.ensemble import perturbed
+from pendubot_lab.launcher import GraphOptions, GraphProcesses
+from pendubot_lab.metrics import balance_metrics
+from pendubot_lab.overrides import NO_OVERRIDES, Overrides
+from pendubot_lab.recorder import Recorder, open_writer, sample_table, write_csv
+from pendubot_model.model import NOMINAL
+from pendubot_msgs_py.names import (
+    CONTROLLER_NODE,
+    CONTROLLER_STATE_TOPIC,
+    OBSERVER_NODE,
+    SIM_NODE,
+    TRUE_STATE_TOPIC,
+)
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON
-from pendubot_sim.model import NOMINAL
 
 THESIS_DISTURBANCE = -1.6
 Progress = Callable[[float], None]
@@ -112,7 +123,7 @@ SWEEPABLE = ('mu', 'disturbance', 'rate', 'counts', 'epsilon')
 
 # ------------------------------------------------------------------------ trajectories
 def trajectory_from_table(table: dict[str, np.ndarray]) -> Trajectory:
-    """A `Trajectory` from a `pendubot_msgs_py.recorder.sample_table` (phase -1 where the
+    """A `Trajectory` from a `pendubot_lab.recorder.sample_table` (phase -1 where the
     recording has no controller_state of the sample)."""
     def stack(*keys: str) -> np.ndarray:
         return np.column_stack([table[k] for k in keys])
@@ -165,13 +176,6 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
     step 0; every other message of those samples was published before them), then stop
     the graph and close the file. Raises if a node dies or after ``timeout`` wall seconds.
     """
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-
-    from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, TRUE_STATE_TOPIC
-    from pendubot_msgs_py.recorder import Recorder, open_writer
-
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     n = int(round(duration / (sample_period_ns(case.rate) * 1e-9))) + 1
     context = Context()
@@ -233,9 +237,6 @@ def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: 
     queue; a recorder starved of CPU for a moment loses a burst) are reported, their
     columns ``nan``. ``timeout``: wall seconds per attempt (default 30 + 5 x duration).
     """
-    from pendubot_msgs_py.bag import csv_path_for
-    from pendubot_msgs_py.recorder import sample_table, write_csv
-
     mcap_path = Path(mcap_path)
     n = int(round(duration / (sample_period_ns(case.rate) * 1e-9))) + 1
     if log is not None:

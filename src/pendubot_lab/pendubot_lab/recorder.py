@@ -1,7 +1,7 @@
 """Recording the lab's topics as a rosbag2 bag directory (or one MCAP file), reading it back.
 
 `BagWriter` writes a bag directory as ``ros2 bag record -s mcap`` does (``metadata.yaml``
-and one ``.mcap``, see `pendubot_msgs_py.bag`); `McapRecordWriter` writes the MCAP file
+and one ``.mcap``, see `pendubot_lab.bag`); `McapRecordWriter` writes the MCAP file
 alone (the earlier layout; `open_writer` picks by the path). The MCAP file has the ``ros2``
 profile: one ``ros2msg`` schema per message type (the ``.msg`` text with its dependencies
 appended, as ``ros2 bag`` writes it), one ``cdr`` channel per topic with the metadata
@@ -43,6 +43,17 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from pendubot_msgs_py.names import (
+    CLOCK_TOPIC,
+    CONTROLLER_STATE_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    ENCODERS_TOPIC,
+    JOINT_STATES_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
+    TRUE_STATE_TOPIC,
+)
+from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, LOOP_QOS, RECORD_QOS
+
 from .bag import (
     METADATA_FILE,
     bag_file_name,
@@ -53,16 +64,6 @@ from .bag import (
     ros_distro,
     type_name,
 )
-from .names import (
-    CLOCK_TOPIC,
-    CONTROLLER_STATE_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    ENCODERS_TOPIC,
-    JOINT_STATES_TOPIC,
-    MOTOR_VOLTAGE_TOPIC,
-    TRUE_STATE_TOPIC,
-)
-from .qos import DIAGNOSTICS_QOS, LOOP_QOS, RECORD_QOS
 from .recording import (
     COLUMNS,
     SAMPLE_TOPICS,

@@ -1,17 +1,14 @@
-#!/usr/bin/env python3
 """In-process benchmark: how much faster than real time the closed loop runs without ROS.
 
-Times `pendubot_controller.closed_loop.simulate` (plant, encoders, observer and supervisor in
+Times `pendubot_lab.closed_loop.simulate` (plant, encoders, observer and supervisor in
 one process, the lockstep graph's exact sample sequence) for the thesis experiment: swing-up
 from hanging, then balance in conditional mode with the -1.6 V disturbance, 1250-count
 encoders and the eps = 8 ms observer. The figure of merit is the real-time factor, simulated
 seconds per wall-clock second (goal: at least 50), as the median of ``--repeats`` runs.
 
-    scripts/bench_inprocess.py                 # 60 s simulated, 3 repeats
-    scripts/bench_inprocess.py --quick         # a 5 s run, once
-    scripts/bench_inprocess.py --rate 1000 --json out/bench_1khz.json
-
-Other scripts can import `measure_inprocess` (e.g. with importlib from this folder).
+    scripts/bench.py inprocess                 # 60 s simulated, 3 repeats
+    scripts/bench.py inprocess --quick         # a 5 s run, once
+    scripts/bench.py inprocess --rate 1000 --json out/bench_1khz.json
 """
 
 from __future__ import annotations
@@ -26,15 +23,15 @@ import subprocess
 import sys
 import time
 
-from pendubot_controller.closed_loop import LoopConfig, sample_period_ns, simulate
-from pendubot_controller.ensemble import lab_executor, map_runs
-from pendubot_controller.experiment import THESIS_CASES
-from pendubot_controller.experiment_runs import members, run_member
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.closed_loop import LoopConfig, sample_period_ns, simulate
+from pendubot_lab.ensemble import lab_executor, map_runs
+from pendubot_lab.experiment import THESIS_CASES
+from pendubot_lab.experiment_runs import members, run_member
+from pendubot_lab.launcher import checkout_pythonpath
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_JSON = REPO_ROOT / 'out' / 'bench_inprocess.json'
+DEFAULT_JSON = Path('out') / 'bench_inprocess.json'
 GOAL_REAL_TIME_FACTOR = 50.0
 QUICK_DURATION = 5.0
 
@@ -147,7 +144,10 @@ SECTION_COLUMNS = [
 #: Timing of one run in a fresh interpreter (this tree's packages or a baseline's).
 TIMED_RUN = """
 import json, sys, time
-from pendubot_controller.closed_loop import LoopConfig, simulate
+try:  # a tree from before the lab's tools had a package of their own
+    from pendubot_controller.closed_loop import LoopConfig, simulate
+except ImportError:
+    from pendubot_lab.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
 duration, rate = float(sys.argv[1]), float(sys.argv[2])
 settings = SupervisorSettings(integrator_mode='conditional', disturbance_voltage=-1.6)
@@ -156,14 +156,15 @@ t0 = time.perf_counter()
 simulate(LoopConfig(duration=duration, rate_hz=rate, supervisor=settings))
 print(json.dumps(time.perf_counter() - t0))
 """
-PACKAGES = ('pendubot_msgs_py', 'pendubot_sim', 'pendubot_observer', 'pendubot_controller')
 ENSEMBLE_GOAL_SPEEDUP = 1.8
 
 
-def timed_run(tree: Path, duration: float, rate_hz: float) -> float:
-    """Wall time [s] of one thesis run of ``duration`` with the packages of ``tree``."""
-    env = {**os.environ,
-           'PYTHONPATH': os.pathsep.join(str(tree / 'src' / p) for p in PACKAGES)}
+def timed_run(tree: Path | None, duration: float, rate_hz: float) -> float:
+    """Wall time [s] of one thesis run of ``duration`` with the installed packages, or with
+    those of another checkout ``tree`` (its ``src/*`` put first on the path)."""
+    env = dict(os.environ)
+    if tree is not None:
+        env['PYTHONPATH'] = checkout_pythonpath(tree)
     out = subprocess.run([sys.executable, '-c', TIMED_RUN, str(duration), str(rate_hz)],
                          env=env, capture_output=True, text=True, check=True, timeout=600)
     return float(out.stdout.strip().splitlines()[-1])
@@ -174,14 +175,14 @@ def compare_with_baseline(baseline: Path, duration: float, rate_hz: float,
     """This tree and ``baseline``, each run in a fresh interpreter, interleaved."""
     walls: dict[str, list[float]] = {'this tree': [], 'baseline': []}
     for _ in range(repeats):
-        walls['this tree'].append(timed_run(REPO_ROOT, duration, rate_hz))
+        walls['this tree'].append(timed_run(None, duration, rate_hz))
         walls['baseline'].append(timed_run(baseline.resolve(), duration, rate_hz))
     factors = {k: duration / statistics.median(v) for k, v in walls.items()}
     return [{'row': f'per run, {name}', 'rate_hz': rate_hz, 'duration_s': duration,
              'repeats': repeats, 'real_time_factor': factors[name],
              'real_time_factor_best': duration / min(walls[name]), 'wall_s': walls[name],
              'ratio': factors[name] / factors['baseline'],
-             'tree': str(REPO_ROOT if name == 'this tree' else baseline)}
+             'tree': 'installed' if name == 'this tree' else str(baseline)}
             for name in walls]
 
 

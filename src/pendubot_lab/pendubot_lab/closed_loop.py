@@ -21,10 +21,10 @@ import math
 import numpy as np
 
 from pendubot_controller.supervisor import PHASES, Supervisor, SupervisorSettings
+from pendubot_model.model import HANGING, NOMINAL, PendubotParams
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
 from pendubot_sim.effects import RIG_DEFAULTS, PlantEffects, build_rig
 from pendubot_sim.encoders import Encoders
-from pendubot_sim.model import HANGING, NOMINAL, PendubotParams
 from pendubot_sim.plant import Plant
 
 

@@ -1,0 +1,1 @@
+"""Benchmarks of the lab, one module per section (the ``bench`` tool)."""

@@ -1,0 +1,1 @@
+"""Command-line tools of the lab (installed as console scripts)."""

@@ -1,0 +1,138 @@
+"""List, get, set and describe the parameters of a running ROS 2 node (like ``ros2 param``).
+
+    param_tool.py list NODE
+    param_tool.py get NODE NAME
+    param_tool.py set NODE NAME VALUE [--type TYPE]
+    param_tool.py describe NODE NAME
+
+NODE is a node name (``pendubot_controller``) or a fully qualified one
+(``/rig1/pendubot_controller``). VALUE is read like ``ros2 param set`` does: ``true``/
+``false`` -> bool, an integer -> int, a number -> float, ``[a, b]`` -> list, else string;
+an integer given for a double parameter is sent as a double; ``--type`` forces a type.
+Put ``--`` before a value like ``-1e-3`` that would read as an option.
+
+Exit status: 0 done; 1 refused (the node's reason is printed), parameter not declared or
+bad value; 2 node not found, or no answer, within ``--timeout``. Discovery is limited to
+this machine unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says otherwise.
+"""
+
+import argparse
+import os
+import sys
+from typing import Any
+
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+
+from pendubot_lab.param_client import (
+    TYPE_NAMES,
+    NoAnswerError,
+    NodeNotFoundError,
+    ParamClient,
+    ParamClientError,
+    parse_value,
+    type_name,
+)
+
+EXIT_OK, EXIT_FAILED, EXIT_NOT_FOUND = 0, 1, 2
+
+
+def format_value(value: Any) -> str:
+    """Value as it would be typed: ``true``, ``0.25``, ``[1, 2]``, ``conditional``."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(format_value(v) for v in value) + ']'
+    if isinstance(value, bytes):
+        return '[' + ', '.join(str(b) for b in value) + ']'
+    return str(value)
+
+
+def format_descriptor(descriptor) -> str:
+    lines = [f'Parameter name: {descriptor.name}', f'  Type: {type_name(descriptor.type)}']
+    if descriptor.description:
+        lines.append(f'  Description: {descriptor.description}')
+    if descriptor.additional_constraints:
+        lines.append(f'  Constraints: {descriptor.additional_constraints}')
+    if descriptor.read_only:
+        lines.append('  Read only: true')
+    if descriptor.dynamic_typing:
+        lines.append('  Dynamic typing: true')
+    for ranges in (descriptor.floating_point_range, descriptor.integer_range):
+        for r in ranges:
+            step = f', step {r.step}' if r.step else ''
+            lines.append(f'  Range: {r.from_value} .. {r.to_value}{step}')
+    return '\n'.join(lines)
+
+
+def run(client: ParamClient, args: argparse.Namespace) -> int:
+    if args.command == 'list':
+        for name in client.list():
+            print(name)
+    elif args.command == 'get':
+        print(format_value(client.get(args.name)))
+    elif args.command == 'describe':
+        print(format_descriptor(client.describe(args.name)))
+    else:
+        value = parse_value(args.value, args.type)
+        if args.type is None and isinstance(value, int) and not isinstance(value, bool):
+            if client.describe(args.name).type == TYPE_NAMES['double']:
+                value = float(value)
+        result = client.set(args.name, value, args.type)
+        if not result.successful:
+            print(f'Setting parameter {args.name} on {client.target} refused: {result.reason}',
+                  file=sys.stderr)
+            return EXIT_FAILED
+        print(f'Set parameter {args.name} = {format_value(value)}')
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='\n'.join(__doc__.splitlines()[2:]),
+    )
+    parser.add_argument('--timeout', type=float, default=5.0,
+                        help='seconds to find the node and for each answer (default 5)')
+    parser.add_argument('--domain-id', type=int, help="ROS_DOMAIN_ID (default: the environment's)")
+    sub = parser.add_subparsers(dest='command', required=True)
+    sub.add_parser('list', help='names of all parameters').add_argument('node')
+    for command in ('get', 'describe'):
+        p = sub.add_parser(command, help=f'{command} one parameter')
+        p.add_argument('node')
+        p.add_argument('name')
+    p = sub.add_parser('set', help='set one parameter (the node may refuse)')
+    p.add_argument('node')
+    p.add_argument('name')
+    p.add_argument('value')
+    p.add_argument('--type', choices=list(TYPE_NAMES), help='force the parameter type')
+    args = parser.parse_args(argv)
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if args.domain_id is not None:
+        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
+
+    context = Context()  # the middleware reads the environment at init
+    rclpy.init(args=[], context=context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
+    node = Node(f'param_tool_{os.getpid()}', context=context, start_parameter_services=False,
+                enable_rosout=False)
+    client = ParamClient(node, args.node, timeout=args.timeout)
+    try:
+        return run(client, args)
+    except (NodeNotFoundError, NoAnswerError) as error:
+        print(error, file=sys.stderr)
+        return EXIT_NOT_FOUND
+    except (ParamClientError, ValueError, TypeError) as error:
+        print(error, file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        return EXIT_FAILED
+    finally:
+        client.destroy()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,79 @@
+"""Record the Pendubot lab topics of a running graph as a rosbag2 bag (plus a CSV).
+
+Records encoders, joint_states, motor_voltage, true_state, controller_state and
+/diagnostics with the recording QoS until --duration seconds of the sim's time have been
+recorded (0: until Ctrl-C or SIGTERM), then closes the recording properly and writes the
+CSV of the time series beside it (one row per sample, see pendubot_lab.recorder.COLUMNS).
+The recording is a bag directory as ``ros2 bag record -s mcap`` writes it (metadata.yaml and
+one .mcap; ``ros2 bag info/play`` and Foxglove open it); an --output ending in .mcap writes
+that one MCAP file instead. With --sim-time (a lockstep rig) the log times are the rig's
+simulated time, so a replay runs at the recorded pace. A lockstep sim started with
+``-p wait_for_true_state_subscribers:=1`` waits for the recorder.
+
+    scripts/record.py --output out/run --duration 60 --namespace rig2 --sim-time
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+import time
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+from pendubot_lab.bag import csv_path_for
+from pendubot_lab.recorder import Recorder, export_csv, open_writer
+from pendubot_msgs_py.node_tools import SignalStop
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--output', type=Path, default=Path('out/recording'),
+                        help='bag directory to write, or a file name ending in .mcap '
+                        '(default out/recording)')
+    parser.add_argument('--sim-time', action='store_true',
+                        help="log times on the rig's /clock (lockstep; default: wall clock)")
+    parser.add_argument('--duration', type=float, default=0.0,
+                        help="seconds of the sim's time to record (0 = until stopped)")
+    parser.add_argument('--namespace', default='', help='namespace of the rig')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help="ROS_DOMAIN_ID (default: the environment's)")
+    parser.add_argument('--no-csv', action='store_true', help='write no CSV export')
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    stop = SignalStop()
+    rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    writer = open_writer(args.output, metadata={'namespace': args.namespace})
+    recorder = Recorder(writer, namespace=args.namespace, sim_time=args.sim_time)
+    print(f'recording to {args.output}', flush=True)
+    last_print = 0.0
+    try:
+        while stop.why is None:
+            rclpy.spin_once(recorder, timeout_sec=0.05)
+            if args.duration > 0 and recorder.sim_time() >= args.duration:
+                stop.request('duration reached')
+            if time.monotonic() - last_print > 2.0:
+                last_print = time.monotonic()
+                print(f't={recorder.sim_time():8.2f} s  messages={writer.message_count}',
+                      flush=True)
+    finally:
+        recorder.destroy_node()
+        writer.close()
+        rclpy.try_shutdown()
+    print(f'stopped ({stop.why}): {writer.message_count} messages in {args.output}',
+          flush=True)
+    if not args.no_csv:
+        csv_path = csv_path_for(args.output)
+        rows = export_csv(args.output, csv_path, args.namespace)
+        print(f'{rows} samples in {csv_path}', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,279 @@
+"""Start the Pendubot lab graph (sim, observer, controller) as three processes.
+
+Prints a live status line (phase, q1, q2, voltage, sigma) a few times a second, stops
+every node on Ctrl-C or SIGTERM within 5 s, and exits non-zero if a node died. In real
+time it warns when more than 1 % of the samples of a second came late (the machine does
+not keep the rate). --view serves the rig to Foxglove (see scripts/view.py).
+Anything after ``--`` is passed to every node as ROS arguments, e.g.
+``-- -p pendubot_sim:hidden_torque:=0.3`` or ``-- --log-level warn``.
+
+    scripts/start_graph.py --clock lockstep --mode conditional --mu 0.15 \\
+        --disturbance -1.6 --duration 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+
+from pendubot_lab.isolation import localhost_only_env
+from pendubot_lab.launcher import (
+    GraphOptions,
+    GraphProcesses,
+    executable,
+    namespace_remap,
+)
+from pendubot_msgs_py.controller_state import parse_controller_state
+from pendubot_msgs_py.conversions import parse_true_state
+from pendubot_msgs_py.names import (
+    CONTROLLER_STATE_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    SIM_NODE,
+    TRUE_STATE_TOPIC,
+)
+from pendubot_msgs_py.node_tools import SignalStop, status_node
+from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
+
+MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: Share of late samples in one sim report (1 s) above which the starter warns.
+LATE_WARN_SHARE = 0.01
+#: [s] the warning is repeated at most this often while the machine stays behind.
+LATE_WARN_INTERVAL = 30.0
+
+
+class LateWatch:
+    """Watches the sim's ``late_samples`` and ``step`` counters (its /diagnostics, each
+    second) and says when more than `LATE_WARN_SHARE` of a report's samples came late."""
+
+    def __init__(self, rate: float) -> None:
+        self.rate = rate
+        self._last: tuple[int, int] | None = None
+        self._warned_at: float | None = None
+
+    def update(self, values: dict[str, str]) -> str | None:
+        """The warning to print for this sim report, if any."""
+        try:
+            step, late = int(values['step']), int(values['late_samples'])
+        except (KeyError, ValueError):
+            return None
+        last, self._last = self._last, (step, late)
+        if last is None or step - last[0] < 10:
+            return None
+        share = (late - last[1]) / (step - last[0])
+        now = time.monotonic()
+        if share <= LATE_WARN_SHARE or (self._warned_at is not None
+                                        and now - self._warned_at < LATE_WARN_INTERVAL):
+            return None
+        self._warned_at = now
+        return (f'warning: {100 * share:.1f} % of the last {step - last[0]} samples came late: '
+                f'this machine does not keep {self.rate:g} Hz in real time. Try --clock '
+                'lockstep (as fast as the loop answers, on simulated time) or a lower --rate.')
+
+
+class StatusMonitor(Node):
+    """Keeps the newest controller state and true state for the status line.
+
+    With ``staged``, it subscribes to ``true_state`` only once the controller's
+    ``controller_state`` publisher is matched (call `join` regularly): a lockstep sim that
+    waits for this ``true_state`` subscriber then starts with both topics seen from step 0.
+    """
+
+    def __init__(self, staged: bool = False, namespace: str = '',
+                 late_watch: LateWatch | None = None) -> None:
+        super().__init__('pendubot_status_monitor')
+        self.namespace = namespace
+        self.late_watch = late_watch
+        self.warnings: list[str] = []
+        if late_watch is not None:
+            self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
+                                     DIAGNOSTICS_QOS)
+        self.state: dict | None = None
+        self.x: tuple[float, ...] | None = None
+        self.first_stamp_ns: int | None = None
+        self.stamp_ns = 0
+        self._state_sub = self.create_subscription(
+            DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_state, MONITOR_QOS)
+        self._true_state_sub = None
+        if not staged:
+            self.join()
+
+    def join(self) -> None:
+        """Subscribe to true_state, once controller_state is matched (no-op after that)."""
+        if self._true_state_sub is None and self._state_sub.get_publisher_count() > 0:
+            self._true_state_sub = self.create_subscription(
+                JointState, TRUE_STATE_TOPIC, self._on_true_state, MONITOR_QOS)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status_node(status, self.namespace) == SIM_NODE:
+                warning = self.late_watch.update({kv.key: kv.value for kv in status.values})
+                if warning:
+                    self.warnings.append(warning)
+
+    def _on_state(self, msg: DiagnosticStatus) -> None:
+        try:
+            self.state = parse_controller_state(msg)
+        except ValueError:
+            pass
+
+    def _on_true_state(self, msg: JointState) -> None:
+        try:
+            stamp_ns, x = parse_true_state(msg)
+        except ValueError:
+            return
+        if self.first_stamp_ns is None:
+            self.first_stamp_ns = stamp_ns
+        self.stamp_ns = stamp_ns
+        self.x = tuple(x)
+
+    def elapsed(self) -> float:
+        """Simulated seconds since the first sample seen."""
+        return 0.0 if self.first_stamp_ns is None else (self.stamp_ns - self.first_stamp_ns) * 1e-9
+
+    def status_line(self) -> str:
+        if self.x is None:
+            return 'waiting for the graph...'
+        s = self.state or {}
+        sigma = s.get('sigma', math.nan)
+        return (f"t={self.elapsed():7.2f} s  phase={s.get('phase', '?'):9s} "
+                f"mode={s.get('mode', '?'):11s} q1={math.degrees(self.x[0]):7.2f} deg  "
+                f"q2={math.degrees(self.x[2]):7.2f} deg  V={s.get('voltage', math.nan):6.3f} V  "
+                f'sigma={sigma:7.4f}')
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter,
+                    argparse.ArgumentDefaultsHelpFormatter):
+    """The docstring as written, and every option's default after its help."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is argparse.SUPPRESS or not action.option_strings:
+            return action.help or ''
+        return f'{action.help} (default: {action.default!r})'
+
+
+def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
+    ros_args: list[str] = []
+    if '--' in argv:
+        i = argv.index('--')
+        argv, ros_args = argv[:i], argv[i + 1:]
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
+    parser.add_argument('--clock', choices=('realtime', 'lockstep'), default='realtime',
+                        help='realtime: wall-clock sampling like the hardware; lockstep: one '
+                        'step per answer, on simulated time (/clock)')
+    parser.add_argument('--mode', choices=('none', 'integral', 'conditional'),
+                        default='conditional', help='integrator mode of the balance law')
+    parser.add_argument('--mu', type=float, default=0.25,
+                        help='boundary layer of the conditional integrator')
+    parser.add_argument('--disturbance', type=float, default=0.0,
+                        help='disturbance added to the balance law [V] (thesis: -1.6)')
+    parser.add_argument('--rate', type=float, default=500.0,
+                        help='sample rate [Hz] (200 Hz to 1 kHz work)')
+    parser.add_argument('--duration', type=float, default=0.0,
+                        help='simulated seconds, then stop (0 = until stopped)')
+    parser.add_argument('--namespace', default='', help='namespace of the whole rig')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help="ROS_DOMAIN_ID (None: the environment's)")
+    parser.add_argument('--restart', action='store_true',
+                        help='restart a node that died instead of stopping the graph')
+    parser.add_argument('--nice', type=int, default=None,
+                        help='niceness of the nodes, e.g. -10 to keep real time on a busy '
+                        'machine (negative values need the privilege; None: unchanged)')
+    parser.add_argument('--quiet', action='store_true', help='no live status line')
+    parser.add_argument('--view', action='store_true',
+                        help='serve the rig to Foxglove over its WebSocket protocol')
+    parser.add_argument('--view-port', type=int, default=8765,
+                        help='port of the Foxglove WebSocket server (with --view)')
+    return parser.parse_args(argv), ros_args
+
+
+def start_view(args: argparse.Namespace) -> subprocess.Popen:
+    """The live view (the ``view`` tool, scripts/view.py) of this rig, as a process."""
+    command = [executable('view', 'pendubot_lab'), '--port', str(args.view_port),
+               '--namespace', args.namespace]
+    if args.domain_id is not None:
+        command += ['--domain-id', str(args.domain_id)]
+    return subprocess.Popen(command, env=localhost_only_env(args.domain_id),
+                            start_new_session=True)
+
+
+def stop_view(view: subprocess.Popen) -> None:
+    if view.poll() is None:
+        view.send_signal(signal.SIGINT)
+        try:
+            view.wait(timeout=3.0)
+        except subprocess.TimeoutExpired:
+            view.kill()
+            view.wait()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
+    lockstep = args.clock == 'lockstep'
+    # In lockstep the sim waits for the monitor's true_state subscription, so --duration and
+    # the status line count from step 0 however fast the loop runs.
+    opts = GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
+                        disturbance=args.disturbance, rate=args.rate,
+                        namespace=args.namespace, domain_id=args.domain_id,
+                        ros_args=ros_args, nice=args.nice,
+                        node_params={SIM_NODE: {'wait_for_true_state_subscribers': 1}}
+                        if lockstep else {})
+    graph = GraphProcesses(opts)
+    stopping = SignalStop()
+    rclpy.init(args=['--ros-args', *namespace_remap(args.namespace)] if args.namespace else None,
+               domain_id=args.domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    monitor = StatusMonitor(staged=lockstep, namespace=args.namespace,
+                            late_watch=None if lockstep else LateWatch(args.rate))
+    graph.start()
+    view = start_view(args) if args.view else None
+    print(f"started {', '.join(f'{n} (pid {p})' for n, p in graph.pids().items())}",
+          flush=True)
+    exit_code = 0
+    last_print = 0.0
+    try:
+        while stopping.why is None:
+            rclpy.spin_once(monitor, timeout_sec=0.05)
+            monitor.join()
+            while monitor.warnings:
+                print('\n' + monitor.warnings.pop(0), file=sys.stderr, flush=True)
+            if args.restart:
+                for node, code in graph.restart_dead().items():
+                    print(f'\n{node} died (exit code {code}); restarted it '
+                          f'(pid {graph.pids()[node]}, restart {graph.restarts[node]})',
+                          file=sys.stderr, flush=True)
+            dead = graph.dead()
+            if dead:
+                print(f'\nnode(s) died: {dead}', file=sys.stderr, flush=True)
+                exit_code = 1
+                break
+            if args.duration > 0 and monitor.elapsed() >= args.duration:
+                stopping.request('duration reached')
+            now = time.monotonic()
+            if not args.quiet and now - last_print > 0.25:
+                last_print = now
+                end = '\r' if sys.stdout.isatty() else '\n'
+                print(monitor.status_line(), end=end, flush=True)
+    finally:
+        codes = graph.stop()
+        if view is not None:
+            stop_view(view)
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+    print(f"\nstopped ({stopping.why or 'a node died'}): "
+          f'exit codes {codes}', flush=True)
+    return exit_code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

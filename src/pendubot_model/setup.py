@@ -1,0 +1,26 @@
+from setuptools import find_packages, setup
+
+package_name = 'pendubot_model'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Pendubot lab emulator maintainers',
+    maintainer_email='pendubot-lab@example.org',
+    description=(
+        'Nominal Pendubot model (ROS-free): parameters, dynamics, linearisation, the lab '
+        'defaults of a run and portable linear algebra.'
+    ),
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)
