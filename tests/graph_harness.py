@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-import math
-import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
@@ -21,6 +19,7 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_model.model import upright_error as model_upright_error
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, SIM_NODE, TRUE_STATE_TOPIC
 from pendubot_msgs_py.qos import RECORD_QOS
@@ -124,14 +123,7 @@ class GraphRun:
 
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin the probe until done() or fail after timeout wall seconds (or a node died)."""
-        deadline = time.monotonic() + timeout
-        while not done():
-            dead = self.graph.dead()
-            if dead:
-                raise AssertionError(f'node(s) died while waiting for {what}: {dead}')
-            if time.monotonic() > deadline:
-                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
-            self.executor.spin_until_future_complete(Future(), timeout_sec=0.05)
+        self.graph.spin_until(self.executor, done, timeout, what)
 
     def _await(self, future: Future, what: str, timeout: float = 20.0) -> object:
         self.spin_until(future.done, timeout, what)
@@ -183,8 +175,8 @@ class GraphRun:
 
 
 def upright_error(x: np.ndarray) -> float:
-    """|q1 + q2 - pi/2| wrapped [rad]: how far link 2 is from upright."""
-    return abs((x[0] + x[2] - math.pi / 2 + math.pi) % (2 * math.pi) - math.pi)
+    """How far link 2 is from upright [rad], of a state x: (4,) [q1, q1dot, q2, q2dot]."""
+    return model_upright_error(x[0], x[2])
 
 
 def balanced_for(run: GraphRun, since_ns: int) -> float:

@@ -30,8 +30,9 @@ from pendubot_msgs_py.names import (
     MOTOR_VOLTAGE_TOPIC,
     SIM_NODE,
 )
-from pendubot_msgs_py.node_tools import status_node
+from pendubot_msgs_py.node_tools import status_node, status_values
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, RECORD_QOS
+from pendubot_msgs_py.stamps import stamp_to_ns
 
 DT_NS = 2_000_000  # the sample period at 500 Hz [ns]
 #: Words that must never appear in a node's output.
@@ -49,18 +50,6 @@ def realtime(**kw: object) -> GraphOptions:
     kw.setdefault('disturbance', -1.6)
     kw.setdefault('nice', -10)
     return GraphOptions(clock='realtime', **kw)
-
-
-def value(text: str) -> object:
-    """A diagnostics value as a number or bool where it is one."""
-    if text in ('True', 'False'):
-        return text == 'True'
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
 
 
 class FaultRun(GraphRun):
@@ -118,13 +107,13 @@ class FaultRun(GraphRun):
                 continue
             self.diagnostics[node] = status
             if node == SIM_NODE:
-                v = {kv.key: kv.value for kv in status.values}
+                v = status_values(status)
                 if {'step', 'q1', 'q2'} <= v.keys():
                     self.sim_snapshots.append((int(v['step']), float(v['q1']), float(v['q2'])))
 
     def _on_encoders(self, msg: JointState) -> None:
         stamp = msg.header.stamp
-        self.encoders.append((stamp.sec * 1_000_000_000 + stamp.nanosec, msg.effort[0]))
+        self.encoders.append((stamp_to_ns(stamp), msg.effort[0]))
 
     def _on_voltage(self, msg: Float64) -> None:
         self.voltages.append((time.monotonic(), msg.data))
@@ -136,7 +125,7 @@ class FaultRun(GraphRun):
     def diag(self, node: str) -> dict[str, object]:
         """Newest /diagnostics values of a node, as numbers where they are numbers."""
         status = self.status(node)
-        return {} if status is None else {kv.key: value(kv.value) for kv in status.values}
+        return {} if status is None else status_values(status, typed=True)
 
     def wait_diag(self, node: str, done: Callable[[dict[str, object]], bool], timeout: float,
                   what: str) -> dict[str, object]:

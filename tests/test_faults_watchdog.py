@@ -38,6 +38,7 @@ from pendubot_msgs_py.names import (
 )
 from pendubot_msgs_py.node_tools import WALL_CLOCK, HeldPublisher
 from pendubot_msgs_py.qos import LOOP_QOS
+from pendubot_msgs_py.stamps import stamp_to_ns
 from pendubot_sim.plant import Plant
 
 DT_NS = 2_000_000
@@ -114,7 +115,7 @@ class PartialAnswerer:
 
     def _on_encoders(self, msg: JointState) -> None:
         stamp = msg.header.stamp
-        k = (stamp.sec * 1_000_000_000 + stamp.nanosec) // DT_NS
+        k = stamp_to_ns(stamp) // DT_NS
         self.received.append((k, msg.effort[0], time.monotonic()))
         if not self.skips(k):
             self.answered[k] = self.command(k)

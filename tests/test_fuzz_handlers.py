@@ -208,7 +208,7 @@ def test_sim_drops_bad_commands_and_keeps_its_state(context: Context, clock_mode
                                                      commands: list[float]) -> None:
     with fresh(PendubotSim, context, 'fuzz_handlers', clock_mode=clock_mode) as sim:
         sim.started = sim.lockstep  # as if the loop had closed: every command steps the arm
-        limit = sim.params['max_command']
+        limit = sim.ros_params['max_command']
         for value in commands:
             before = sim_state(sim)
             dropped = sim.rejects.counts[MOTOR_VOLTAGE_TOPIC]

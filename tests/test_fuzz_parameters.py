@@ -133,19 +133,19 @@ def test_on_set_callback_refuses_with_a_reason_and_never_raises(
     kind, specs, validate = NODES[which]
     batch = data.draw(batches(specs))
     with fresh(kind, context, 'fuzz_parameters') as node:
-        before = (dict(node.params.values), all_values(node), node_state(node))
-        result = node.params._on_set([Parameter(n, value=v) for n, v in batch])
+        before = (dict(node.ros_params.values), all_values(node), node_state(node))
+        result = node.ros_params._on_set([Parameter(n, value=v) for n, v in batch])
         # The callback alone sees no ROS type check: an int for a float is coerced, and
         # an unknown name is left to ROS; otherwise it must agree with the oracle.
         coerced = [(n, float(v) if isinstance(v, int) and not isinstance(v, bool)
-                    and n in node.params.values
-                    and isinstance(node.params.values[n], float) else v)
-                   for n, v in batch if n in node.params.values or n == 'use_sim_time']
-        assert result.successful == expected_ok(specs, validate, node.params.values, coerced,
+                    and n in node.ros_params.values
+                    and isinstance(node.ros_params.values[n], float) else v)
+                   for n, v in batch if n in node.ros_params.values or n == 'use_sim_time']
+        assert result.successful == expected_ok(specs, validate, node.ros_params.values, coerced,
                                                 callback_only=True)
         if not result.successful:
             assert result.reason
-        assert (dict(node.params.values), all_values(node), node_state(node)) == before, \
+        assert (dict(node.ros_params.values), all_values(node), node_state(node)) == before, \
             'the on-set callback changed something'
 
 
@@ -158,8 +158,8 @@ def test_setting_parameters_changes_all_or_nothing(context: Context, which: str,
     batch = data.draw(batches(specs))
     params = [Parameter(n, value=v) for n, v in batch]
     with fresh(kind, context, 'fuzz_parameters') as node:
-        before = (dict(node.params.values), all_values(node), node_state(node))
-        ok = expected_ok(specs, validate, node.params.values, batch)
+        before = (dict(node.ros_params.values), all_values(node), node_state(node))
+        ok = expected_ok(specs, validate, node.ros_params.values, batch)
         try:
             result = node.set_parameters_atomically(params)
         except ParameterNotDeclaredException:
@@ -168,25 +168,25 @@ def test_setting_parameters_changes_all_or_nothing(context: Context, which: str,
         if result is None or not result.successful:
             assert not ok, f'refused a valid batch {batch}: {result}'
             assert result is None or result.reason
-            assert (dict(node.params.values), all_values(node), node_state(node)) == before
+            assert (dict(node.ros_params.values), all_values(node), node_state(node)) == before
             return
         assert ok, f'accepted {batch}'
         final = dict(batch)
         for name, value in final.items():
             assert node.get_parameter(name).value == value
-            if name in node.params.values:
-                assert node.params[name] == value
+            if name in node.ros_params.values:
+                assert node.ros_params[name] == value
         if isinstance(node, PendubotController):
             for name, value in final.items():
                 if name in controller_node.SETTING_NAMES:
                     assert getattr(node.supervisor.settings, name) == value
         elif isinstance(node, PendubotObserver):
-            assert node.observer.epsilon == node.params['epsilon']
-            assert node.observer.max_gap == node.params['max_gap']
+            assert node.observer.epsilon == node.ros_params['epsilon']
+            assert node.observer.max_gap == node.ros_params['max_gap']
         else:
-            assert node.plant.params.voltage_limit == node.params['voltage_limit']
-            assert node.plant.hidden_torque == node.params['hidden_torque']
-            assert node.encoders.counts_per_rev == node.params['encoder_counts_per_rev']
+            assert node.plant.params.voltage_limit == node.ros_params['voltage_limit']
+            assert node.plant.hidden_torque == node.ros_params['hidden_torque']
+            assert node.encoders.counts_per_rev == node.ros_params['encoder_counts_per_rev']
 
 
 @pytest.mark.parametrize('which', sorted(NODES))
@@ -199,8 +199,8 @@ def test_a_sequence_of_changes_keeps_the_node_consistent(context: Context, which
     with fresh(kind, context, 'fuzz_parameters') as node:
         for _ in range(data.draw(st.integers(1, 12))):
             name, value = data.draw(batches(specs))[0]
-            ok = expected_ok(specs, validate, node.params.values, [(name, value)])
-            before = (dict(node.params.values), node_state(node))
+            ok = expected_ok(specs, validate, node.ros_params.values, [(name, value)])
+            before = (dict(node.ros_params.values), node_state(node))
             try:
                 [result] = node.set_parameters([Parameter(name, value=value)])
             except ParameterNotDeclaredException:
@@ -209,6 +209,6 @@ def test_a_sequence_of_changes_keeps_the_node_consistent(context: Context, which
             assert result.successful == ok, (name, value, result.reason)
             if not result.successful:
                 assert result.reason
-                assert (dict(node.params.values), node_state(node)) == before
-        for name, value in node.params.values.items():
+                assert (dict(node.ros_params.values), node_state(node)) == before
+        for name, value in node.ros_params.values.items():
             assert node.get_parameter(name).value == value

@@ -13,7 +13,9 @@ from pendubot_model.model import (
     accelerations,
     energy,
     linearise,
+    link2_tilt,
     upright_equilibrium,
+    upright_error,
     wrap_angle,
 )
 from pendubot_sim.plant import Plant, rk4_substeps
@@ -314,3 +316,14 @@ def test_nominal_parameters_are_the_spec_ones():
     assert (p.th1, p.th2, p.th3, p.th4, p.th5, p.g0) == (0.0308, 0.0106, 0.0095, 0.2087,
                                                         0.0630, 9.81)
     assert p.voltage_limit == 10.0
+
+
+@pytest.mark.parametrize('q1, q2', [(-math.pi / 2, 0.0), (math.pi / 2, 0.0), (1.2, 0.37),
+                                    (0.3, -2.9), (-4.0, 7.5), (math.pi / 2, 2 * math.pi)])
+def test_link2_tilt_is_the_angle_of_link_2_from_upright_in_the_plane(q1, q2):
+    # link 2 as a vector in the plane, from the elbow to its end
+    dx, dy = math.cos(q1 + q2), math.sin(q1 + q2)
+    from_upright = math.atan2(-dx, dy)  # angle of (dx, dy) measured from (0, 1)
+    assert link2_tilt(q1, q2) == pytest.approx(from_upright, abs=1e-12) or \
+        abs(from_upright) == pytest.approx(math.pi)
+    assert upright_error(q1, q2) == pytest.approx(abs(from_upright), abs=1e-12)

@@ -38,18 +38,15 @@ from pendubot_msgs_py.names import (
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import (
-    MAX_ANGLE,
-    MAX_RATE,
     Diagnostics,
     RejectCounter,
     check_not_ahead,
-    check_within,
     loop_answer_publisher,
     spin_node,
 )
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
-from pendubot_msgs_py.validation import MessageError
+from pendubot_msgs_py.validation import MAX_ANGLE, MAX_RATE, MessageError, check_within
 from pendubot_msgs_py.wire import decode_joint_states, encode_voltage
 
 _D = SupervisorSettings()
@@ -133,9 +130,9 @@ class PendubotController(Node):
     def __init__(self, **node_kw: Any) -> None:
         """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
         super().__init__(CONTROLLER_NODE, **node_kw)
-        self.params = ParameterBank(self, PARAMETERS, validate_settings, self._apply)
+        self.ros_params = ParameterBank(self, PARAMETERS, validate_settings, self._apply)
         self.supervisor = Supervisor(SupervisorSettings(
-            **{k: v for k, v in self.params.values.items() if k in SETTING_NAMES}), NOMINAL)
+            **{k: v for k, v in self.ros_params.values.items() if k in SETTING_NAMES}), NOMINAL)
         self.rejects = RejectCounter(self)
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
@@ -185,7 +182,7 @@ class PendubotController(Node):
     def _check_estimates(self) -> None:
         """Stop driving when estimates stop; recover from hanging when they return."""
         now = self.get_clock().now().nanoseconds
-        timeout = self.params['estimate_timeout']
+        timeout = self.ros_params['estimate_timeout']
         # A check running late means this process was held up: estimates that came
         # meanwhile may still be queued behind this check. Judge at the next check.
         held_up = self._last_check_ns is not None and (now - self._last_check_ns) * 1e-9 > timeout

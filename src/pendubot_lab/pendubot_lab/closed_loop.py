@@ -16,23 +16,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 import hashlib
-import math
 
 import numpy as np
 
 from pendubot_controller.supervisor import PHASES, Supervisor, SupervisorSettings
 from pendubot_model.model import HANGING, NOMINAL, PendubotParams
+from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
 from pendubot_sim.effects import RIG_DEFAULTS, PlantEffects, build_rig
 from pendubot_sim.encoders import Encoders
 from pendubot_sim.plant import Plant
-
-
-def sample_period_ns(rate_hz: float) -> int:
-    """The sample period [ns] the whole lab uses for a rate [Hz]."""
-    if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= 10000.0):
-        raise ValueError(f'rate must be between 1 Hz and 10 kHz, got {rate_hz!r}')
-    return round(1e9 / rate_hz)
 
 
 @dataclass(frozen=True)
@@ -53,11 +46,11 @@ class LoopConfig:
     """
 
     duration: float = 10.0
-    rate_hz: float = 500.0
+    rate_hz: float = SAMPLE_RATE_HZ
     supervisor: SupervisorSettings = field(default_factory=SupervisorSettings)
     plant: PendubotParams = NOMINAL
     x0: tuple[float, float, float, float] = (HANGING[0], 0.0, HANGING[1], 0.0)
-    counts_per_rev: int | None = 1250
+    counts_per_rev: int | None = ENCODER_COUNTS_PER_REV
     epsilon: float | None = DEFAULT_EPSILON
     hidden_torque: float = 0.0
     encoder_zero_offset: tuple[float, float] = (0.0, 0.0)

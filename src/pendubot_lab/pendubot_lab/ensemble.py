@@ -31,11 +31,12 @@ from distributed import Client
 import numpy as np
 
 from pendubot_lab.closed_loop import LoopConfig
+from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV
 
 #: Seed of the ensembles' perturbations (the thesis's year).
 ENSEMBLE_SEED = 2004
 #: Encoder resolution [counts/rev] that scales the perturbation when sensing is exact.
-PERTURBATION_COUNTS = 1250
+PERTURBATION_COUNTS = ENCODER_COUNTS_PER_REV
 
 T = TypeVar('T')
 R = TypeVar('R')
@@ -53,7 +54,7 @@ class Perturbation:
 def perturbation(run: int, counts_per_rev: int | None = PERTURBATION_COUNTS,
                  seed: int = ENSEMBLE_SEED) -> Perturbation:
     """The perturbation of run ``run`` (>= 0); run 0 has none. Each component lies in
-    (-1/2, 1/2) count of a ``counts_per_rev`` encoder (1250 when sensing is exact)."""
+    (-1/2, 1/2) count of a ``counts_per_rev`` encoder (the lab's when sensing is exact)."""
     if isinstance(run, bool) or not isinstance(run, int) or run < 0:
         raise ValueError(f'run must be a non-negative integer, got {run!r}')
     if run == 0:

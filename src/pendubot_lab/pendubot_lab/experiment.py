@@ -30,15 +30,15 @@ from pendubot_controller.supervisor import PHASES, SupervisorSettings
 from pendubot_lab.bag import csv_path_for
 from pendubot_lab.closed_loop import LoopConfig, Trajectory, sample_period_ns, simulate
 from pendubot_lab.ensemble import perturbed
+from pendubot_lab.graph_config import node_parameters
 from pendubot_lab.launcher import GraphOptions, GraphProcesses
 from pendubot_lab.metrics import balance_metrics
 from pendubot_lab.overrides import NO_OVERRIDES, Overrides
 from pendubot_lab.recorder import Recorder, open_writer, sample_table, write_csv
 from pendubot_model.model import NOMINAL
+from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import (
-    CONTROLLER_NODE,
     CONTROLLER_STATE_TOPIC,
-    OBSERVER_NODE,
     SIM_NODE,
     TRUE_STATE_TOPIC,
 )
@@ -60,8 +60,8 @@ class Case:
     mode: str
     mu: float = 0.25
     disturbance: float = 0.0
-    rate: float = 500.0
-    counts: int = 1250
+    rate: float = SAMPLE_RATE_HZ
+    counts: int = ENCODER_COUNTS_PER_REV
     epsilon: float = DEFAULT_EPSILON
     run: int = 0
     overrides: Overrides = NO_OVERRIDES
@@ -78,20 +78,10 @@ class Case:
 
     def graph_options(self, domain_id: int | None) -> GraphOptions:
         """The lockstep graph of the same run (start and encoder zero included)."""
-        config = self.loop_config(1.0)
-        extra = self.overrides.node_params(SIM_NODE, CONTROLLER_NODE)
-        return GraphOptions(clock='lockstep', mode=self.mode, mu=self.mu,
-                            disturbance=self.disturbance, rate=self.rate,
-                            domain_id=domain_id,
-                            node_params={SIM_NODE: {
-                                'wait_for_true_state_subscribers': 1,
-                                'encoder_counts_per_rev': self.counts,
-                                'initial_q1': config.x0[0], 'initial_q2': config.x0[2],
-                                'encoder_zero_offset_q1': config.encoder_zero_offset[0],
-                                'encoder_zero_offset_q2': config.encoder_zero_offset[1],
-                                **extra[SIM_NODE]},
-                                OBSERVER_NODE: {'epsilon': float(self.epsilon)},
-                                CONTROLLER_NODE: extra[CONTROLLER_NODE]})
+        params = node_parameters(self.loop_config(1.0))
+        params[SIM_NODE]['wait_for_true_state_subscribers'] = 1
+        return GraphOptions(clock='lockstep', rate=self.rate, domain_id=domain_id,
+                            node_params=params)
 
     def target(self) -> tuple[float, float]:
         """The balance target (q1, q2) [rad] of the case's gains."""

@@ -10,6 +10,7 @@ with ``use_sim_time`` needs ``-r /clock:=clock`` too).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
@@ -20,7 +21,10 @@ import sys
 import time
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from rclpy.executors import Executor
+from rclpy.task import Future
 
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
 from .isolation import localhost_only_env
@@ -36,7 +40,7 @@ class GraphOptions:
     mode: str = 'conditional'
     mu: float = 0.25
     disturbance: float = 0.0
-    rate: float = 500.0
+    rate: float = SAMPLE_RATE_HZ
     namespace: str = ''
     domain_id: int | None = None
     ros_args: list[str] = field(default_factory=list)
@@ -162,6 +166,19 @@ class GraphProcesses:
             self.restarts[node] += 1
             self.start_node(node)
         return dead
+
+    def spin_until(self, executor: Executor, done: Callable[[], bool], timeout: float,
+                   what: str) -> None:
+        """Spin ``executor`` (a probe of this graph) until ``done()``; RuntimeError when a
+        node dies or after ``timeout`` wall seconds, naming ``what`` was awaited."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            dead = self.dead()
+            if dead:
+                raise RuntimeError(f'node(s) died while waiting for {what}: {dead}')
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'timed out after {timeout:g} s waiting for {what}')
+            executor.spin_until_future_complete(Future(), timeout_sec=0.05)
 
     def pids(self) -> dict[str, int]:
         return {n: p.pid for n, p in self.procs.items()}

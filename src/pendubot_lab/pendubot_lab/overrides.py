@@ -104,10 +104,4 @@ class Overrides:
         """An experiment case (any dataclass with an ``overrides`` field) with these."""
         return replace(case, overrides=self)
 
-    def node_params(self, sim_node: str, controller_node: str
-                    ) -> dict[str, dict[str, object]]:
-        """The same settings as ROS parameters of the sim and controller nodes."""
-        return {sim_node: dict(self.plant), controller_node: dict(self.controller)}
-
-
 NO_OVERRIDES = Overrides()

@@ -225,3 +225,14 @@ def wrap_angle(angle: float) -> float:
     """Angle wrapped to [-pi, pi)."""
     wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
     return -math.pi if wrapped >= math.pi else wrapped
+
+
+def link2_tilt(q1: float, q2: float) -> float:
+    """Link 2's absolute angle from upright, q1 + q2 - pi/2 wrapped to [-pi, pi) [rad]
+    (q1, q2 [rad]); positive is counter-clockwise of upright."""
+    return wrap_angle(q1 + q2 - math.pi / 2)
+
+
+def upright_error(q1: float, q2: float) -> float:
+    """How far link 2 is from upright, |`link2_tilt`| in [0, pi] [rad]; nan for nan."""
+    return abs(link2_tilt(q1, q2))

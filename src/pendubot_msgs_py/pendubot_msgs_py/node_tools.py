@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Mapping
 import os
 import signal
 import threading
@@ -12,6 +12,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -26,15 +27,6 @@ from .validation import MessageError
 #: Steady clock for timers that wait on discovery (a wall-clock process) even when the
 #: node runs on simulated time, which stands still while the loop is not closed.
 WALL_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
-
-#: Plausibility bounds of the loop messages. An angle beyond MAX_ANGLE [rad] (159,000
-#: turns), a rate beyond MAX_RATE [rad/s] or an applied voltage beyond MAX_VOLTAGE [V] is
-#: no reading of this arm; such finite but absurd values would overflow the observer's and
-#: the laws' arithmetic, so the nodes drop them like malformed messages.
-MAX_ANGLE = 1e6
-MAX_RATE = 1e6
-MAX_VOLTAGE = 1e3
-
 
 #: A sample stamp more than this far ahead of a node's own clock [ns] belongs to no sample
 #: taken yet: a well-formed message from elsewhere, which would otherwise make the node drop
@@ -53,18 +45,6 @@ def check_not_ahead(node: Node, stamp_ns: int, what: str) -> int:
         raise MessageError(f'{what} stamp {stamp_ns} ns is {lead * 1e-9:.3f} s ahead of this '
                            "node's clock")
     return now_ns
-
-
-def within(values: Iterable[float], bound: float) -> bool:
-    """Whether every value is a number in [-bound, bound] (False for nan)."""
-    return all(abs(v) <= bound for v in values)
-
-
-def check_within(values: Iterable[float], bound: float, what: str) -> None:
-    """Raise MessageError unless every value is in [-bound, bound]."""
-    values = list(values)
-    if not within(values, bound):
-        raise MessageError(f'{what} must be within +/-{bound:g}, got {values!r}')
 
 
 class RejectCounter:
@@ -126,6 +106,26 @@ def assess(previous: Mapping[str, Any], values: Mapping[str, Any],
         elif level != DiagnosticStatus.ERROR:
             level = DiagnosticStatus.WARN
     return level, reasons
+
+
+def diagnostic_value(text: str) -> object:
+    """A /diagnostics value as the int, float or bool it spells, else the text itself."""
+    if text in ('True', 'False'):
+        return text == 'True'
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def status_values(status: DiagnosticStatus, typed: bool = False) -> dict[str, object]:
+    """key -> value of a status's values: the strings, or with ``typed`` each as
+    `diagnostic_value` reads it."""
+    if typed:
+        return {kv.key: diagnostic_value(kv.value) for kv in status.values}
+    return {kv.key: kv.value for kv in status.values}
 
 
 def status_node(status: DiagnosticStatus, namespace: str = '') -> str | None:
@@ -224,13 +224,14 @@ EXECUTORS = ('events', 'single')
 SPIN_SLICE = 0.1
 
 
-def make_executor(name: str | None = None) -> Executor:
-    """The executor ``name``; by default the one ``$PENDUBOT_EXECUTOR`` names, else ``events``."""
+def make_executor(name: str | None = None, context: Context | None = None) -> Executor:
+    """The executor ``name`` (on ``context``, default rclpy's); by default the one
+    ``$PENDUBOT_EXECUTOR`` names, else ``events``."""
     name = name or os.environ.get(EXECUTOR_ENV) or EXECUTORS[0]
     if name == 'events':
-        return EventsExecutor()
+        return EventsExecutor(context=context)
     if name == 'single':
-        return SingleThreadedExecutor()
+        return SingleThreadedExecutor(context=context)
     raise ValueError(f'{EXECUTOR_ENV} must be one of {", ".join(EXECUTORS)}, got {name!r}')
 
 

@@ -5,7 +5,7 @@ sign). Range checks that depend on node parameters (voltage limit, angle bounds)
 the nodes.
 """
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 import math
 
 from .names import JOINT_NAMES
@@ -47,3 +47,24 @@ def check_stamp_ns(stamp_ns: int, what: str) -> None:
     """Raise ``MessageError`` if the stamp ``stamp_ns`` [ns] is negative."""
     if stamp_ns < 0:
         raise MessageError(f'{what} stamp must not be negative, got {stamp_ns} ns')
+
+
+#: Plausibility bounds of the loop messages. An angle beyond MAX_ANGLE [rad] (159,000
+#: turns), a rate beyond MAX_RATE [rad/s] or an applied voltage beyond MAX_VOLTAGE [V] is
+#: no reading of this arm; such finite but absurd values would overflow the observer's and
+#: the laws' arithmetic, so the nodes drop them like malformed messages.
+MAX_ANGLE = 1e6
+MAX_RATE = 1e6
+MAX_VOLTAGE = 1e3
+
+
+def within(values: Iterable[float], bound: float) -> bool:
+    """Whether every value is a number in [-bound, bound] (False for nan)."""
+    return all(abs(v) <= bound for v in values)
+
+
+def check_within(values: Iterable[float], bound: float, what: str) -> None:
+    """Raise MessageError unless every value is in [-bound, bound]."""
+    values = list(values)
+    if not within(values, bound):
+        raise MessageError(f'{what} must be within +/-{bound:g}, got {values!r}')

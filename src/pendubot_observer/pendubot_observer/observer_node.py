@@ -22,20 +22,22 @@ from pendubot_model.model import NOMINAL
 from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, OBSERVER_NODE
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import (
-    MAX_ANGLE,
-    MAX_RATE,
-    MAX_VOLTAGE,
     Diagnostics,
     RejectCounter,
     check_not_ahead,
-    check_within,
     loop_answer_publisher,
     spin_node,
-    within,
 )
 from pendubot_msgs_py.qos import LOOP_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
-from pendubot_msgs_py.validation import MessageError
+from pendubot_msgs_py.validation import (
+    MAX_ANGLE,
+    MAX_RATE,
+    MAX_VOLTAGE,
+    MessageError,
+    check_within,
+    within,
+)
 from pendubot_msgs_py.wire import decode_encoders, encode_joint_states
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
 
@@ -53,9 +55,9 @@ class PendubotObserver(Node):
     def __init__(self, **node_kw: Any) -> None:
         """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
         super().__init__(OBSERVER_NODE, **node_kw)
-        self.params = ParameterBank(self, PARAMETERS, apply=self._apply)
-        self.observer = HighGainObserver(NOMINAL, self.params['epsilon'],
-                                         max_gap=self.params['max_gap'])
+        self.ros_params = ParameterBank(self, PARAMETERS, apply=self._apply)
+        self.observer = HighGainObserver(NOMINAL, self.ros_params['epsilon'],
+                                         max_gap=self.ros_params['max_gap'])
         self.rejects = RejectCounter(self)
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
@@ -68,9 +70,9 @@ class PendubotObserver(Node):
 
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
         if 'epsilon' in changes:
-            self.observer.set_epsilon(self.params['epsilon'])
+            self.observer.set_epsilon(self.ros_params['epsilon'])
         if 'max_gap' in changes:
-            self.observer.max_gap = self.params['max_gap']
+            self.observer.max_gap = self.ros_params['max_gap']
 
     def _on_encoders(self, data: bytes) -> None:
         """data: a serialized ``encoders`` message."""

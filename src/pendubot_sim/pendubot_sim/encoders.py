@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV
+
 
 class Encoders:
     """Two encoders (shoulder, elbow).
@@ -19,7 +21,7 @@ class Encoders:
     initial: (2,) joint angles at power-up [rad], the zero of the counts.
     """
 
-    def __init__(self, counts_per_rev: int = 1250,
+    def __init__(self, counts_per_rev: int = ENCODER_COUNTS_PER_REV,
                  initial: tuple[float, float] = (-math.pi / 2, 0.0)) -> None:
         if isinstance(counts_per_rev, bool) or int(counts_per_rev) != counts_per_rev:
             raise ValueError(f'counts_per_rev must be an integer, got {counts_per_rev!r}')

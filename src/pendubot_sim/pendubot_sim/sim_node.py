@@ -31,6 +31,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from pendubot_model.model import HANGING, NOMINAL, PendubotParams
+from pendubot_model.run_defaults import (
+    ENCODER_COUNTS_PER_REV,
+    ENCODER_COUNTS_RANGE,
+    SAMPLE_RATE_HZ,
+    SAMPLE_RATE_RANGE_HZ,
+    sample_period_ns,
+)
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     ENCODERS_TOPIC,
@@ -56,10 +63,10 @@ PARAMETERS = [
     ParamSpec('clock_mode', 'realtime', 'realtime: wall-clock sampling with zero-order hold; '
               'lockstep: one step per motor_voltage answer, /clock published',
               choices=('realtime', 'lockstep'), read_only=True),
-    ParamSpec('rate_hz', 500.0, 'sample rate of encoders and amplifier [Hz]',
-              float_range=(50.0, 5000.0)),
-    ParamSpec('encoder_counts_per_rev', 1250, 'encoder resolution [counts/rev]',
-              int_range=(4, 1 << 24)),
+    ParamSpec('rate_hz', SAMPLE_RATE_HZ, 'sample rate of encoders and amplifier [Hz]',
+              float_range=SAMPLE_RATE_RANGE_HZ),
+    ParamSpec('encoder_counts_per_rev', ENCODER_COUNTS_PER_REV,
+              'encoder resolution [counts/rev]', int_range=ENCODER_COUNTS_RANGE),
     ParamSpec('initial_q1', HANGING[0], 'link 1 angle at power-up [rad] (encoder zero)',
               float_range=(-2 * math.pi, 2 * math.pi), read_only=True),
     ParamSpec('initial_q2', HANGING[1], 'link 2 angle at power-up [rad] (encoder zero)',
@@ -156,8 +163,8 @@ class PendubotSim(Node):
         if self.get_parameter('use_sim_time').value:
             self.destroy_node()
             raise SimTimeError(SIM_TIME_REFUSED)
-        self.params = ParameterBank(self, PARAMETERS, validate_rig, self._apply)
-        p = self.params
+        self.ros_params = ParameterBank(self, PARAMETERS, validate_rig, self._apply)
+        p = self.ros_params
         self.lockstep = p['clock_mode'] == 'lockstep'
         x0 = (p['initial_q1'], 0.0, p['initial_q2'], 0.0)
         true_params, effects = rig_from_parameters(p.values)
@@ -199,11 +206,11 @@ class PendubotSim(Node):
             f'counts/rev, start at q = ({x0[0]:.4f}, {x0[2]:.4f}) rad')
 
     def _dt_ns(self) -> int:
-        return round(1e9 / self.params['rate_hz'])
+        return sample_period_ns(self.ros_params['rate_hz'])
 
     # ------------------------------------------------------------------ parameters
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
-        p = self.params
+        p = self.ros_params
         if 'voltage_limit' in changes:
             self.plant.params = self.plant.params.with_changes(voltage_limit=p['voltage_limit'])
         if 'hidden_torque' in changes:
@@ -249,12 +256,12 @@ class PendubotSim(Node):
             # Measured in sample time, not on the wall clock: when this process itself was
             # held up, the arm's time stood still with it, and the commands that came
             # meanwhile may still be queued behind this tick.
-            if self.t_ns - self._last_command_stamp > self.params['command_timeout'] * 1e9:
+            if self.t_ns - self._last_command_stamp > self.ros_params['command_timeout'] * 1e9:
                 if not self._timed_out:
                     self._timed_out = True
                     self.watchdog_events += 1
                     self.get_logger().warning(
-                        f"no motor_voltage for {self.params['command_timeout']:g} s: "
+                        f"no motor_voltage for {self.ros_params['command_timeout']:g} s: "
                         'applying 0 V until commands resume')
                 self.command = 0.0
                 self._unanswered_since_ns = None
@@ -266,7 +273,7 @@ class PendubotSim(Node):
         ready = (self.encoders_pub.get_subscription_count() > 0
                  and self.voltage_sub.get_publisher_count() > 0
                  and self.true_state_pub.get_subscription_count()
-                 >= self.params['wait_for_true_state_subscribers'])
+                 >= self.ros_params['wait_for_true_state_subscribers'])
         if not ready:
             return
         self._start_timer.cancel()
@@ -286,9 +293,9 @@ class PendubotSim(Node):
         if not self.started or self._sent_time is None:
             return
         waited = (self.get_clock().now().nanoseconds - self._sent_time) * 1e-9
-        timeout = self.params['lockstep_timeout']
+        timeout = self.ros_params['lockstep_timeout']
         if self.k == 0:
-            timeout = self.params['lockstep_start_timeout']
+            timeout = self.ros_params['lockstep_start_timeout']
             if waited > self._next_start_warning and waited <= timeout:
                 self._next_start_warning += 5.0
                 self.get_logger().warning(
@@ -310,9 +317,9 @@ class PendubotSim(Node):
         arrival_ns = time.monotonic_ns()
         try:
             command = decode_voltage(data)
-            if abs(command) > self.params['max_command']:
+            if abs(command) > self.ros_params['max_command']:
                 raise MessageError(f"|{command:g}| V exceeds max_command "
-                                   f"{self.params['max_command']:g} V")
+                                   f"{self.ros_params['max_command']:g} V")
         except MessageError as err:
             self.rejects.reject(MOTOR_VOLTAGE_TOPIC, str(err))
             return
@@ -336,7 +343,7 @@ class PendubotSim(Node):
         x = self.plant.x
         self.diagnostics.publish(
             'running' if self.started else 'waiting for the loop',
-            {'clock_mode': self.params['clock_mode'], 'step': self.k,
+            {'clock_mode': self.ros_params['clock_mode'], 'step': self.k,
              'sim_time_s': self.t_ns * 1e-9, 'q1': x[0], 'q2': x[2],
              'applied_voltage': self.applied, 'late_samples': self.late_samples,
              'watchdog_events': self.watchdog_events, **self._latency_values(),

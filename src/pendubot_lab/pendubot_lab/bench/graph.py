@@ -28,7 +28,6 @@ from pathlib import Path
 import statistics
 import sys
 import tempfile
-import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -40,9 +39,11 @@ from rclpy.node import Node
 from pendubot_lab.bench import ring as bench_ring
 from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import DIAGNOSTICS_TOPIC, SIM_NODE
-from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS, status_node
+from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS, status_node, status_values
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, LOOP_DEPTH
+from pendubot_msgs_py.stamps import stamp_to_ns
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 #: The graph as the thesis experiment runs it.
@@ -140,20 +141,12 @@ class GraphProbe:
             if (status_node(status, self._namespace) == SIM_NODE
                     or status.name == self._sim_fqn):
                 cpu = {node: cpu_seconds(pid) for node, pid in self.graph.pids().items()}
-                stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
                 self.reports.append(SimReport(
-                    {kv.key: kv.value for kv in status.values}, stamp_ns, cpu))
+                    status_values(status), stamp_to_ns(msg.header.stamp), cpu))
 
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin the probe until ``done()``; RuntimeError after ``timeout`` s or a death."""
-        deadline = time.monotonic() + timeout
-        while not done():
-            dead = self.graph.dead()
-            if dead:
-                raise RuntimeError(f'node(s) died while waiting for {what}: {dead}')
-            if time.monotonic() > deadline:
-                raise RuntimeError(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.1)
+        self.graph.spin_until(self.executor, done, timeout, what)
 
     def measure(self, warmup: float, seconds: float) -> tuple[SimReport, SimReport,
                                                               list[SimReport]]:
@@ -272,7 +265,7 @@ def add_graph_arguments(parser: argparse.ArgumentParser, executors_help: str) ->
 
 def add_lockstep_arguments(parser: argparse.ArgumentParser) -> None:
     add_graph_arguments(parser, 'default: all')
-    parser.add_argument('--rate', type=float, default=500.0, help='sample rate [Hz]')
+    parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ, help='sample rate [Hz]')
     parser.add_argument('--seconds', type=float, help='[s] measured per run (10, quick 2)')
     parser.add_argument('--ring-steps', type=int, help='timed ring steps (5000, quick 500)')
 

@@ -30,13 +30,14 @@ from pendubot_lab.ensemble import lab_executor, map_runs
 from pendubot_lab.experiment import THESIS_CASES
 from pendubot_lab.experiment_runs import members, run_member
 from pendubot_lab.launcher import checkout_pythonpath
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 
 DEFAULT_JSON = Path('out') / 'bench_inprocess.json'
 GOAL_REAL_TIME_FACTOR = 50.0
 QUICK_DURATION = 5.0
 
 
-def measure_inprocess(duration: float = 60.0, rate_hz: float = 500.0, repeats: int = 3,
+def measure_inprocess(duration: float = 60.0, rate_hz: float = SAMPLE_RATE_HZ, repeats: int = 3,
                       mode: str = 'conditional', mu: float = 0.25,
                       disturbance: float = -1.6) -> dict:
     """Time `repeats` closed-loop runs of `duration` simulated seconds at `rate_hz`.
@@ -114,7 +115,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=None,
                         help='simulated seconds per run (default 60, or 5 with --quick)')
-    parser.add_argument('--rate', type=float, default=500.0, help='sample rate [Hz]')
+    parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ, help='sample rate [Hz]')
     parser.add_argument('--repeats', type=int, default=None,
                         help='runs to time; the median is reported (default 3, 1 with --quick)')
     parser.add_argument('--mode', choices=MODES, default='conditional')
@@ -208,7 +209,7 @@ def measure_ensemble(workers: int, runs: int, duration: float) -> dict:
 def add_section_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--duration', type=float,
                         help='simulated seconds per run (default 60, quick 5)')
-    parser.add_argument('--rate', type=float, default=500.0, help='sample rate [Hz]')
+    parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ, help='sample rate [Hz]')
     parser.add_argument('--ensemble-runs', type=int,
                         help='runs of the ensemble rows (default 16, quick 4)')
 

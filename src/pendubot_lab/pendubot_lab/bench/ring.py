@@ -39,7 +39,6 @@ from typing import Any
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -63,6 +62,7 @@ from pendubot_msgs_py.names import (
     JOINT_STATES_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
 )
+from pendubot_msgs_py.node_tools import make_executor
 from pendubot_msgs_py.qos import LOOP_DEPTH
 from pendubot_msgs_py.stamps import ns_to_stamp
 from pendubot_msgs_py.wire import (
@@ -213,13 +213,6 @@ class RingSim(Node):
             'matched_after_s': (self._t_first_send_ns - self._t_created_ns) * 1e-9,
             'warmup_s': (self._t_start_ns - self._t_first_send_ns) * 1e-9,
         }
-
-
-def make_executor(name: str, context: Context):
-    """``SingleThreadedExecutor`` (as ``rclpy.spin`` uses) or the experimental EventsExecutor."""
-    if name == 'events':
-        return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
 
 
 def spin_forever(executor, context: Context, period: float = 1.0) -> None:

@@ -146,7 +146,7 @@ def stop_view(view: subprocess.Popen) -> None:
 def run_one(kind: str, warmup: float, seconds: float, domain_id: int,
             view_src: Path | None = None) -> dict[str, Any]:
     """One run of the configuration ``kind``, with the view of ``view_src`` if given."""
-    opts = GraphOptions(clock='lockstep', rate=500.0, domain_id=domain_id, **THESIS_RUN)
+    opts = GraphOptions(clock='lockstep', domain_id=domain_id, **THESIS_RUN)
     probe = GraphProbe(opts, NodeSet(EXECUTORS[0]))
     view = client = None
     try:

@@ -42,13 +42,15 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_model.model import upright_error
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
     DIAGNOSTICS_TOPIC,
     OBSERVER_NODE,
     SIM_NODE,
 )
-from pendubot_msgs_py.node_tools import SignalStop, status_node
+from pendubot_msgs_py.node_tools import SignalStop, status_node, status_values
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 
 #: The parameter changes, in turn: sane values a lab user would try while balancing.
@@ -79,15 +81,6 @@ def nice_of(pid: int) -> int | None:
         return None
 
 
-def value(text: str) -> object:
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return {'True': True, 'False': False}.get(text, text)
-
-
 class SoakMonitor(Node):
     """Newest /diagnostics of each node of the rig; changes controller parameters."""
 
@@ -97,7 +90,7 @@ class SoakMonitor(Node):
         self.diag: dict[str, dict[str, Any]] = {n: {} for n in NODES}
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
                                  DIAGNOSTICS_QOS)
-        self.params = AsyncParameterClient(self, CONTROLLER_NODE)
+        self.param_client = AsyncParameterClient(self, CONTROLLER_NODE)
         self.pending: Future | None = None
         self.changes_ok = 0
         self.changes_refused = 0
@@ -110,7 +103,7 @@ class SoakMonitor(Node):
                 self.diag[node] = {'message': status.message, 'level': int.from_bytes(
                     status.level, 'little') if isinstance(status.level, bytes)
                     else int(status.level),
-                    **{kv.key: value(kv.value) for kv in status.values}}
+                    **status_values(status, typed=True)}
 
     def change(self, name: str, new: object) -> None:
         """Ask for one parameter change (the previous one must have been answered)."""
@@ -118,7 +111,7 @@ class SoakMonitor(Node):
         if self.pending is not None:
             self.changes_unanswered += 1
             self.pending.cancel()
-        self.pending = self.params.set_parameters([Parameter(name, value=new)])
+        self.pending = self.param_client.set_parameters([Parameter(name, value=new)])
 
     def collect(self) -> None:
         if self.pending is not None and self.pending.done():
@@ -134,7 +127,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--minutes', type=float, default=10.0, help='soak length (default 10)')
-    parser.add_argument('--rate', type=float, default=500.0, help='sample rate [Hz]')
+    parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ, help='sample rate [Hz]')
     parser.add_argument('--interval', type=float, default=5.0,
                         help='seconds between memory and diagnostics samples (default 5)')
     parser.add_argument('--change-every', type=float, default=3.0,
@@ -219,10 +212,6 @@ def plot(samples: list[dict[str, Any]], path: Path) -> None:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
-
-
-def upright_error(q1: float, q2: float) -> float:
-    return abs((q1 + q2 - math.pi / 2 + math.pi) % (2 * math.pi) - math.pi)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -34,6 +34,7 @@ from pendubot_lab.launcher import (
     executable,
     namespace_remap,
 )
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.conversions import parse_true_state
 from pendubot_msgs_py.names import (
@@ -42,7 +43,7 @@ from pendubot_msgs_py.names import (
     SIM_NODE,
     TRUE_STATE_TOPIC,
 )
-from pendubot_msgs_py.node_tools import SignalStop, status_node
+from pendubot_msgs_py.node_tools import SignalStop, status_node, status_values
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 
 MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -117,7 +118,7 @@ class StatusMonitor(Node):
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status_node(status, self.namespace) == SIM_NODE:
-                warning = self.late_watch.update({kv.key: kv.value for kv in status.values})
+                warning = self.late_watch.update(status_values(status))
                 if warning:
                     self.warnings.append(warning)
 
@@ -177,7 +178,7 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
                         help='boundary layer of the conditional integrator')
     parser.add_argument('--disturbance', type=float, default=0.0,
                         help='disturbance added to the balance law [V] (thesis: -1.6)')
-    parser.add_argument('--rate', type=float, default=500.0,
+    parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ,
                         help='sample rate [Hz] (200 Hz to 1 kHz work)')
     parser.add_argument('--duration', type=float, default=0.0,
                         help='simulated seconds, then stop (0 = until stopped)')
