@@ -1,0 +1,98 @@
+"""The packages' layout: dependencies point one way, and every import has its exec_depend.
+
+The interface (pendubot_msgs_py) and the nominal model (pendubot_model) are at the bottom;
+the three nodes' packages use only those; pendubot_lab, which runs and analyses the lab,
+stands on all of them, and nothing imports it. Each package.xml names a rosdep key for
+every package its modules import, so that ``rosdep install`` on a Jazzy machine brings
+what ``colcon build`` and ``ros2 run`` need.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / 'src'
+PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
+
+#: What each package may import of the others.
+ALLOWED = {
+    'pendubot_msgs_py': set(),
+    'pendubot_model': set(),
+    'pendubot_sim': {'pendubot_msgs_py', 'pendubot_model'},
+    'pendubot_observer': {'pendubot_msgs_py', 'pendubot_model'},
+    'pendubot_controller': {'pendubot_msgs_py', 'pendubot_model'},
+    'pendubot_lab': {'pendubot_msgs_py', 'pendubot_model', 'pendubot_sim',
+                     'pendubot_observer', 'pendubot_controller'},
+}
+#: rosdep key of each imported module that is neither the standard library nor ours.
+ROSDEP_KEYS = {
+    'numpy': 'python3-numpy',
+    'scipy': 'python3-scipy',
+    'matplotlib': 'python3-matplotlib',
+    'yaml': 'python3-yaml',
+    'websockets': 'python3-websockets',
+    'dask': 'python3-dask',
+    'distributed': 'python3-distributed',
+    'mcap': 'python3-mcap-pip',
+    'foxglove': 'python3-foxglove-sdk-pip',
+    'rclpy': 'rclpy',
+    'ament_index_python': 'ament_index_python',
+    'builtin_interfaces': 'builtin_interfaces',
+    'diagnostic_msgs': 'diagnostic_msgs',
+    'rcl_interfaces': 'rcl_interfaces',
+    'rosgraph_msgs': 'rosgraph_msgs',
+    'sensor_msgs': 'sensor_msgs',
+    'std_msgs': 'std_msgs',
+}
+
+
+def imported_modules(package: str) -> set[str]:
+    """Top-level names of every module the package's Python files import."""
+    names: set[str] = set()
+    for path in (SRC / package / package).rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                names |= {alias.name.split('.')[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split('.')[0])
+    return names - set(sys.stdlib_module_names) - {'__future__'}
+
+
+def exec_depends(package: str) -> set[str]:
+    root = ET.parse(SRC / package / 'package.xml').getroot()
+    assert root.findtext('name') == package
+    return {e.text for e in root.iter('exec_depend')} | {e.text for e in root.iter('depend')}
+
+
+def test_the_layout_has_its_six_packages() -> None:
+    assert PACKAGES == sorted(ALLOWED)
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_dependencies_point_down(package: str) -> None:
+    ours = {m for m in imported_modules(package) if m in ALLOWED} - {package}
+    assert ours <= ALLOWED[package], f'{package} imports {sorted(ours - ALLOWED[package])}'
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_every_import_has_its_exec_depend_and_no_more(package: str) -> None:
+    modules = imported_modules(package) - {package}
+    unknown = {m for m in modules if m not in ALLOWED and m not in ROSDEP_KEYS}
+    assert not unknown, f'{package} imports {sorted(unknown)}: which rosdep key is that?'
+    needed = {m if m in ALLOWED else ROSDEP_KEYS[m] for m in modules}
+    declared = exec_depends(package)
+    assert needed <= declared, f'{package}/package.xml lacks {sorted(needed - declared)}'
+    assert declared <= needed, f'{package}/package.xml declares {sorted(declared - needed)}'
+
+
+def test_pip_only_keys_are_pinned_in_the_requirements() -> None:
+    requirements = (SRC.parent / 'requirements.txt').read_text()
+    for module, key in ROSDEP_KEYS.items():
+        if key.endswith('-pip'):
+            pip_name = key.removeprefix('python3-').removesuffix('-pip')
+            assert f'\n{pip_name}==' in requirements, f'{module}: {pip_name} is not pinned'
