@@ -24,9 +24,10 @@ from test_recorder import TYPES, domain_id
 import yaml
 
 from pendubot_lab.bag import csv_path_for, recording_files
+from pendubot_lab.bag_writer import BagWriter
 from pendubot_lab.closed_loop import simulate
 from pendubot_lab.experiment import THESIS_CASES, record_case
-from pendubot_lab.recorder import BagWriter, read_messages, sample_table
+from pendubot_lab.recording import read_messages, sample_table
 from pendubot_msgs_py.controller_state import make_controller_state, parse_controller_state
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.wire import encode_encoders, encode_joint_states, encode_voltage

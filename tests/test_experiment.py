@@ -31,7 +31,7 @@ from pendubot_lab.experiment_runs import (
     run_sweep,
 )
 from pendubot_lab.isolation import claim_free_domain_id
-from pendubot_lab.recorder import read_csv
+from pendubot_lab.recording import read_csv, write_csv
 
 CASES = {c.key: c for c in THESIS_CASES}
 
@@ -130,7 +130,6 @@ def test_a_perturbed_ensemble_member_on_the_graph_equals_in_process(tmp_path: Pa
 
 
 def test_csv_of_an_in_process_run_round_trips(tmp_path: Path) -> None:
-    from pendubot_lab.recorder import write_csv
     traj = run_in_process(CASES['conditional_mu0.25'], 1.5)
     write_csv(table_from_trajectory(traj), tmp_path / 'c.csv')
     back = trajectory_from_table(read_csv(tmp_path / 'c.csv'))

@@ -21,6 +21,7 @@ from pendubot_sim.effects import (
     dac_output,
 )
 from pendubot_sim.plant import Plant
+from pendubot_sim.sim_node import PARAMETERS
 
 DT = 0.002
 HANG = (HANGING[0], 0.0, HANGING[1], 0.0)
@@ -229,7 +230,6 @@ def test_every_effect_defaults_off_and_the_loop_config_names_them_as_the_sim():
     assert config.rig() == (NOMINAL, NO_EFFECTS)
     for name, default in RIG_DEFAULTS.items():
         assert getattr(config, name) == default
-    from pendubot_sim.sim_node import PARAMETERS
     sim = {s.name: s.default for s in PARAMETERS}
     assert {name: sim[name] for name in RIG_DEFAULTS} == RIG_DEFAULTS
 

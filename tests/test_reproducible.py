@@ -15,6 +15,7 @@ import platform
 import subprocess
 import sys
 
+from numpy._core import _multiarray_umath as multiarray
 import pytest
 
 from pendubot_controller.supervisor import SupervisorSettings
@@ -40,9 +41,8 @@ print(json.dumps({'fingerprint': fingerprint.hex(),
 
 def simd_features(names: tuple[str, ...]) -> str:
     """The names of numpy's dispatched CPU features this machine has that match."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-    return ' '.join(f for f in __cpu_dispatch__
-                    if __cpu_features__.get(f) and any(n in f for n in names))
+    return ' '.join(f for f in multiarray.__cpu_dispatch__
+                    if multiarray.__cpu_features__.get(f) and any(n in f for n in names))
 
 
 ENVIRONMENTS = {

@@ -41,7 +41,7 @@ from pendubot_lab.experiment import (
 from pendubot_lab.figures import Band, plot_cases, plot_sweep, write_report
 from pendubot_lab.isolation import claim_free_domain_id
 from pendubot_lab.metrics import balance_metrics
-from pendubot_lab.recorder import write_csv
+from pendubot_lab.recording import write_csv
 
 #: The metric that picks an ensemble's median run for the figures.
 MEDIAN_BY = 'q1_iae_rad_s'

@@ -85,10 +85,10 @@ from pendubot_msgs_py.node_tools import (
 )
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 from pendubot_msgs_py.validation import MessageError
-from pendubot_msgs_py.wire import decode_joint_states
+from pendubot_msgs_py.wire import decode_joint_states, header_stamp_ns
 
 from .bag import message_definition, type_hash, type_name
-from .recorder import RECORDED_TOPICS, header_stamp_ns
+from .recorder import RECORDED_TOPICS
 from .view_params import RigParameters, rig_prefix
 from .view_scene import ESTIMATE_OFFSET, SCENE_FRAME, arm_points
 

@@ -143,3 +143,9 @@ def encode_clock(stamp_ns: int) -> bytes:
     """Serialized ``/clock`` message for the time ``stamp_ns`` [ns, integer >= 0]."""
     sec, nanosec = split_stamp_ns(stamp_ns)
     return _CLOCK.pack(CDR_LE, sec, nanosec)
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """Stamp [ns] of a serialised message that starts with a ``std_msgs/Header``."""
+    sec, nanosec = struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
+    return sec * NS_PER_S + nanosec

@@ -24,7 +24,9 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from pendubot_lab.bag import csv_path_for
-from pendubot_lab.recorder import Recorder, export_csv, open_writer
+from pendubot_lab.bag_writer import open_writer
+from pendubot_lab.recorder import Recorder
+from pendubot_lab.recording import export_csv
 from pendubot_msgs_py.node_tools import SignalStop
 
 

@@ -1,0 +1,167 @@
+"""Writing a recording: a rosbag2 bag directory (or one MCAP file) of serialised messages.
+
+`BagWriter` writes a bag directory as ``ros2 bag record -s mcap`` does (``metadata.yaml``
+and one ``.mcap``, see `pendubot_lab.bag`); `McapRecordWriter` writes the MCAP file
+alone (the earlier layout; `open_writer` picks by the path). The MCAP file has the ``ros2``
+profile: one ``ros2msg`` schema per message type (the ``.msg`` text with its dependencies
+appended, as ``ros2 bag`` writes it), one ``cdr`` channel per topic with the metadata
+``offered_qos_profiles`` and ``topic_type_hash``, a ``rosbag2`` metadata record with
+``ROS_DISTRO``, and the messages exactly as the publisher serialised them.
+It writes incrementally: a chunk is closed and flushed to the operating system every
+``flush_interval`` seconds or ``chunk_size`` bytes, whichever comes first, so a process
+that dies loses at most the chunk in progress. `close` writes the summary and footer (and
+the bag's ``metadata.yaml``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+import time
+from typing import IO, Any
+
+from mcap.writer import CompressionType, Writer
+from rclpy.qos import QoSProfile
+
+from .bag import (
+    METADATA_FILE,
+    bag_file_name,
+    channel_metadata,
+    message_definition,
+    metadata_yaml,
+    ros_distro,
+)
+
+
+class McapRecordWriter:
+    """A ROS 2 MCAP file written incrementally (see the module docstring).
+
+    ``chunk_size`` [bytes, uncompressed] and ``flush_interval`` [s, wall clock] bound what a
+    crash can lose; ``metadata`` is written as a metadata record named ``'pendubot'``.
+    """
+
+    def __init__(self, path: str | Path, chunk_size: int = 128 * 1024,
+                 flush_interval: float = 0.5,
+                 compression: CompressionType = CompressionType.ZSTD,
+                 metadata: Mapping[str, str] | None = None) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: IO[bytes] = open(self.path, 'wb')  # closed by close()
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
+        self._writer.start(profile='ros2', library='pendubot_msgs_py recorder')
+        self._writer.add_metadata('rosbag2', {'ROS_DISTRO': ros_distro()})
+        if metadata:
+            self._writer.add_metadata('pendubot', {k: str(v) for k, v in metadata.items()})
+        self.flush_interval = flush_interval
+        self._schemas: dict[str, int] = {}
+        self.channels: dict[str, int] = {}
+        #: per channel id: name, type, offered_qos_profiles, type_hash, count
+        self.topics: dict[int, dict[str, Any]] = {}
+        self.first_log_ns: int | None = None
+        self.last_log_ns: int | None = None
+        self.message_count = 0
+        self.closed = False
+        self._last_flush = time.monotonic()
+        self.flush()
+
+    def add_channel(self, topic: str, msg_type_name: str,
+                    qos_profiles: Sequence[QoSProfile] = ()) -> int:
+        """Register ``topic`` (fully qualified) carrying ``msg_type_name``; its channel id.
+
+        qos_profiles: what the topic's publishers offer (its ``offered_qos_profiles``).
+        """
+        if topic in self.channels:
+            return self.channels[topic]
+        if msg_type_name not in self._schemas:
+            self._schemas[msg_type_name] = self._writer.register_schema(
+                msg_type_name, 'ros2msg', message_definition(msg_type_name).encode())
+        meta = channel_metadata(msg_type_name, qos_profiles)
+        channel = self._writer.register_channel(topic, 'cdr', self._schemas[msg_type_name],
+                                                meta)
+        self.channels[topic] = channel
+        self.topics[channel] = {'name': topic, 'type': msg_type_name, 'count': 0,
+                                'offered_qos_profiles': meta['offered_qos_profiles'],
+                                'type_hash': meta['topic_type_hash']}
+        return channel
+
+    def write(self, channel_id: int, data: bytes, log_time_ns: int,
+              publish_time_ns: int | None = None, sequence: int = 0) -> None:
+        """Add one serialised (CDR) message; flushes when ``flush_interval`` has passed."""
+        if self.closed:
+            return
+        self._writer.add_message(channel_id, log_time_ns, data,
+                                 log_time_ns if publish_time_ns is None else publish_time_ns,
+                                 sequence & 0xFFFFFFFF)
+        self.message_count += 1
+        self.topics[channel_id]['count'] += 1
+        if self.first_log_ns is None:
+            self.first_log_ns = log_time_ns
+        self.first_log_ns = min(self.first_log_ns, log_time_ns)
+        self.last_log_ns = max(self.last_log_ns or 0, log_time_ns)
+        self.maybe_flush()
+
+    def maybe_flush(self) -> None:
+        """Flush if ``flush_interval`` has passed since the last flush."""
+        if not self.closed and time.monotonic() - self._last_flush >= self.flush_interval:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the chunk in progress and hand everything to the operating system."""
+        if not self.closed:
+            self._writer.flush()
+            self._last_flush = time.monotonic()
+
+    def close(self) -> None:
+        """Write the summary and footer and close the file (idempotent)."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> McapRecordWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class BagWriter(McapRecordWriter):
+    """A rosbag2 bag directory: ``directory/metadata.yaml`` and ``directory/<name>_0.mcap``.
+
+    ``metadata`` also goes to the ``custom_data`` of ``metadata.yaml``. A recording already
+    in ``directory`` is replaced. ``metadata.yaml`` is written at the start (no messages)
+    and by `close`; a recording whose writer was killed reads back without it.
+    """
+
+    def __init__(self, directory: str | Path, **kw: Any) -> None:
+        self.directory = Path(directory)
+        if self.directory.suffix == '.mcap' or self.directory.is_file():
+            raise ValueError(f'a bag directory, not a file: {self.directory}')
+        self.directory.mkdir(parents=True, exist_ok=True)
+        for old in [*self.directory.glob('*.mcap'), self.directory / METADATA_FILE]:
+            old.unlink(missing_ok=True)
+        self.custom_data = dict(kw.get('metadata') or {})
+        super().__init__(self.directory / bag_file_name(self.directory), **kw)
+        self.write_metadata()
+
+    def write_metadata(self) -> None:
+        """Write ``metadata.yaml`` for what has been written so far."""
+        text = metadata_yaml(self.path.name, list(self.topics.values()),
+                             self.first_log_ns or 0, self.last_log_ns or 0, self.custom_data)
+        tmp = self.directory / f'{METADATA_FILE}.tmp'
+        tmp.write_text(text)
+        tmp.replace(self.directory / METADATA_FILE)
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        super().close()
+        self.write_metadata()
+
+
+def open_writer(path: str | Path, **kw: Any) -> McapRecordWriter:
+    """A `BagWriter` for a directory path, a `McapRecordWriter` for a ``.mcap`` path."""
+    return McapRecordWriter(path, **kw) if Path(path).suffix == '.mcap' else BagWriter(path, **kw)
