@@ -115,7 +115,7 @@ SWEEPABLE = ('mu', 'disturbance', 'rate', 'counts', 'epsilon')
 
 # ------------------------------------------------------------------------ trajectories
 def trajectory_from_table(table: dict[str, np.ndarray]) -> Trajectory:
-    """A `Trajectory` from a `pendubot_lab.recorder.sample_table` (phase -1 where the
+    """A `Trajectory` from a `pendubot_lab.recording.sample_table` (phase -1 where the
     recording has no controller_state of the sample)."""
     def stack(*keys: str) -> np.ndarray:
         return np.column_stack([table[k] for k in keys])
@@ -220,7 +220,7 @@ def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: 
                  attempts: int = 3, log: Path | None = None) -> Trajectory:
     """Record the case from the lockstep graph to ``mcap_path`` (and its ``.csv``).
 
-    ``mcap_path``: a bag directory, or a single ``.mcap`` file (`recorder.open_writer`).
+    ``mcap_path``: a bag directory, or a single ``.mcap`` file (`bag_writer.open_writer`).
 
     A run whose ``true_state`` and ``controller_state`` are not complete from step 0, or
     where a command was not applied as sent (a start-up race, see `Recorder`), is
