@@ -13,7 +13,7 @@ from inprocess_nodes import fresh, rclpy_context
 import pytest
 
 from pendubot_controller.controller_node import PendubotController
-from pendubot_msgs_py.node_tools import assess, rig_hardware_id, status_node
+from pendubot_msgs_py.diagnostics import assess, rig_hardware_id, status_node
 from pendubot_msgs_py.wire import encode_joint_states, encode_voltage
 from pendubot_observer.observer_node import PendubotObserver
 from pendubot_sim.sim_node import PendubotSim

@@ -24,13 +24,13 @@ from std_msgs.msg import Float64
 
 from pendubot_lab.closed_loop import Trajectory
 from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import (
     DIAGNOSTICS_TOPIC,
     ENCODERS_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
     SIM_NODE,
 )
-from pendubot_msgs_py.node_tools import status_node, status_values
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, RECORD_QOS
 from pendubot_msgs_py.stamps import stamp_to_ns
 

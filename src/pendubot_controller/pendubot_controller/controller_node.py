@@ -30,6 +30,7 @@ from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SWING_UP_METHODS, Supervisor, SupervisorSettings
 from pendubot_model.model import NOMINAL
 from pendubot_msgs_py.controller_state import make_controller_state
+from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
     CONTROLLER_STATE_TOPIC,
@@ -37,13 +38,7 @@ from pendubot_msgs_py.names import (
     MOTOR_VOLTAGE_TOPIC,
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
-from pendubot_msgs_py.node_tools import (
-    Diagnostics,
-    RejectCounter,
-    check_not_ahead,
-    loop_answer_publisher,
-    spin_node,
-)
+from pendubot_msgs_py.node_tools import check_not_ahead, loop_answer_publisher, spin_node
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MAX_ANGLE, MAX_RATE, MessageError, check_within

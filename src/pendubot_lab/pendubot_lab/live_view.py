@@ -67,6 +67,7 @@ from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
+from pendubot_msgs_py.diagnostics import status_node
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -76,13 +77,7 @@ from pendubot_msgs_py.names import (
     SIM_NODE,
     TRUE_STATE_TOPIC,
 )
-from pendubot_msgs_py.node_tools import (
-    WALL_CLOCK,
-    SignalStop,
-    make_executor,
-    spin_until_stopped,
-    status_node,
-)
+from pendubot_msgs_py.node_tools import WALL_CLOCK, SignalStop, make_executor, spin_until_stopped
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.wire import decode_joint_states, header_stamp_ns

@@ -12,8 +12,10 @@ The one place for the interface of docs/interface.md:
 * ``validation``, ``stamp_guard``: ``MessageError``, the checks the parsers use, the
   plausibility bounds of a message, and the order of lockstep stamps.
 * ``node_params``: how the nodes declare and validate their parameters.
-* ``node_tools``: what every rig node shares at run time: ``/diagnostics`` in the lab's
-  form (levels, names, hardware id), lockstep answers, executors, signal handling.
+* ``diagnostics``: ``/diagnostics`` in the lab's form (names, hardware id, levels) and
+  reading statuses back.
+* ``node_tools``: what every rig node shares at run time: lockstep answers, executors,
+  signal handling.
 
 The names most nodes need are re-exported here.
 """

@@ -1,15 +1,14 @@
-"""Small pieces every lab node uses: running it, counting bad input, diagnostics, publishing."""
+"""What every lab node uses at run time: executors, signal handling, held lockstep answers,
+the stamp check against the node's clock (its diagnostics are `diagnostics`)."""
 
 from __future__ import annotations
 
-from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 import os
 import signal
 import threading
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
@@ -20,8 +19,7 @@ from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from .names import DIAGNOSTIC_TASKS, DIAGNOSTICS_TOPIC
-from .qos import DIAGNOSTICS_QOS, LOOP_QOS
+from .qos import LOOP_QOS
 from .validation import MessageError
 
 #: Steady clock for timers that wait on discovery (a wall-clock process) even when the
@@ -45,131 +43,6 @@ def check_not_ahead(node: Node, stamp_ns: int, what: str) -> int:
         raise MessageError(f'{what} stamp {stamp_ns} ns is {lead * 1e-9:.3f} s ahead of this '
                            "node's clock")
     return now_ns
-
-
-class RejectCounter:
-    """Counts dropped messages per topic and warns about them, throttled (every 2 s)."""
-
-    def __init__(self, node: Node) -> None:
-        self._node = node
-        self.counts: Counter[str] = Counter()
-
-    def reject(self, topic: str, reason: str) -> None:
-        self.counts[topic] += 1
-        self._node.get_logger().warning(
-            f'dropped a message on {topic}: {reason} ({self.counts[topic]} dropped so far)',
-            throttle_duration_sec=2.0)
-
-    def as_values(self) -> dict[str, int]:
-        return {f'dropped_{topic}': n for topic, n in sorted(self.counts.items())}
-
-
-#: Counters whose rise within a diagnostics period makes the status WARN (besides every
-#: ``dropped_<topic>``): the machine could not keep the rate, a watchdog applied 0 V, the
-#: observer restarted at the measurement.
-WARN_COUNTERS = ('late_samples', 'watchdog_events', 'restarts')
-#: Counters whose rise makes it ERROR: the arm fell.
-ERROR_COUNTERS = ('falls',)
-
-
-def rig_hardware_id(namespace: str) -> str:
-    """``hardware_id`` of the rig in ``namespace``: ``'pendubot:/'``, ``'pendubot:/rig2'``."""
-    return 'pendubot:/' + namespace.strip('/')
-
-
-def status_name(node_name: str, task: str) -> str:
-    """A status name as diagnostic_updater forms it: ``'<node name>: <task>'``."""
-    return f'{node_name}: {task}'
-
-
-def assess(previous: Mapping[str, Any], values: Mapping[str, Any],
-           errors: Mapping[str, bool] | None = None) -> tuple[bytes, list[str]]:
-    """Level and reasons of a diagnostics report from its counters.
-
-    ERROR if a condition in ``errors`` holds (name -> holds) or an `ERROR_COUNTERS` counter
-    rose since ``previous`` (the last report's values); else WARN if a `WARN_COUNTERS` or
-    ``dropped_*`` counter rose; else OK. reasons: the conditions that hold, then each
-    counter that rose as ``'<name> +<rise>'``.
-    """
-    reasons = [name for name, holds in (errors or {}).items() if holds]
-    level = DiagnosticStatus.ERROR if reasons else DiagnosticStatus.OK
-    for key, value in values.items():
-        watched = key in WARN_COUNTERS or key in ERROR_COUNTERS or key.startswith('dropped_')
-        if not watched or isinstance(value, bool) or not isinstance(value, int):
-            continue
-        rise = value - int(previous.get(key, 0))
-        if rise <= 0:
-            continue
-        reasons.append(f'{key} +{rise}')
-        if key in ERROR_COUNTERS:
-            level = DiagnosticStatus.ERROR
-        elif level != DiagnosticStatus.ERROR:
-            level = DiagnosticStatus.WARN
-    return level, reasons
-
-
-def diagnostic_value(text: str) -> object:
-    """A /diagnostics value as the int, float or bool it spells, else the text itself."""
-    if text in ('True', 'False'):
-        return text == 'True'
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
-def status_values(status: DiagnosticStatus, typed: bool = False) -> dict[str, object]:
-    """key -> value of a status's values: the strings, or with ``typed`` each as
-    `diagnostic_value` reads it."""
-    if typed:
-        return {kv.key: diagnostic_value(kv.value) for kv in status.values}
-    return {kv.key: kv.value for kv in status.values}
-
-
-def status_node(status: DiagnosticStatus, namespace: str = '') -> str | None:
-    """The lab node (e.g. ``'pendubot_sim'``) a /diagnostics status of the rig in
-    ``namespace`` comes from; None for a status of anything else."""
-    if status.hardware_id != rig_hardware_id(namespace):
-        return None
-    node = status.name.split(': ', 1)[0]
-    task = DIAGNOSTIC_TASKS.get(node)
-    return node if task is not None and status.name == status_name(node, task) else None
-
-
-class Diagnostics:
-    """Publishes one DiagnosticStatus of this node on /diagnostics when `publish` is called.
-
-    Its name is ``'<node name>: <task>'`` as diagnostic_updater names a task's status, its
-    ``hardware_id`` `rig_hardware_id` of the node's namespace. The level comes from `assess`
-    over the period since the previous report, and the message says why when it is not OK.
-    ``last`` is the status published last.
-    """
-
-    def __init__(self, node: Node, task: str | None = None) -> None:
-        """task: default the lab node's `DIAGNOSTIC_TASKS` entry (``'status'`` for others)."""
-        self._node = node
-        self.name = status_name(node.get_name(),
-                                task or DIAGNOSTIC_TASKS.get(node.get_name(), 'status'))
-        self.hardware_id = rig_hardware_id(node.get_namespace())
-        self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self._previous: dict[str, Any] = {}
-        self.last: DiagnosticStatus | None = None
-
-    def publish(self, message: str, values: Mapping[str, Any],
-                errors: Mapping[str, bool] | None = None) -> None:
-        """message: the node's state; errors: conditions that make it ERROR (name -> holds)."""
-        level, reasons = assess(self._previous, values, errors)
-        self._previous = dict(values)
-        status = DiagnosticStatus(
-            level=level, name=self.name, hardware_id=self.hardware_id,
-            message=f"{message}: {', '.join(reasons)}" if reasons else message,
-            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self._node.get_clock().now().to_msg()
-        self._pub.publish(array)
-        self.last = status
 
 
 class HeldPublisher:

@@ -19,15 +19,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from pendubot_model.model import NOMINAL
+from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, OBSERVER_NODE
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
-from pendubot_msgs_py.node_tools import (
-    Diagnostics,
-    RejectCounter,
-    check_not_ahead,
-    loop_answer_publisher,
-    spin_node,
-)
+from pendubot_msgs_py.node_tools import check_not_ahead, loop_answer_publisher, spin_node
 from pendubot_msgs_py.qos import LOOP_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import (

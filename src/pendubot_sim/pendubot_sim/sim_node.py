@@ -38,6 +38,7 @@ from pendubot_model.run_defaults import (
     SAMPLE_RATE_RANGE_HZ,
     sample_period_ns,
 )
+from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     ENCODERS_TOPIC,
@@ -46,7 +47,7 @@ from pendubot_msgs_py.names import (
     TRUE_STATE_TOPIC,
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
-from pendubot_msgs_py.node_tools import Diagnostics, RejectCounter, spin_node
+from pendubot_msgs_py.node_tools import spin_node
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.wire import (

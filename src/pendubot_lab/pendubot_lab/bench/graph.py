@@ -40,8 +40,9 @@ from pendubot_lab.bench import ring as bench_ring
 from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
+from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import DIAGNOSTICS_TOPIC, SIM_NODE
-from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS, status_node, status_values
+from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, LOOP_DEPTH
 from pendubot_msgs_py.stamps import stamp_to_ns
 

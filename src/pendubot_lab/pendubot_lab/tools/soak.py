@@ -44,13 +44,14 @@ from rclpy.task import Future
 from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_model.model import upright_error
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
+from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
     DIAGNOSTICS_TOPIC,
     OBSERVER_NODE,
     SIM_NODE,
 )
-from pendubot_msgs_py.node_tools import SignalStop, status_node, status_values
+from pendubot_msgs_py.node_tools import SignalStop
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 
 #: The parameter changes, in turn: sane values a lab user would try while balancing.

@@ -37,13 +37,14 @@ from pendubot_lab.launcher import (
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.conversions import parse_true_state
+from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import (
     CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
     SIM_NODE,
     TRUE_STATE_TOPIC,
 )
-from pendubot_msgs_py.node_tools import SignalStop, status_node, status_values
+from pendubot_msgs_py.node_tools import SignalStop
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 
 MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
