@@ -26,7 +26,7 @@ import yaml
 from pendubot_lab.bag import csv_path_for, recording_files
 from pendubot_lab.bag_writer import BagWriter
 from pendubot_lab.closed_loop import simulate
-from pendubot_lab.experiment import THESIS_CASES, record_case
+from pendubot_lab.experiment import THESIS_CASES, run_on_graph
 from pendubot_lab.recording import read_messages, sample_table
 from pendubot_msgs_py.controller_state import make_controller_state, parse_controller_state
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
@@ -128,7 +128,9 @@ def test_bag_directory_without_metadata_still_reads(tmp_path: Path) -> None:
 def test_lockstep_bag_read_by_rosbags_equals_the_in_process_loop(tmp_path: Path) -> None:
     case, seconds = THESIS_CASES[3], 2.0
     bag = tmp_path / case.key
-    record_case(case, seconds, bag, domain_id(), timeout=90.0)
+    # as the experiment records: a recording with a gap (a recorder starved of CPU for over
+    # a second on a loaded machine) is discarded and made again
+    run_on_graph(case, seconds, bag, domain_id(), timeout=90.0)
     ref = simulate(case.loop_config(seconds))
     n = len(ref.t)
     true: list = []
@@ -142,12 +144,12 @@ def test_lockstep_bag_read_by_rosbags_equals_the_in_process_loop(tmp_path: Path)
             assert c.ext.offered_qos_profiles, f'{c.topic}: no offered QoS'
         for connection, log_time, raw in reader.messages():
             msg = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
-            if connection.topic == '/true_state':
+            if connection.msgtype == 'sensor_msgs/msg/JointState':
                 stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-                assert log_time == stamp, 'true_state log time is not its sample time'
+                assert log_time == stamp, f'{connection.topic}: log time is not sample time'
+            if connection.topic == '/true_state':
                 true.append((stamp, np.array(msg.position), np.array(msg.velocity)))
             elif connection.topic == '/joint_states':
-                stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
                 estimates[stamp] = np.array([msg.position[0], msg.velocity[0],
                                              msg.position[1], msg.velocity[1]])
             elif connection.topic == '/controller_state':
@@ -167,9 +169,13 @@ def test_lockstep_bag_read_by_rosbags_equals_the_in_process_loop(tmp_path: Path)
         if stamp in estimates:
             assert np.max(np.abs(estimates[stamp] - ref.xhat[k])) <= 1e-9
     assert len(estimates) > n // 2
-    # log times are simulated time: the recording spans the simulated seconds
+    # log times are simulated time: every sample is logged at its stamp (above), and the
+    # recording starts at step 0's time, 0 (a wall-clock log would start near the epoch's
+    # now); it ends where the graph was stopped, a little after the recorder had its
+    # seconds (longer on a loaded machine, so no upper bound)
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    assert seconds - 0.01 <= info['duration']['nanoseconds'] * 1e-9 < seconds + 1.0
+    assert info['starting_time']['nanoseconds_since_epoch'] == 0
+    assert info['duration']['nanoseconds'] >= (n - 1) * DT_NS
     assert info['custom_data']['key'] == case.key
     table = sample_table(bag, duration=seconds)
     np.testing.assert_array_equal(table['q1'], x[:, 0])
