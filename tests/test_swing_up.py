@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from pendubot_controller.capture import CATCH_TILT, in_capture_basin, unstable_mode
 from pendubot_controller.closed_loop import LoopConfig, simulate
 from pendubot_controller.ensemble import perturbed
 from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
@@ -77,6 +78,31 @@ def test_link_2_parameters_off_by_10_percent_are_caught_within_5_s(th_scale, tar
         assert caught is not None and caught < 5.0, f'run {run}: caught at {caught}'
         assert np.all(traj.phase[traj.t >= caught] == PHASES.index(BALANCE)), f'run {run}'
         assert upright_error(traj)[traj.t > traj.t[-1] - 1.0].max() < 0.3
+
+
+@pytest.mark.parametrize('rig', ['nominal', 'friction+delay'])
+@pytest.mark.parametrize('th_scale, target_deg, runs', [
+    ((1.0, 0.9, 1.0, 1.0, 1.0), 75.0, (1, 2)),  # caught turning back, then fell
+    ((1.0, 0.9, 1.0, 1.0, 1.0), 90.0, (0, 1)),
+    ((1.0, 1.1, 1.0, 1.0, 1.0), 60.0, (1, 2)),
+    ((1.0, 1.0, 1.0, 1.0, 0.9), 60.0, (1, 2)),
+    ((1.0, 1.0, 1.0, 1.0, 1.1), 90.0, (2,)),     # never caught in 7 s
+    ((1.0, 1.0, 1.0, 1.0, 1.1), 75.0, (2,)),
+])
+def test_the_th2_and_th5_cases_that_fell_or_were_never_caught_now_balance(
+        th_scale, target_deg, runs, rig):
+    # The ensemble members of docs/swing-up.md's "one th_i off by 10 %" table that failed
+    # with the elliptical catch (a catch of link 2 0.3 rad off and turning back, then a
+    # fall; or no catch in 7 s): caught within 5 s and balanced to the end.
+    extra = FRICTION_DELAY if rig == 'friction+delay' else {}
+    config = LoopConfig(duration=7.0, th_scale=th_scale, supervisor=energy_settings(
+        target_deg, disturbance_in_swing_up=True), **extra)
+    for run in runs:
+        traj = simulate(perturbed(config, run))
+        caught = traj.catch_time()
+        assert caught is not None and caught < 5.0, f'run {run}: caught at {caught}'
+        assert np.all(traj.phase[traj.t >= caught] == PHASES.index(BALANCE)), f'run {run}'
+        assert upright_error(traj)[traj.t > traj.t[-1] - 2.0].max() < 0.2
 
 
 def test_the_disturbance_in_balance_only_is_caught_as_well():
@@ -205,7 +231,37 @@ def test_the_capture_law_places_its_poles(target_deg):
     A[3, 2] = p.th5 * p.g0 / p.th2
     B = np.array([0.0, 1.0, 0.0, b, 0.0])
     poles = np.sort(np.linalg.eigvals(A - np.outer(B, capture.K)).real)
-    np.testing.assert_allclose(poles, sorted(CAPTURE_POLES), rtol=1e-6)
+    lam = math.sqrt(p.th5 * p.g0 / p.th2)
+    np.testing.assert_allclose(poles, sorted((*CAPTURE_POLES, -lam)), rtol=1e-6)
+    # Keeping -lam makes the law blind to link 2's stable mode phidot - lam phi.
+    stable = [0.0, 0.0, 1.0, -lam, 0.0]
+    assert abs(float(np.dot(capture.K, stable))) < 1e-9 * float(np.abs(capture.K).max())
+
+
+def test_the_catch_takes_link_2_on_course_to_upright_and_not_one_turning_back():
+    q1 = math.radians(90.0)
+    a = NOMINAL.th5 * NOMINAL.g0 / NOMINAL.th2
+    lam = math.sqrt(a)
+
+    def state(phi, phid, w1=0.0):
+        return (q1, w1, phi + math.pi / 2 - q1, phid - w1)
+
+    def caught(x):
+        return in_capture_basin(x, q1, a, rate=1.2, window=0.3, rate_link1=1.5)
+
+    assert unstable_mode(state(0.4, -lam * 0.4 + 0.5), a) == pytest.approx(0.5)
+    assert caught(state(0.45, -lam * 0.45))            # arriving fast, on course
+    assert not caught(state(0.29, 0.0))                # at rest 0.29 rad off: m = 2.2
+    assert not caught(state(0.55, -lam * 0.55))        # beyond CATCH_TILT
+    assert not caught(state(0.2, -lam * 0.2, w1=1.6))  # link 1 too fast
+    # q2 > 0 (phi > 0 here): m < 0 is the adverse side, a third of the bound.
+    assert caught(state(0.3, -lam * 0.3 + 1.1))
+    assert not caught(state(0.3, -lam * 0.3 - 0.5))
+    assert caught(state(0.3, -lam * 0.3 - 0.3))
+    # q2 < 0: the sides swap.
+    assert caught(state(-0.3, lam * 0.3 - 1.1))
+    assert not caught(state(-0.3, lam * 0.3 + 0.5))
+    assert CATCH_TILT == 0.5
 
 
 def test_bad_swing_up_settings_are_refused():

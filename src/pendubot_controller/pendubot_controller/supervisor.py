@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 import math
 
+from pendubot_controller.capture import in_capture_basin
 from pendubot_controller.gains import GAIN_SOURCES, BalanceGains, gains_for
 from pendubot_controller.laws import MODES, BalanceLaw, ConditionalLaw, check_mu, make_law
 from pendubot_controller.swing_up import (
@@ -69,8 +70,9 @@ class SupervisorSettings:
     1, pumps link 2 towards swing_up_energy times its upright energy with gain swing_up_ke
     [1/(V rad s^2)] and at most swing_up_a_max [rad/s^2], not within swing_up_coast [rad]
     of upright; swing_up_dob [1/s] is the bandwidth of the link-1 input-error observer;
-    the catch also needs |q1dot| < catch_rate_link1 [rad/s] and link 2 inside the ellipse
-    (tilt / catch_window)^2 + ((q1dot + q2dot) / catch_rate)^2 < 1; the capture law
+    the catch needs |q1 - q1_ref| < catch_window, |q1dot| < catch_rate_link1 [rad/s], link
+    2 within capture.CATCH_TILT of upright and its unstable mode (capture.py) below
+    catch_rate [rad/s] (a third of it on the adverse side); the capture law
     holds the arm for capture_time before the balance law takes
     over (0: at once); a swing-up not caught within swing_up_timeout settles and retries
     with the energy target moved by +-retry_energy_step, +-2 retry_energy_step, ...;
@@ -96,9 +98,9 @@ class SupervisorSettings:
     swing_up_ke: float = 400.0
     swing_up_a_max: float = 150.0
     swing_up_timeout: float = 3.0
-    catch_rate: float = 3.0
+    catch_rate: float = 1.2
     catch_rate_link1: float = 1.5
-    capture_time: float = 1.0
+    capture_time: float = 1.5
     swing_up_coast: float = 0.6
     swing_up_energy: float = 1.0
     swing_up_dob: float = 50.0
@@ -168,7 +170,7 @@ class Supervisor:
         self._swing_started = 0.0
         self._dob = LinkOneDisturbance(self.settings.swing_up_dob)
         self._estimate = LinkTwoEstimate(params.th5 * params.g0 / params.th2,
-                                         params.th3 / params.th2, dead_zone=0.03)
+                                         params.th3 / params.th2, dead_zone=0.01)
         self._energy = self._make_energy(0)
         self._capture: PflCapture | None = None
         self._capture_until = 0.0
@@ -244,12 +246,11 @@ class Supervisor:
         s = self.settings
         w = s.catch_window
         if s.swing_up_method == 'energy':
-            # link 2: inside the ellipse (tilt / window)^2 + (rate / catch_rate)^2 < 1, so
-            # a link 2 far from upright is caught only when it is nearly still
-            tilt = wrap_angle(x[0] + x[2] - math.pi / 2) / w
-            rate = (x[1] + x[3]) / s.catch_rate
-            if not (abs(x[1]) < s.catch_rate_link1 and tilt * tilt + rate * rate < 1.0):
-                return False
+            # link 2's unstable mode small enough for the capture law (capture.py)
+            a = self._estimate.a if s.swing_up_estimate else (
+                self.params.th5 * self.params.g0 / self.params.th2)
+            return in_capture_basin(x, self.gains.q_ref[0], a, s.catch_rate, w,
+                                    s.catch_rate_link1)
         return (abs(wrap_angle(x[0] - self.gains.q_ref[0])) < w
                 and abs(wrap_angle(x[0] + x[2] - math.pi / 2)) < w)
 
