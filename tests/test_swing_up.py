@@ -231,11 +231,7 @@ def test_the_capture_law_places_its_poles(target_deg):
     A[3, 2] = p.th5 * p.g0 / p.th2
     B = np.array([0.0, 1.0, 0.0, b, 0.0])
     poles = np.sort(np.linalg.eigvals(A - np.outer(B, capture.K)).real)
-    lam = math.sqrt(p.th5 * p.g0 / p.th2)
-    np.testing.assert_allclose(poles, sorted((*CAPTURE_POLES, -lam)), rtol=1e-6)
-    # Keeping -lam makes the law blind to link 2's stable mode phidot - lam phi.
-    stable = [0.0, 0.0, 1.0, -lam, 0.0]
-    assert abs(float(np.dot(capture.K, stable))) < 1e-9 * float(np.abs(capture.K).max())
+    np.testing.assert_allclose(poles, sorted(CAPTURE_POLES), rtol=1e-6)
 
 
 def test_the_catch_takes_link_2_on_course_to_upright_and_not_one_turning_back():

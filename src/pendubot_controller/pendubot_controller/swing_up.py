@@ -304,9 +304,9 @@ class EnergySwingUp:
                                 0.9 * self.params.voltage_limit)
 
 
-#: Closed-loop poles [1/s] of the capture law besides link 2's own stable mode
-#: -sqrt(th5 g0 / th2), which it keeps (PflCapture).
-CAPTURE_POLES = (-2.0, -3.0, -6.0, -12.0)
+#: Closed-loop poles [1/s] of the capture law (link-1 error, its rate, link-2 tilt, its
+#: rate, link-1 error integral).
+CAPTURE_POLES = (-2.0, -3.0, -6.0, -9.0, -12.0)
 
 
 class PflCapture:
@@ -319,14 +319,10 @@ class PflCapture:
         d/dt [e1, q1dot, phi, phidot, z] = A [..] + [0, 1, 0, b, 0] v,
         b = -(th3/th2) cos(q2_ref),  A: e1' = q1dot, phi'' = (th5 g0/th2) phi, z' = e1
 
-    and v = -K [e1, q1dot, phi, phidot, z] places CAPTURE_POLES and -sqrt(a) (Ackermann, at
-    set-up). Keeping -sqrt(a), the pole of link 2's own stable mode phidot - sqrt(a) phi,
-    makes K blind to that mode: a link 2 arriving at upright fast but on course (the catch
-    takes such states, capture.py) is not braked, only the unstable mode phidot + sqrt(a)
-    phi is removed, and link 1 moves less. Only the upright tilt is linearised (link 1 is
-    exact), and the integral removes a constant input error, so it holds states the linear
-    balance laws at the voltage limit lose; the supervisor hands over to the selected
-    balance law once it has settled.
+    and v = -K [e1, q1dot, phi, phidot, z] places CAPTURE_POLES (Ackermann, at set-up).
+    Only the upright tilt is linearised (link 1 is exact), and the integral removes a
+    constant input error, so it holds states the linear balance laws at the voltage limit
+    lose; the supervisor hands over to the selected balance law once it has settled.
     """
 
     def __init__(self, q1_ref: float, params: PendubotParams = NOMINAL,
@@ -334,8 +330,7 @@ class PflCapture:
                  dob: LinkOneDisturbance | None = None,
                  link2: tuple[float, float] | None = None) -> None:
         """link2: (a, b) = (th5 g0 / th2 [1/s^2], th3 / th2) to design for, e.g. from
-        LinkTwoEstimate; the nominal model's if None. poles: (4,) [1/s], placed with
-        -sqrt(a)."""
+        LinkTwoEstimate; the nominal model's if None."""
         p = params
         self.dob = dob if dob is not None else LinkOneDisturbance()
         self.q1_ref = q1_ref
@@ -345,8 +340,7 @@ class PflCapture:
         b = -b2 * math.cos(q2_ref)
         A = [[0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0],
              [0.0, 0.0, a, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0, 0.0]]
-        self.K = tuple(place_single_input(A, [0.0, 1.0, 0.0, b, 0.0],
-                                          (*poles, -math.sqrt(a))))
+        self.K = tuple(place_single_input(A, [0.0, 1.0, 0.0, b, 0.0], poles))
         self.z = 0.0
 
     def voltage(self, x: tuple[float, float, float, float] | list[float], dt: float) -> float:
