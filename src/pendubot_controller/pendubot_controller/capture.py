@@ -9,8 +9,8 @@ a = th5 g0 / th2 [1/s^2] and b = th3 / th2 (swing_up.PflCapture). Linearised, li
     m = phid + lam phi      [rad/s],   m' = lam m - b cos(q2) v
 
 is what the capture law has to remove, with link 1: the link-1 speed it costs grows with
-|m|. Which sign of m is harder depends on q2: removing m < 0 (link 2 passing over
-upright) with q2 > 0 takes v < 0, which moves link 1 so that |q2| grows and link 2's
+|m|. Which sign of m is harder depends on q2: removing m < 0 (left alone, link 2 would
+fall to phi < 0) with q2 > 0 takes v < 0, which moves link 1 so that |q2| grows and link 2's
 coupling b cos(q2) shrinks, while the centrifugal term -b sin(q2) q1dot^2 pushes m further
 negative; with q2 < 0 it is m > 0 that is hard. So the catch asks for m inside an interval
 that is narrower on the adverse side (m sign(q2) < 0) than on the other. Plain floats.
