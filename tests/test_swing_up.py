@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from pendubot_controller.capture import CATCH_TILT, in_capture_basin, unstable_mode
 from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
 from pendubot_controller.swing_up import (
     CAPTURE_POLES,
@@ -20,7 +21,7 @@ from pendubot_controller.swing_up import (
 )
 from pendubot_lab.closed_loop import LoopConfig, simulate
 from pendubot_lab.ensemble import perturbed
-from pendubot_model.model import NOMINAL, wrap_angle
+from pendubot_model.model import NOMINAL, upright_error, wrap_angle
 
 THESIS_D = -1.6
 #: The rig the swing-up is designed for (docs/swing-up.md).
@@ -38,8 +39,8 @@ def energy_settings(target_deg: float, mode: str = 'integral', **kw) -> Supervis
                               disturbance_voltage=THESIS_D, **kw)
 
 
-def upright_error(traj) -> np.ndarray:
-    return np.abs([wrap_angle(a) for a in traj.x[:, 0] + traj.x[:, 2] - math.pi / 2])
+def traj_upright_error(traj) -> np.ndarray:
+    return np.array([upright_error(q1, q2) for q1, q2 in traj.x[:, 0::2]])
 
 
 @pytest.mark.parametrize('rig', sorted(RIGS))
@@ -55,7 +56,7 @@ def test_caught_within_5_s_and_balanced_from_any_of_a_few_starts(target_deg, rig
         assert caught is not None and caught < 5.0, f'run {run}: caught at {caught}'
         after = traj.t >= caught
         assert np.all(traj.phase[after] == PHASES.index(BALANCE)), f'run {run} fell'
-        assert upright_error(traj)[traj.t > traj.t[-1] - 2.0].max() < 0.2
+        assert traj_upright_error(traj)[traj.t > traj.t[-1] - 2.0].max() < 0.2
         q1_error = [abs(wrap_angle(q - math.radians(target_deg)))
                     for q in traj.x[traj.t > traj.t[-1] - 1.0, 0]]
         assert max(q1_error) < 0.3  # the integral law holds the target despite d
@@ -76,7 +77,32 @@ def test_link_2_parameters_off_by_10_percent_are_caught_within_5_s(th_scale, tar
         caught = traj.catch_time()
         assert caught is not None and caught < 5.0, f'run {run}: caught at {caught}'
         assert np.all(traj.phase[traj.t >= caught] == PHASES.index(BALANCE)), f'run {run}'
-        assert upright_error(traj)[traj.t > traj.t[-1] - 1.0].max() < 0.3
+        assert traj_upright_error(traj)[traj.t > traj.t[-1] - 1.0].max() < 0.3
+
+
+@pytest.mark.parametrize('rig', ['nominal', 'friction+delay'])
+@pytest.mark.parametrize('th_scale, target_deg, runs', [
+    ((1.0, 0.9, 1.0, 1.0, 1.0), 75.0, (1, 2)),  # caught turning back, then fell
+    ((1.0, 0.9, 1.0, 1.0, 1.0), 90.0, (0, 1)),
+    ((1.0, 1.1, 1.0, 1.0, 1.0), 60.0, (1, 2)),
+    ((1.0, 1.0, 1.0, 1.0, 0.9), 60.0, (1, 2)),
+    ((1.0, 1.0, 1.0, 1.0, 1.1), 90.0, (2,)),     # never caught in 7 s
+    ((1.0, 1.0, 1.0, 1.0, 1.1), 75.0, (2,)),
+])
+def test_the_th2_and_th5_cases_that_fell_or_were_never_caught_now_balance(
+        th_scale, target_deg, runs, rig):
+    # The ensemble members of docs/swing-up.md's "one th_i off by 10 %" table that failed
+    # with the elliptical catch (a catch of link 2 0.3 rad off and turning back, then a
+    # fall; or no catch in 7 s): caught within 5 s and balanced to the end.
+    extra = FRICTION_DELAY if rig == 'friction+delay' else {}
+    config = LoopConfig(duration=7.0, th_scale=th_scale, supervisor=energy_settings(
+        target_deg, disturbance_in_swing_up=True), **extra)
+    for run in runs:
+        traj = simulate(perturbed(config, run))
+        caught = traj.catch_time()
+        assert caught is not None and caught < 5.0, f'run {run}: caught at {caught}'
+        assert np.all(traj.phase[traj.t >= caught] == PHASES.index(BALANCE)), f'run {run}'
+        assert traj_upright_error(traj)[traj.t > traj.t[-1] - 2.0].max() < 0.2
 
 
 def test_the_disturbance_in_balance_only_is_caught_as_well():
@@ -84,7 +110,7 @@ def test_the_disturbance_in_balance_only_is_caught_as_well():
     for run in range(2):
         traj = simulate(perturbed(config, run))
         assert traj.catch_time() is not None and traj.catch_time() < 5.0
-        assert upright_error(traj)[-500:].max() < 0.2
+        assert traj_upright_error(traj)[-500:].max() < 0.2
 
 
 def test_the_thesis_swing_up_stays_the_default():
@@ -104,7 +130,7 @@ def test_settle_stops_a_spinning_arm_then_swings_up_again():
     assert abs(wrap_angle(x[0] + math.pi / 2)) < 0.15 and abs(x[1]) < 0.5
     assert link2_energy(x) < -0.7 * NOMINAL.th5 * NOMINAL.g0
     assert traj.catch_time() is not None
-    assert upright_error(traj)[-500:].max() < 0.2
+    assert traj_upright_error(traj)[-500:].max() < 0.2
 
 
 def test_a_swing_up_not_caught_in_time_settles_and_retries_with_another_energy():
@@ -125,7 +151,7 @@ def test_a_swing_up_not_caught_in_time_settles_and_retries_with_another_energy()
     first_settle = np.flatnonzero(phases == PHASES.index('settle'))[0]
     assert traj.t[first_settle] == pytest.approx(2.0, abs=0.01)
     assert traj.catch_time() is not None and traj.catch_time() > 2.0
-    assert upright_error(traj)[-500:].max() < 0.2
+    assert traj_upright_error(traj)[-500:].max() < 0.2
 
 
 # -------------------------------------------------------------------------------- parts
@@ -206,6 +232,32 @@ def test_the_capture_law_places_its_poles(target_deg):
     B = np.array([0.0, 1.0, 0.0, b, 0.0])
     poles = np.sort(np.linalg.eigvals(A - np.outer(B, capture.K)).real)
     np.testing.assert_allclose(poles, sorted(CAPTURE_POLES), rtol=1e-6)
+
+
+def test_the_catch_takes_link_2_on_course_to_upright_and_not_one_turning_back():
+    q1 = math.radians(90.0)
+    a = NOMINAL.th5 * NOMINAL.g0 / NOMINAL.th2
+    lam = math.sqrt(a)
+
+    def state(phi, phid, w1=0.0):
+        return (q1, w1, phi + math.pi / 2 - q1, phid - w1)
+
+    def caught(x):
+        return in_capture_basin(x, q1, a, rate=1.2, window=0.3, rate_link1=1.5)
+
+    assert unstable_mode(state(0.4, -lam * 0.4 + 0.5), a) == pytest.approx(0.5)
+    assert caught(state(0.45, -lam * 0.45))            # arriving fast, on course
+    assert not caught(state(0.29, 0.0))                # at rest 0.29 rad off: m = 2.2
+    assert not caught(state(0.55, -lam * 0.55))        # beyond CATCH_TILT
+    assert not caught(state(0.2, -lam * 0.2, w1=1.6))  # link 1 too fast
+    # q2 > 0 (phi > 0 here): m < 0 is the adverse side, a third of the bound.
+    assert caught(state(0.3, -lam * 0.3 + 1.1))
+    assert not caught(state(0.3, -lam * 0.3 - 0.5))
+    assert caught(state(0.3, -lam * 0.3 - 0.3))
+    # q2 < 0: the sides swap.
+    assert caught(state(-0.3, lam * 0.3 - 1.1))
+    assert not caught(state(-0.3, lam * 0.3 + 0.5))
+    assert CATCH_TILT == 0.5
 
 
 def test_bad_swing_up_settings_are_refused():

@@ -17,7 +17,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-from pendubot_model.model import NOMINAL, PendubotParams, wrap_angle
+from pendubot_model.model import (
+    NOMINAL,
+    PendubotParams,
+    dynamics_terms,
+    link2_tilt,
+    wrap_angle,
+)
 from pendubot_model.portable_linalg import place_single_input
 
 
@@ -51,17 +57,8 @@ def pfl_parts(x: tuple[float, float, float, float] | list[float],
               params: PendubotParams = NOMINAL) -> tuple[float, float, float]:
     """(d11bar, h1bar, phi1bar) of the nominal model at x: (4,) [rad, rad/s]: the motor
     voltage for link-1 acceleration v is d11bar v + h1bar + phi1bar [V s^2/rad, V, V]."""
-    q1, w1, q2, w2 = x[0], x[1], x[2], x[3]
-    p = params
-    c2 = math.cos(q2)
-    s2 = p.th3 * math.sin(q2)
-    d11 = p.th1 + p.th2 + 2.0 * p.th3 * c2
-    d12 = p.th2 + p.th3 * c2
-    d22 = p.th2
-    h1 = -s2 * w2 * (2.0 * w1 + w2)
-    h2 = s2 * w1 * w1
-    g12 = p.th5 * p.g0 * math.cos(q1 + q2)
-    phi1 = p.th4 * p.g0 * math.cos(q1) + g12
+    d11, d12, d22, h1, h2, g1, g12 = dynamics_terms(x[0], x[1], x[2], x[3], params)
+    phi1 = g1 + g12
     phi2 = g12
     r = d12 / d22
     return d11 - d12 * r, h1 - r * h2, phi1 - r * phi2
@@ -258,7 +255,7 @@ class EnergySwingUp:
         pump = 0.0
         if g.apex_gain > 0.0:
             self._observe_top(x)
-        if abs(wrap_angle(x[0] + x[2] - math.pi / 2)) > g.coast_angle:
+        if abs(link2_tilt(x[0], x[2])) > g.coast_angle:
             if self.estimate is None:
                 error = (g.energy_ratio + self.trim) * p.th5 * p.g0 - link2_energy(x, p)
             else:  # link 2's energy per th2 with the estimated a = th5 g0 / th2
@@ -275,7 +272,7 @@ class EnergySwingUp:
         lacks about 1 - cos(phi) of its upright energy, link 2 passing upright at rate w
         has w^2 / (2 a) too much (a = th5 g0 / th2); trim moves by apex_gain times that."""
         g = self.gains
-        phi = wrap_angle(x[0] + x[2] - math.pi / 2)
+        phi = link2_tilt(x[0], x[2])
         w = x[1] + x[3]
         resting = abs(x[1]) < 1.5 and abs(wrap_angle(self.q1_ref - x[0])) < 0.3
         if abs(phi) > g.apex_window or not resting:  # only a free link 2 tells its energy
@@ -347,7 +344,7 @@ class PflCapture:
         """Motor voltage [V] for estimate x: (4,) after a step dt [s] (0 on the first)."""
         e1 = wrap_angle(x[0] - self.q1_ref)
         self.z += e1 * dt
-        s = (e1, x[1], wrap_angle(x[0] + x[2] - math.pi / 2), x[1] + x[3], self.z)
+        s = (e1, x[1], link2_tilt(x[0], x[2]), x[1] + x[3], self.z)
         K = self.K
         v = -(K[0] * s[0] + K[1] * s[1] + K[2] * s[2] + K[3] * s[3] + K[4] * s[4])
         return self.dob.command(x, v, self.params, 0.9 * self.params.voltage_limit)

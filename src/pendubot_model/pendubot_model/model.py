@@ -119,19 +119,34 @@ def friction_torques(q1dot: float, q2dot: float, p: PendubotParams) -> tuple[flo
     return f1, f2
 
 
-def accelerations(
-    q1: float, q1dot: float, q2: float, q2dot: float, tau: float, p: PendubotParams = NOMINAL
-) -> tuple[float, float]:
-    """Joint accelerations (q1ddot, q2ddot) [rad/s^2] for motor torque ``tau`` [V]."""
+def dynamics_terms(q1: float, q1dot: float, q2: float, q2dot: float,
+                   p: PendubotParams = NOMINAL
+                   ) -> tuple[float, float, float, float, float, float, float]:
+    """(d11, d12, d22, h1, h2, g1, g12) of the equations of motion at one state, in plain
+    floats: D(q) = [[d11, d12], [d12, d22]], the Coriolis/centrifugal torques
+    C(q, qdot) qdot = (h1, h2) [V], and gravity g(q) = (g1 + g12, g12) [V] with link 1's
+    own term g1 = th4 g0 cos q1 and g12 = th5 g0 cos(q1 + q2). Angles rad, rates rad/s.
+    The dynamics read D qddot + C qdot + g = (tau, 0) (friction apart)."""
     c2 = math.cos(q2)
     s2 = p.th3 * math.sin(q2)
     d11 = p.th1 + p.th2 + 2.0 * p.th3 * c2
     d12 = p.th2 + p.th3 * c2
     d22 = p.th2
+    h1 = -s2 * q2dot * (2.0 * q1dot + q2dot)
+    h2 = s2 * q1dot * q1dot
+    g1 = p.th4 * p.g0 * math.cos(q1)
     g12 = p.th5 * p.g0 * math.cos(q1 + q2)
+    return d11, d12, d22, h1, h2, g1, g12
+
+
+def accelerations(
+    q1: float, q1dot: float, q2: float, q2dot: float, tau: float, p: PendubotParams = NOMINAL
+) -> tuple[float, float]:
+    """Joint accelerations (q1ddot, q2ddot) [rad/s^2] for motor torque ``tau`` [V]."""
+    d11, d12, d22, h1, h2, g1, g12 = dynamics_terms(q1, q1dot, q2, q2dot, p)
     # Right-hand side [tau, 0] - C qdot - g - friction.
-    r1 = tau + s2 * q2dot * (2.0 * q1dot + q2dot) - p.th4 * p.g0 * math.cos(q1) - g12
-    r2 = -s2 * q1dot * q1dot - g12
+    r1 = tau - h1 - g1 - g12
+    r2 = -h2 - g12
     if p.viscous != (0.0, 0.0) or p.coulomb != (0.0, 0.0):
         f1, f2 = friction_torques(q1dot, q2dot, p)
         r1 -= f1
