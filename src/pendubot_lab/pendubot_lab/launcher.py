@@ -24,6 +24,7 @@ from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 from rclpy.executors import Executor
 from rclpy.task import Future
 
+from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
@@ -37,9 +38,9 @@ class GraphOptions:
     """How to run the graph (angles rad, voltages V, rates Hz)."""
 
     clock: str = 'realtime'
-    mode: str = 'conditional'
-    mu: float = 0.25
-    disturbance: float = 0.0
+    mode: str = SupervisorSettings.integrator_mode
+    mu: float = SupervisorSettings.mu
+    disturbance: float = SupervisorSettings.disturbance_voltage
     rate: float = SAMPLE_RATE_HZ
     namespace: str = ''
     domain_id: int | None = None

@@ -27,6 +27,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
+from pendubot_controller.laws import MODES
+from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.isolation import localhost_only_env
 from pendubot_lab.launcher import (
     GraphOptions,
@@ -52,6 +54,9 @@ MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 LATE_WARN_SHARE = 0.01
 #: [s] the warning is repeated at most this often while the machine stays behind.
 LATE_WARN_INTERVAL = 30.0
+
+#: The controller's defaults, which the options default to.
+DEFAULTS = SupervisorSettings()
 
 
 class LateWatch:
@@ -173,11 +178,11 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument('--clock', choices=('realtime', 'lockstep'), default='realtime',
                         help='realtime: wall-clock sampling like the hardware; lockstep: one '
                         'step per answer, on simulated time (/clock)')
-    parser.add_argument('--mode', choices=('none', 'integral', 'conditional'),
-                        default='conditional', help='integrator mode of the balance law')
-    parser.add_argument('--mu', type=float, default=0.25,
+    parser.add_argument('--mode', choices=MODES, default=DEFAULTS.integrator_mode,
+                        help='integrator mode of the balance law')
+    parser.add_argument('--mu', type=float, default=DEFAULTS.mu,
                         help='boundary layer of the conditional integrator')
-    parser.add_argument('--disturbance', type=float, default=0.0,
+    parser.add_argument('--disturbance', type=float, default=DEFAULTS.disturbance_voltage,
                         help='disturbance added to the balance law [V] (thesis: -1.6)')
     parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ,
                         help='sample rate [Hz] (200 Hz to 1 kHz work)')
