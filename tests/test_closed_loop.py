@@ -24,8 +24,9 @@ import pytest
 from pendubot_controller.gains import thesis_gains
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.bench import inprocess as bench
-from pendubot_lab.closed_loop import LoopConfig, sample_period_ns, simulate
+from pendubot_lab.closed_loop import LoopConfig, simulate
 from pendubot_model.model import NOMINAL
+from pendubot_model.run_defaults import sample_period_ns
 
 RESOLUTION = 2 * math.pi / 1250
 MODES = [('none', 0.25), ('integral', 0.25), ('conditional', 0.25), ('conditional', 0.15)]

@@ -29,7 +29,7 @@ from pendubot_controller.gains import gains_for
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
 from pendubot_lab.bag import csv_path_for
 from pendubot_lab.bag_writer import open_writer
-from pendubot_lab.closed_loop import LoopConfig, Trajectory, sample_period_ns, simulate
+from pendubot_lab.closed_loop import LoopConfig, Trajectory, simulate
 from pendubot_lab.ensemble import perturbed
 from pendubot_lab.graph_config import node_parameters
 from pendubot_lab.launcher import GraphOptions, GraphProcesses
@@ -38,7 +38,7 @@ from pendubot_lab.overrides import NO_OVERRIDES, Overrides
 from pendubot_lab.recorder import Recorder
 from pendubot_lab.recording import sample_table, write_csv
 from pendubot_model.model import NOMINAL
-from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ
+from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import (
     CONTROLLER_STATE_TOPIC,
     SIM_NODE,

@@ -25,12 +25,12 @@ import time
 
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, sample_period_ns, simulate
+from pendubot_lab.closed_loop import LoopConfig, simulate
 from pendubot_lab.ensemble import lab_executor, map_runs
 from pendubot_lab.experiment import THESIS_CASES
 from pendubot_lab.experiment_runs import members, run_member
 from pendubot_lab.launcher import checkout_pythonpath
-from pendubot_model.run_defaults import SAMPLE_RATE_HZ
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 
 DEFAULT_JSON = Path('out') / 'bench_inprocess.json'
 GOAL_REAL_TIME_FACTOR = 50.0
