@@ -1,7 +1,7 @@
 """Starting the lab's three nodes as processes, without ROS launch.
 
 `GraphOptions` says how the graph runs; `node_commands` turns it into the three command
-lines (console scripts with ``--ros-args``); `GraphProcesses` starts, watches and stops
+lines (the nodes' executables with ``--ros-args``); `GraphProcesses` starts, watches and stops
 them (SIGINT, then SIGTERM, then SIGKILL; never longer than ``stop_timeout`` in all).
 A lockstep rig in a namespace keeps its simulated time to itself: ``/clock`` is remapped
 to ``<namespace>/clock`` for its three nodes (a node of your own that joins such a rig
@@ -68,7 +68,7 @@ def namespace_remap(namespace: str) -> list[str]:
 
 
 def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
-    """Command line of each node (its console script, found next to this Python)."""
+    """Command line of each node (its executable as `executable` finds it)."""
     lockstep = opts.clock == 'lockstep'
     params: dict[str, dict[str, object]] = {
         SIM_NODE: {'clock_mode': opts.clock, 'rate_hz': float(opts.rate)},
