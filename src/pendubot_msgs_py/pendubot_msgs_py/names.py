@@ -32,3 +32,8 @@ JOINT_NAMES: Final = ('shoulder', 'elbow')
 #: ``'<node>: <task>'`` (as diagnostic_updater names it), e.g. ``'pendubot_sim: loop'``.
 DIAGNOSTIC_TASKS: Final = {SIM_NODE: 'loop', OBSERVER_NODE: 'estimate',
                            CONTROLLER_NODE: 'supervisor'}
+
+#: sim -> viewers: ``true_state`` thinned out for viewers (`pendubot_msgs_py.view_feed`).
+VIEW_TRUE_STATE_TOPIC: Final = 'view/true_state'
+#: observer -> viewers: ``joint_states`` thinned out for viewers.
+VIEW_JOINT_STATES_TOPIC: Final = 'view/joint_states'

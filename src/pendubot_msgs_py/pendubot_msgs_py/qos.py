@@ -10,6 +10,9 @@
     reliable, keep-last 2000 (4 s at 500 Hz), volatile: a recorder that falls behind for a
     moment catches up instead of losing samples; the loop never waits for it.
     ``STATE_QOS`` is the same profile under the name of the interface description.
+``VIEW_QOS`` (``view/true_state``, ``view/joint_states``)
+    best effort, keep-last 1, volatile: a viewer wants the newest sample, and a best-effort
+    writer keeps nothing to resend for it.
 ``DIAGNOSTICS_QOS`` (``/diagnostics``)
     reliable, keep-last 10, volatile, as ``diagnostic_updater`` publishes, so standard tools
     (aggregator, monitors) see the messages.
@@ -52,3 +55,12 @@ RECORD_QOS = QoSProfile(
 
 #: ``controller_state`` (and ``true_state``): the recording profile.
 STATE_QOS = RECORD_QOS
+
+#: ``view/true_state`` and ``view/joint_states`` (`pendubot_msgs_py.view_feed`): best effort,
+#: keep-last 1, so a viewer never makes the publisher keep or resend anything.
+VIEW_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)

@@ -2,12 +2,13 @@
 
 Answers every valid ``encoders`` message with one ``joint_states`` message carrying the
 estimated angles and velocities, stamped with the encoder sample's stamp (both taken and
-sent as serialized bytes, see pendubot_msgs_py.wire). The applied voltage (``effort[0]``)
-drives the observer's model term. Invalid messages (wrong names or lengths, non-finite or
-absurd values, a stamp going backwards or far ahead of the node's clock) are dropped,
-counted and reported on ``/diagnostics``; the estimate is never touched by them. An
-estimate that runs away (beyond the plausibility bounds of node_tools) restarts the
-observer at the measurement.
+sent as serialized bytes, see pendubot_msgs_py.wire), and the same bytes thinned out for
+viewers on ``view/joint_states`` (see pendubot_msgs_py.view_feed). The applied voltage
+(``effort[0]``) drives the observer's model term. Invalid messages (wrong names or
+lengths, non-finite or absurd values, a stamp going backwards or far ahead of the node's
+clock) are dropped, counted and reported on ``/diagnostics``; the estimate is never
+touched by them. An estimate that runs away (beyond the plausibility bounds of node_tools)
+restarts the observer at the measurement.
 """
 
 from __future__ import annotations
@@ -20,7 +21,12 @@ from sensor_msgs.msg import JointState
 
 from pendubot_model.model import NOMINAL
 from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
-from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, OBSERVER_NODE
+from pendubot_msgs_py.names import (
+    ENCODERS_TOPIC,
+    JOINT_STATES_TOPIC,
+    OBSERVER_NODE,
+    VIEW_JOINT_STATES_TOPIC,
+)
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import check_not_ahead, loop_answer_publisher, spin_node
 from pendubot_msgs_py.qos import LOOP_QOS
@@ -33,6 +39,7 @@ from pendubot_msgs_py.validation import (
     check_within,
     within,
 )
+from pendubot_msgs_py.view_feed import ViewFeed
 from pendubot_msgs_py.wire import decode_encoders, encode_joint_states
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
 
@@ -57,6 +64,7 @@ class PendubotObserver(Node):
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
         self.estimates_pub = loop_answer_publisher(self, JointState, JOINT_STATES_TOPIC)
+        self.view_feed = ViewFeed(self, JointState, VIEW_JOINT_STATES_TOPIC)
         self.create_subscription(JointState, ENCODERS_TOPIC, self._on_encoders, LOOP_QOS,
                                  raw=True)
         self.samples = 0
@@ -92,7 +100,10 @@ class PendubotObserver(Node):
                 'at the measurement', throttle_duration_sec=2.0)
             x = self.observer.reset(stamp_ns * 1e-9, y)
         self.samples += 1
-        self.estimates_pub.publish(encode_joint_states(stamp_ns, x))
+        estimate = encode_joint_states(stamp_ns, x)
+        self.estimates_pub.publish(estimate)
+        if self.view_feed.due():
+            self.view_feed.publish(estimate)
 
     def _publish_diagnostics(self) -> None:
         est = self.observer.estimate

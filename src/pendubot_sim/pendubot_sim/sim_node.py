@@ -1,11 +1,12 @@
 """pendubot_sim: the simulated arm, its amplifier and encoders as a ROS 2 node.
 
 Publishes ``encoders`` (quantised angles, the voltage applied over the interval that ended
-at the sample, stamp = sample time), ``true_state`` (built only while someone subscribes)
-and, in lockstep, ``/clock``; subscribes ``motor_voltage`` (the loop's messages are taken and
-sent as serialized bytes, see pendubot_msgs_py.wire). Its ``/diagnostics`` report the
-loop latency, ``encoders`` publish to the arrival of the answering command, median and 99th
-percentile over the last second.
+at the sample, stamp = sample time), ``true_state`` (built only while someone subscribes),
+``view/true_state`` (the same samples thinned out for viewers, see
+pendubot_msgs_py.view_feed) and, in lockstep, ``/clock``; subscribes ``motor_voltage`` (the
+loop's messages are taken and sent as serialized bytes, see pendubot_msgs_py.wire). Its
+``/diagnostics`` report the loop latency, ``encoders`` publish to the arrival of the
+answering command, median and 99th percentile over the last second.
 
 - ``realtime``: a timer at ``rate_hz`` steps the arm with the last command held (0 V once
   no command came for ``command_timeout`` of sample time), like the hardware's D/A card.
@@ -45,11 +46,13 @@ from pendubot_msgs_py.names import (
     MOTOR_VOLTAGE_TOPIC,
     SIM_NODE,
     TRUE_STATE_TOPIC,
+    VIEW_TRUE_STATE_TOPIC,
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import spin_node
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.validation import MessageError
+from pendubot_msgs_py.view_feed import ViewFeed
 from pendubot_msgs_py.wire import (
     decode_voltage,
     encode_clock,
@@ -177,6 +180,7 @@ class PendubotSim(Node):
         self.diagnostics = Diagnostics(self)
         self.encoders_pub = self.create_publisher(JointState, ENCODERS_TOPIC, LOOP_QOS)
         self.true_state_pub = self.create_publisher(JointState, TRUE_STATE_TOPIC, RECORD_QOS)
+        self.view_feed = ViewFeed(self, JointState, VIEW_TRUE_STATE_TOPIC)
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if self.lockstep \
             else None
         self.voltage_sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC,
@@ -225,7 +229,8 @@ class PendubotSim(Node):
 
     # ------------------------------------------------------------------ sampling
     def _publish_sample(self) -> None:
-        """Publish sample k: ``encoders`` first (the loop waits for it), then ``/clock``."""
+        """Publish sample k: ``encoders`` first (the loop waits for it), then ``/clock``,
+        ``true_state`` and ``view/true_state`` (each only if someone listens)."""
         x = self.plant.x
         msg = encode_encoders(self.t_ns, self.encoders.read(x[0], x[2]), self.applied)
         if self._unanswered_since_ns is None:
@@ -233,8 +238,12 @@ class PendubotSim(Node):
         self.encoders_pub.publish(msg)
         if self.clock_pub is not None:
             self.clock_pub.publish(encode_clock(self.t_ns))
+        state = None
         if self.true_state_pub.get_subscription_count() > 0:  # nobody listening: not built
-            self.true_state_pub.publish(encode_joint_states(self.t_ns, x))
+            state = encode_joint_states(self.t_ns, x)
+            self.true_state_pub.publish(state)
+        if self.view_feed.due():
+            self.view_feed.publish(encode_joint_states(self.t_ns, x) if state is None else state)
 
     def _advance(self, command: float) -> None:
         dt_ns = self._dt_ns()
