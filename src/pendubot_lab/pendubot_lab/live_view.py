@@ -8,8 +8,9 @@
   (`pendubot_lab.bag.message_definition`): the messages are forwarded as the bytes that
   were published (raw subscriptions), never decoded or encoded again;
 - the 3D scene ``<namespace>/scene`` (foxglove ``SceneUpdate``), drawn `SCENE_RATE_HZ` times
-  a second (wall clock): the arm from ``true_state`` and, beside it, from the estimate
-  (``joint_states``); see `pendubot_lab.view_scene`;
+  a second (wall clock): the arm from the true state and, beside it, from the estimate, read
+  from the viewers' feeds ``view/true_state`` and ``view/joint_states`` (`FEEDS`); see
+  `pendubot_lab.view_scene`;
 - the parameters capability: the three nodes' parameters as ``<node>.<parameter>`` (e.g.
   ``pendubot_controller.integrator_mode``), read and set through each node's parameter
   services (`RigParameters`); a refused value stays as it was and the node's reason comes
@@ -24,15 +25,21 @@ runs per message; each is a best-effort, keep-last-1 reader (`POLL_QOS`) whose h
 keeps at the newest sample, and a wall-clock timer takes that
 sample `DEFAULT_MAX_RATE` times a second (``--max-rate``; 0: every message, drained from a
 deeper history at `DRAIN_RATE_HZ`) and forwards it, the bytes as published, with its log
-time (the sample's stamp, else the newest ``/clock`` or stamp seen). Topics only the scene
-needs (``true_state``, ``joint_states``) are taken when the scene is drawn. ``/diagnostics``
-(a few messages a second, every one of which matters) keeps a callback on the spun node.
-Nothing is subscribed that no client looks at: a topic is subscribed while a client
-subscribes to its channel (the scene needs ``true_state`` and ``joint_states``). A loop
-topic or ``true_state`` is subscribed only once the sim reports a step after step 0 (the loop
-has answered): a lockstep sim and the nodes that hold their answers count the readers of
-those topics at start-up (see `recorder.Recorder`), and an answer held for the first reader
-could go to the view.
+time (the sample's stamp, else the newest ``/clock`` or stamp seen).
+
+``true_state`` and ``joint_states`` come from the feeds the sim and the observer publish for
+viewers (`pendubot_msgs_py.view_feed`: the same bytes, at most `VIEW_FEED_RATE_HZ` samples
+a wall-clock second, only while someone subscribes), unless ``max_rate`` asks for more
+(or 0, every message): then from the rig topics themselves. So neither the scene nor a
+plot of them makes the sim build ``true_state`` per step or DDS deliver every sample of
+them to the view. Topics only the scene needs are taken when the scene is drawn.
+``/diagnostics`` (a few messages a second, every one of which matters) keeps a callback on
+the spun node. Nothing is subscribed that no client looks at: a topic is subscribed while a
+client subscribes to its channel (the scene needs the two feeds). A loop topic or
+``true_state`` is subscribed only once the sim reports a step after step 0 (the loop has
+answered): a lockstep sim and the nodes that hold their answers count the readers of those
+topics at start-up (see `recorder.Recorder`), and an answer held for the first reader could
+go to the view. The feeds are counted by nobody.
 """
 
 from __future__ import annotations
@@ -48,17 +55,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 import foxglove
 from foxglove import Channel, Parameter, Schema, StatusLevel
 from foxglove.channels import SceneUpdateChannel
-from foxglove.messages import (
-    Color,
-    LinePrimitive,
-    Point3,
-    Pose,
-    SceneEntity,
-    SceneUpdate,
-    TextPrimitive,
-    Timestamp,
-    Vector3,
-)
+from foxglove.messages import SceneUpdate
 from foxglove.websocket import Capability
 import rclpy
 from rclpy.node import Node
@@ -66,6 +63,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 from pendubot_msgs_py.diagnostics import status_node
 from pendubot_msgs_py.names import (
@@ -76,16 +74,19 @@ from pendubot_msgs_py.names import (
     MOTOR_VOLTAGE_TOPIC,
     SIM_NODE,
     TRUE_STATE_TOPIC,
+    VIEW_JOINT_STATES_TOPIC,
+    VIEW_TRUE_STATE_TOPIC,
 )
 from pendubot_msgs_py.node_tools import WALL_CLOCK, SignalStop, make_executor, spin_until_stopped
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 from pendubot_msgs_py.validation import MessageError
+from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ
 from pendubot_msgs_py.wire import decode_joint_states, header_stamp_ns
 
 from .bag import message_definition, type_hash, type_name
 from .recorder import RECORDED_TOPICS
 from .view_params import RigParameters, rig_prefix
-from .view_scene import ESTIMATE_OFFSET, SCENE_FRAME, arm_points
+from .view_scene import ESTIMATE_COLOR, ESTIMATE_OFFSET, TRUE_COLOR, arm_entity
 
 #: Rig topics served as channels: the recorded ones and ``/clock``.
 VIEW_TOPICS: tuple[tuple[str, type], ...] = (*RECORDED_TOPICS, (CLOCK_TOPIC, Clock))
@@ -93,6 +94,9 @@ VIEW_TOPICS: tuple[tuple[str, type], ...] = (*RECORDED_TOPICS, (CLOCK_TOPIC, Clo
 GATED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC, TRUE_STATE_TOPIC)
 #: Topics stamped with their sample time: while one is read, ``/clock`` is read only if watched.
 STAMPED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC)
+#: The viewers' feeds (``sensor_msgs/JointState``) the scene is drawn from, and the rig topic
+#: each thins out (and stands in for, see the module docstring).
+FEEDS = {VIEW_TRUE_STATE_TOPIC: TRUE_STATE_TOPIC, VIEW_JOINT_STATES_TOPIC: JOINT_STATES_TOPIC}
 #: The polled readers: best effort (a reliable writer serves them too), keep-last 1, so DDS
 #: holds only the newest sample until the view takes it.
 POLL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -110,8 +114,6 @@ DRAIN_RATE_HZ = 100.0
 VIEW_NICENESS = 10
 #: [Hz] the 3D scene is drawn this often (wall clock).
 SCENE_RATE_HZ = 40.0
-_TRUE_COLOR = Color(r=0.15, g=0.45, b=0.95, a=1.0)
-_ESTIMATE_COLOR = Color(r=0.95, g=0.55, b=0.1, a=0.8)
 
 
 class _Listener:
@@ -168,6 +170,12 @@ class LiveView(Node):
         super().__init__('pendubot_view', namespace=namespace or None, **node_kw)
         self.rig_namespace = namespace
         self.drain = max_rate <= 0
+        #: feed (fully qualified) -> the channel of the rig topic it thins out
+        self._feeds = {self.resolve_topic_name(feed): self.resolve_topic_name(topic)
+                       for feed, topic in FEEDS.items()}
+        #: channel -> the ROS topic it is read from, where that is a feed
+        self._source = {} if self.drain or max_rate > VIEW_FEED_RATE_HZ else {
+            channel: feed for feed, channel in self._feeds.items()}
         #: the rig subscriptions' node: never spun, its readers are polled (module docstring)
         self.reader = Node('pendubot_view_reader', namespace=namespace or None,
                            context=self.context)
@@ -185,9 +193,9 @@ class LiveView(Node):
         self.scene = SceneUpdateChannel(self.scene_topic, context=self.fox)
         self._lock = threading.Lock()
         self._client_subs: Counter[str] = Counter()  # channel topic -> client subscriptions
-        self._ros_subs: dict[str, Any] = {}  # topic -> its subscription on `reader`
-        self._forwarded: list[str] = []  # topics sent to clients, /clock first
-        self._scene_only: list[str] = []  # topics taken only for the scene
+        self._ros_subs: dict[str, Any] = {}  # ROS topic -> its subscription on `reader`
+        self._forwarded: list[str] = []  # ROS topics sent to clients, /clock first
+        self._scene_only: list[str] = []  # feeds taken only for the scene
         self.loop_running = False
         self.sim_time_ns = 0
         self.newest: dict[str, bytes] = {}  # true_state / joint_states bytes for the scene
@@ -248,16 +256,23 @@ class LiveView(Node):
         with self._lock:
             self._client_subs[topic] = max(0, self._client_subs[topic] + change)
 
+    def _watched(self) -> set[str]:
+        with self._lock:
+            return {t for t, n in self._client_subs.items() if n > 0}
+
     def wanted(self) -> set[str]:
         """The ROS topics (fully qualified) the clients' subscriptions need now."""
-        with self._lock:
-            watched = {t for t, n in self._client_subs.items() if n > 0}
-        if self.scene_topic in watched:
-            watched |= {self._resolve(TRUE_STATE_TOPIC), self._resolve(JOINT_STATES_TOPIC)}
+        watched = self._watched()
         gated = {self._resolve(t) for t in GATED_TOPICS}
-        wanted = {t for t in watched if t in self.channels and t != self._resolve(
-            DIAGNOSTICS_TOPIC) and (self.loop_running or t not in gated)}
-        if watched and not wanted & {self._resolve(t) for t in STAMPED_TOPICS}:
+        wanted = set()
+        for channel in watched & set(self.channels) - {self._resolve(DIAGNOSTICS_TOPIC)}:
+            source = self._source.get(channel, channel)
+            if source != channel or self.loop_running or channel not in gated:
+                wanted.add(source)
+        if self.scene_topic in watched:
+            wanted |= set(self._feeds)
+        stamped = {self._resolve(t) for t in STAMPED_TOPICS} | set(self._feeds)
+        if watched and not wanted & stamped:
             wanted.add(self._resolve(CLOCK_TOPIC))  # the time capability follows it
         return wanted
 
@@ -266,17 +281,24 @@ class LiveView(Node):
         for name in set(self._ros_subs) - wanted:
             self.reader.destroy_subscription(self._ros_subs.pop(name))
         for name in wanted - set(self._ros_subs):
-            msg_type = self.channels[name][2]
+            feed = name in self._feeds
+            msg_type = JointState if feed else self.channels[name][2]
             self._ros_subs[name] = self.reader.create_subscription(
-                msg_type, name, _never_called, DRAIN_QOS if self.drain else POLL_QOS,
-                raw=True)
-        with self._lock:
-            watched = {t for t, n in self._client_subs.items() if n > 0}
+                msg_type, name, _never_called,
+                DRAIN_QOS if self.drain and not feed else POLL_QOS, raw=True)
+        watched = self._watched()
         clock = self._resolve(CLOCK_TOPIC)
-        stamped = {self._resolve(t) for t in STAMPED_TOPICS}
-        self._forwarded = sorted(wanted & (watched | {clock}),  # the sample times first
+        stamped = {self._resolve(t) for t in STAMPED_TOPICS} | set(self._feeds)
+        forwarded = {name for name in wanted if name == clock or (
+            self._channel(name) in watched
+            and self._source.get(self._channel(name), self._channel(name)) == name)}
+        self._forwarded = sorted(forwarded,  # the sample times first
                                  key=lambda name: (name != clock, name not in stamped))
-        self._scene_only = sorted(wanted - set(self._forwarded))
+        self._scene_only = sorted(wanted - forwarded)
+
+    def _channel(self, name: str) -> str:
+        """The channel the ROS topic ``name`` is served on (a feed: its rig topic's)."""
+        return self._feeds.get(name, name)
 
     def _take(self, name: str) -> list[bytes]:
         """The samples of ``name`` DDS holds now (the newest, or all when draining), oldest
@@ -296,10 +318,10 @@ class LiveView(Node):
         """Forward what the forwarded topics' readers hold (``/clock`` first), with its log
         time: the sample's stamp, else the newest sample time seen."""
         for name in self._forwarded:
-            channel, topic, _ = self.channels[name]
+            channel, topic, _ = self.channels[self._channel(name)]
             for data in self._take(name):
                 log_time = self._note_time(topic, data)
-                if topic in (TRUE_STATE_TOPIC, JOINT_STATES_TOPIC):
+                if name in self._feeds:
                     self.newest[topic] = data
                 channel.log(data, log_time=log_time)
 
@@ -331,16 +353,16 @@ class LiveView(Node):
     def _draw(self) -> None:
         """Draw the arm (true state and estimate) and broadcast the newest sample time."""
         for name in self._scene_only:
-            topic = self.channels[name][1]
+            topic = self.channels[self._channel(name)][1]
             for data in self._take(name):
                 self._note_time(topic, data)
                 self.newest[topic] = data
         if self.sim_time_ns and self.server is not None:
             self.server.broadcast_time(self.sim_time_ns)
         entities = []
-        for topic, label, y, color in ((TRUE_STATE_TOPIC, 'true state', 0.0, _TRUE_COLOR),
+        for topic, label, y, color in ((TRUE_STATE_TOPIC, 'true state', 0.0, TRUE_COLOR),
                                        (JOINT_STATES_TOPIC, 'estimate', ESTIMATE_OFFSET,
-                                        _ESTIMATE_COLOR)):
+                                        ESTIMATE_COLOR)):
             data = self.newest.get(topic)
             if data is None:
                 continue
@@ -358,19 +380,6 @@ def _never_called(data: bytes) -> None:
     """The callback of the polled readers, whose node no executor spins."""
 
 
-def arm_entity(entity_id: str, label: str, stamp_ns: int, q1: float, q2: float, y: float,
-               color: Color) -> SceneEntity:
-    """The arm at (q1, q2) [rad] as a scene entity: a line through shoulder, elbow, tip."""
-    points = [Point3(x=p[0], y=p[1], z=p[2]) for p in arm_points(q1, q2, y)]
-    sec, nsec = divmod(stamp_ns, 1_000_000_000)
-    label_pose = Pose(position=Vector3(x=0.0, y=y, z=-0.1))
-    return SceneEntity(
-        timestamp=Timestamp(sec=sec, nsec=nsec), frame_id=SCENE_FRAME, id=entity_id,
-        lines=[LinePrimitive(thickness=0.02, points=points, color=color)],
-        texts=[TextPrimitive(pose=label_pose, billboard=True, font_size=0.04, color=color,
-                             text=label)])
-
-
 def main(argv: list[str] | None = None) -> int:
     """``view``: serve a running rig to Foxglove until Ctrl-C or SIGTERM."""
     parser = argparse.ArgumentParser(
@@ -385,7 +394,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="ROS_DOMAIN_ID (None: the environment's)")
     parser.add_argument('--max-rate', type=float, default=DEFAULT_MAX_RATE,
                         help='[Hz] each watched topic is polled this often (wall clock) and its '
-                        'newest sample sent (0: every message)')
+                        'newest sample sent (0: every message; true_state and joint_states '
+                        f"come from the viewers' feeds up to {VIEW_FEED_RATE_HZ:g} Hz)")
     parser.add_argument('--nice', type=int, default=VIEW_NICENESS,
                         help='niceness added to the view, so that the loop comes first')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)

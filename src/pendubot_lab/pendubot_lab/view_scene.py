@@ -1,4 +1,5 @@
-"""Geometry of the live view's 3D scene: where the arm's links are (ROS-free, plain floats).
+"""The live view's 3D scene: where the arm's links are (ROS-free, plain floats), and the
+arm as a foxglove scene entity.
 
 Angles as the model has them: q1 of link 1 from the horizontal, q2 of link 2 relative to
 link 1, counter-clockwise, so hanging is (-pi/2, 0) and link 2 upright q1 + q2 = pi/2. The
@@ -10,6 +11,17 @@ from __future__ import annotations
 
 import math
 
+from foxglove.messages import (
+    Color,
+    LinePrimitive,
+    Point3,
+    Pose,
+    SceneEntity,
+    TextPrimitive,
+    Timestamp,
+    Vector3,
+)
+
 #: Drawing lengths of link 1 and link 2 [m], for display only (the model needs only its
 #: lumped parameters).
 LINK_LENGTHS = (0.2, 0.3)
@@ -17,6 +29,10 @@ LINK_LENGTHS = (0.2, 0.3)
 ESTIMATE_OFFSET = 0.25
 #: Frame of the scene (a fixed frame; no transforms needed).
 SCENE_FRAME = 'pendubot'
+
+#: Colours of the true arm and of the estimate's.
+TRUE_COLOR = Color(r=0.15, g=0.45, b=0.95, a=1.0)
+ESTIMATE_COLOR = Color(r=0.95, g=0.55, b=0.1, a=0.8)
 
 Point = tuple[float, float, float]
 
@@ -29,3 +45,16 @@ def arm_points(q1: float, q2: float, y: float = 0.0,
     a = q1 + q2
     tip = (elbow[0] + l2 * math.cos(a), y, elbow[2] + l2 * math.sin(a))
     return (0.0, y, 0.0), elbow, tip
+
+
+def arm_entity(entity_id: str, label: str, stamp_ns: int, q1: float, q2: float, y: float,
+               color: Color) -> SceneEntity:
+    """The arm at (q1, q2) [rad] as a scene entity: a line through shoulder, elbow, tip."""
+    points = [Point3(x=p[0], y=p[1], z=p[2]) for p in arm_points(q1, q2, y)]
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    label_pose = Pose(position=Vector3(x=0.0, y=y, z=-0.1))
+    return SceneEntity(
+        timestamp=Timestamp(sec=sec, nsec=nsec), frame_id=SCENE_FRAME, id=entity_id,
+        lines=[LinePrimitive(thickness=0.02, points=points, color=color)],
+        texts=[TextPrimitive(pose=label_pose, billboard=True, font_size=0.04, color=color,
+                             text=label)])
