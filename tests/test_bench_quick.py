@@ -119,15 +119,32 @@ def test_breakdown_gives_each_node_its_share_of_a_step(bench: dict) -> None:
         rows['bare ring']['us_per_step'] + sum(parts))
 
 
-def test_view_compares_lockstep_with_and_without_a_connected_client(bench: dict) -> None:
+def test_view_compares_the_loop_with_and_without_a_connected_client(bench: dict) -> None:
     rows = {row['config']: row for row in bench['sections']['view']['rows']}
-    assert set(rows) == {'graph', 'graph + view', 'graph + view + client',
-                         'graph + view + client (scene only)'}
+    lockstep = ('graph', 'graph + view', 'graph + view + client',
+                'graph + view + client (scene only)')
+    realtime = ('realtime graph', 'realtime graph + view + client')
+    assert set(rows) == set(lockstep + realtime)
     for row in rows.values():
         assert row['failed_runs'] == 0, row['runs']
         assert finite_positive(row['steps_per_s'])
+    for name in lockstep:
+        row = rows[name]
         assert row['ratio_to_view'] == pytest.approx(
             row['steps_per_s'] / rows['graph + view']['steps_per_s'])
-    assert finite_positive(rows['graph + view + client']['client_messages_per_s'])
-    assert finite_positive(rows['graph + view + client (scene only)']['client_messages_per_s'])
+        assert row['late_percent'] == '-'
+    for name in realtime:  # at the real-time rate: late samples, the rate kept
+        row = rows[name]
+        assert 0.9 * 500 < row['steps_per_s'] <= 1.05 * 500
+        assert row['ratio_to_graph'] == pytest.approx(
+            row['steps_per_s'] / rows['realtime graph']['steps_per_s'])
+        assert 0 <= row['late_percent_min'] <= row['late_percent'] <= row['late_percent_max']
+        assert row['late_percent_max'] <= 100
+        assert all(run['late_samples'] <= run['steps'] for run in row['runs'])
+    for name in ('graph + view + client', 'graph + view + client (scene only)',
+                 'realtime graph + view + client'):
+        assert finite_positive(rows[name]['client_messages_per_s'])
+        assert 0 < rows[name]['cpu_view'] < os.cpu_count()
     assert 0 < rows['graph + view']['cpu_view'] < os.cpu_count()
+    # the scene alone: about 40 scenes a second and the time, not the rig's samples
+    assert rows['graph + view + client (scene only)']['client_messages_per_s'] < 100

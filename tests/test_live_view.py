@@ -4,7 +4,8 @@ looked at with a client of the Foxglove WebSocket protocol (``websockets``).
 Channels and schemas as advertised; true_state and controller_state decoded with rclpy's
 deserializer; the scene drawn at 30 Hz or more; time on simulated time; parameters set
 through the nodes (integrator_mode = integral shows in controller_state, mu = -1 refused,
-unchanged, with the node's reason as an error status).
+unchanged, with the node's reason as an error status). The viewers' feed the scene is drawn
+from publishes nothing while nobody subscribes, and then at most its rate.
 """
 
 from __future__ import annotations
@@ -16,9 +17,13 @@ import signal
 import statistics
 import subprocess
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from test_recorder import TYPES
@@ -26,6 +31,8 @@ from test_recorder import TYPES
 from pendubot_lab.bag import message_definition
 from pendubot_lab.view_client import SUBPROTOCOL, FoxgloveClient
 from pendubot_msgs_py.controller_state import parse_controller_state
+from pendubot_msgs_py.qos import VIEW_QOS
+from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ, ViewFeed
 
 SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'start_graph.py'
 RIG_TOPICS = {**TYPES, '/clock': 'rosgraph_msgs/msg/Clock'}
@@ -120,3 +127,35 @@ async def look(url: str) -> None:
 
 def test_foxglove_client_sees_channels_scene_time_and_sets_parameters(rig: str) -> None:
     asyncio.run(look(rig))
+
+
+def count_due(feed: ViewFeed, seconds: float) -> tuple[int, float]:
+    """How often ``feed`` was due, asked as often as a fast loop for about ``seconds``; and
+    the seconds that took (monotonic, from before the first question to after the last)."""
+    due, start = 0, time.monotonic()
+    while time.monotonic() < start + seconds:
+        due += feed.due()
+    return due, time.monotonic() - start
+
+
+def test_view_feed_is_silent_without_a_subscriber_and_rate_limited_with_one() -> None:
+    context = Context()
+    rclpy.init(context=context)
+    node = Node('view_feed_test', context=context)
+    try:
+        feed = ViewFeed(node, JointState, 'view/feed_test')
+        assert count_due(feed, 0.3)[0] == 0, 'due with nobody subscribed'
+        node.create_subscription(JointState, 'view/feed_test', lambda msg: None, VIEW_QOS)
+        deadline = time.monotonic() + 30
+        while feed.publisher.get_subscription_count() == 0:
+            assert time.monotonic() < deadline, 'the subscription was never matched'
+            time.sleep(0.01)
+        due, seconds = count_due(feed, 0.5)
+        assert due > 0, 'never due with a subscriber'
+        # due times are at least a period apart: at most one more than the periods elapsed
+        assert due <= seconds * VIEW_FEED_RATE_HZ + 1
+        with pytest.raises(ValueError, match='rate_hz'):
+            ViewFeed(node, JointState, 'view/feed_bad', rate_hz=0.0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -1,8 +1,9 @@
-"""Benchmark section ``view``: does the live view slow the lockstep loop?
+"""Benchmark section ``view``: does the live view slow the loop?
 
 Steps per second of the lockstep graph (the thesis run at 500 Hz, counted between two of
-the sim's ``/diagnostics`` reports after a warm-up, as in ``lockstep``) in three
-configurations, run interleaved so that changes of the machine's load hit all alike:
+the sim's ``/diagnostics`` reports after a warm-up, as in ``lockstep``) in four
+configurations, and the real-time graph's share of late samples in two, all run
+interleaved so that changes of the machine's load hit all alike:
 
 - ``graph``: the three nodes alone;
 - ``graph + view``: with the live view (the ``view`` tool) running, no client connected;
@@ -10,20 +11,27 @@ configurations, run interleaved so that changes of the machine's load hit all al
   what the layout (docs/foxglove_layout.json) shows: the scene, ``true_state``,
   ``joint_states``, ``controller_state`` and ``/diagnostics``;
 - ``graph + view + client (scene only)``: the client watches the 3D scene only (the view
-  still takes ``true_state`` and ``joint_states`` for it, and sends 40 scenes a second).
+  reads the viewers' feeds ``view/true_state`` and ``view/joint_states`` for it, and sends
+  40 scenes a second);
+- ``realtime graph`` and ``realtime graph + view + client``: the graph at the real-time rate
+  (``--clock realtime``, `REALTIME_RATE_HZ`), alone and with the view and a client of the
+  layout's topics: the share of late samples (the sim's ``late_samples`` over its ``step``,
+  a sample due before any command answered the one before it) and the achieved rate.
 
 With ``--baseline TREE`` the client rows run once more with the view of another checkout
 (``graph + baseline view + client ...``; the graph is this tree's), interleaved with the
 others, for before/after numbers from one invocation.
 
-The ratios compare each row with the ``graph + view`` row (with / without a client) and with
-the graph alone, from runs of the same invocation.
+The ratios compare each lockstep row with the ``graph + view`` row (with / without a client)
+and with the graph alone, and each real-time row's achieved rate with the real-time graph
+alone's, from runs of the same invocation.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import os
 from pathlib import Path
 import re
@@ -52,21 +60,30 @@ from pendubot_lab.live_view import DEFAULT_MAX_RATE
 from pendubot_lab.view_client import FoxgloveClient
 from pendubot_msgs_py.node_tools import EXECUTORS
 
-HELP = 'lockstep steps/s with the live view, with and without a connected Foxglove client'
+HELP = ('lockstep steps/s and real-time late samples with the live view, with and without a '
+        'connected Foxglove client')
 LAYOUT_TOPICS = ('/scene', '/true_state', '/joint_states', '/controller_state', '/diagnostics')
-#: configuration -> the topics its client subscribes to (None: no view, (): no client)
-KINDS: dict[str, tuple[str, ...] | None] = {
-    'graph': None, 'graph + view': (), 'graph + view + client': LAYOUT_TOPICS,
-    'graph + view + client (scene only)': ('/scene',)}
+#: [Hz] the real-time rows' sample rate (the thesis rate)
+REALTIME_RATE_HZ = 500.0
+REALTIME = 'realtime graph'
+#: configuration -> its clock and the topics its client subscribes to (None: no view, ():
+#: no client)
+KINDS: dict[str, tuple[str, tuple[str, ...] | None]] = {
+    'graph': ('lockstep', None), 'graph + view': ('lockstep', ()),
+    'graph + view + client': ('lockstep', LAYOUT_TOPICS),
+    'graph + view + client (scene only)': ('lockstep', ('/scene',)),
+    REALTIME: ('realtime', None), f'{REALTIME} + view + client': ('realtime', LAYOUT_TOPICS)}
 #: configurations run with the baseline's view too (``--baseline``)
-BASELINE_KINDS = ('graph + view + client', 'graph + view + client (scene only)')
+BASELINE_KINDS = ('graph + view + client', 'graph + view + client (scene only)',
+                  f'{REALTIME} + view + client')
 BASELINE_LABEL = 'baseline view'
 COLUMNS = [
     ('config', 'configuration'), ('steps_per_s', 'steps/s (median)'),
     ('steps_per_s_min', 'min'), ('steps_per_s_max', 'max'),
     ('ratio_to_view', 'ratio to graph + view'), ('ratio_to_graph', 'ratio to graph'),
-    ('cpu_view', 'cpu view'), ('client_messages_per_s', 'client msgs/s'),
-    ('failed_runs', 'failed runs'),
+    ('late_percent', 'late % (median)'), ('late_percent_min', 'min'),
+    ('late_percent_max', 'max'), ('cpu_view', 'cpu view'),
+    ('client_messages_per_s', 'client msgs/s'), ('failed_runs', 'failed runs'),
 ]
 
 
@@ -146,15 +163,16 @@ def stop_view(view: subprocess.Popen) -> None:
 def run_one(kind: str, warmup: float, seconds: float, domain_id: int,
             view_src: Path | None = None) -> dict[str, Any]:
     """One run of the configuration ``kind``, with the view of ``view_src`` if given."""
-    opts = GraphOptions(clock='lockstep', domain_id=domain_id, **THESIS_RUN)
+    clock, topics = KINDS[kind]
+    opts = GraphOptions(clock=clock, rate=REALTIME_RATE_HZ, domain_id=domain_id, **THESIS_RUN)
     probe = GraphProbe(opts, NodeSet(EXECUTORS[0]))
     view = client = None
     try:
         with probe:
-            if KINDS[kind] is not None:
+            if topics is not None:
                 view, url = start_view(domain_id, view_src)
-            if KINDS[kind]:
-                client = ClientThread(url, KINDS[kind])
+            if topics:
+                client = ClientThread(url, topics)
                 client.start()
                 client.subscribed.wait(60)
                 if client.error is not None:
@@ -179,6 +197,26 @@ def run_one(kind: str, warmup: float, seconds: float, domain_id: int,
     return summary
 
 
+def summarise(label: str, kind: str, runs: list[dict]) -> dict[str, Any]:
+    """The row ``label`` of the configuration ``kind`` from its runs (ratios left out)."""
+    done = [r for r in runs if r.get('completed')]
+    rates = [r['steps_per_s'] for r in done]
+    row = {'config': label, 'runs': runs, 'failed_runs': len(runs) - len(done),
+           'steps_per_s': statistics.median(rates) if rates else math.nan,
+           'steps_per_s_min': min(rates, default=math.nan),
+           'steps_per_s_max': max(rates, default=math.nan),
+           'cpu_view': bench_graph.median_of(runs, 'cpu_view'),
+           'client_messages_per_s': bench_graph.median_of(runs, 'client_messages_per_s')}
+    late = [100 * r['late_share'] for r in done if math.isfinite(r.get('late_share', math.nan))]
+    if KINDS[kind][0] == 'realtime':
+        row['late_percent'] = statistics.median(late) if late else math.nan
+        row['late_percent_min'] = min(late, default=math.nan)
+        row['late_percent_max'] = max(late, default=math.nan)
+    else:  # a lockstep sample waits for its answer: never late
+        row['late_percent'] = row['late_percent_min'] = row['late_percent_max'] = '-'
+    return row
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     quick = args.quick
     repeats = args.repeats or (1 if quick else 3)
@@ -196,31 +234,29 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             loads.append(os.getloadavg()[0])
             result = run_one(kind, warmup, seconds, domain_id, view_src)
             runs[row].append(result)
-            state = (f"{result['steps_per_s']:.0f} steps/s" if result.get('completed')
-                     else 'FAILED')
+            state = 'FAILED'
+            if result.get('completed'):
+                state = f"{result['steps_per_s']:.0f} steps/s"
+                if KINDS[kind][0] == 'realtime':
+                    state += f", {100 * result['late_share']:.2f} % late"
             progress('view', f'run {repeat + 1}/{repeats} {row}: {state}')
-    rows = []
-    for kind in runs:
-        done = [r for r in runs[kind] if r.get('completed')]
-        rates = [r['steps_per_s'] for r in done]
-        rows.append({'config': kind, 'runs': runs[kind],
-                     'failed_runs': len(runs[kind]) - len(done),
-                     'steps_per_s': statistics.median(rates) if rates else float('nan'),
-                     'steps_per_s_min': min(rates, default=float('nan')),
-                     'steps_per_s_max': max(rates, default=float('nan')),
-                     'cpu_view': bench_graph.median_of(runs[kind], 'cpu_view'),
-                     'client_messages_per_s': bench_graph.median_of(
-                         runs[kind], 'client_messages_per_s')})
+    rows = [summarise(row, kind, runs[row]) for row, kind, _ in plan]
     by = {row['config']: row for row in rows}
-    for row in rows:
-        row['ratio_to_view'] = row['steps_per_s'] / by['graph + view']['steps_per_s']
-        row['ratio_to_graph'] = row['steps_per_s'] / by['graph']['steps_per_s']
+    for row, (_, kind, _) in zip(rows, plan, strict=True):
+        if KINDS[kind][0] == 'realtime':
+            row['ratio_to_view'] = '-'
+            row['ratio_to_graph'] = row['steps_per_s'] / by[REALTIME]['steps_per_s']
+        else:
+            row['ratio_to_view'] = row['steps_per_s'] / by['graph + view']['steps_per_s']
+            row['ratio_to_graph'] = row['steps_per_s'] / by['graph']['steps_per_s']
     notes = [
-        f'{repeats} run(s) per row, interleaved; the thesis run in lockstep at 500 Hz, '
-        f'{seconds:g} s measured after a {warmup:g} s warm-up; the client subscribes to '
-        f"{', '.join(LAYOUT_TOPICS)} (or the scene only); cpu view: share of one core; client "
-        'msgs/s: what the client received (the view sends at most '
-        f'{DEFAULT_MAX_RATE:g} a second and topic).',
+        f'{repeats} run(s) per row, interleaved; the thesis run at 500 Hz, in lockstep or in '
+        f'real time (the realtime rows: steps/s is the achieved rate, its ratio is to the '
+        f'realtime graph alone), {seconds:g} s measured after a {warmup:g} s warm-up; the '
+        f"client subscribes to {', '.join(LAYOUT_TOPICS)} (or the scene only); late %: share "
+        'of samples due before any command answered the one before (median, min, max over '
+        'the runs); cpu view: share of one core; client msgs/s: what the client received '
+        f'(the view sends at most {DEFAULT_MAX_RATE:g} a second and topic).',
         load_note(loads),
     ]
     notes += [f"failed {row['config']}: {r.get('error', '')[-300:]}"
