@@ -82,7 +82,8 @@ COLUMNS = [
     ('steps_per_s_min', 'min'), ('steps_per_s_max', 'max'),
     ('ratio_to_view', 'ratio to graph + view'), ('ratio_to_graph', 'ratio to graph'),
     ('late_percent', 'late % (median)'), ('late_percent_min', 'min'),
-    ('late_percent_max', 'max'), ('cpu_view', 'cpu view'),
+    ('late_percent_max', 'max'), ('cpu_us_per_step', 'nodes cpu us/step'),
+    ('cpu_view', 'cpu view'),
     ('client_messages_per_s', 'client msgs/s'), ('failed_runs', 'failed runs'),
 ]
 
@@ -182,6 +183,8 @@ def run_one(kind: str, warmup: float, seconds: float, domain_id: int,
             start, end, window = probe.measure(warmup, seconds)
             wall = time.monotonic() - t0
             summary = span_summary(probe.graph, start, end, window)
+            nodes_cpu = sum(summary[f'cpu_{node}'] for node in probe.graph.procs)
+            summary['cpu_us_per_step'] = nodes_cpu / summary['steps_per_s'] * 1e6
             if view is not None:
                 summary['cpu_view'] = (cpu_seconds(view.pid) - cpu0) / wall
             if client is not None:
@@ -205,6 +208,7 @@ def summarise(label: str, kind: str, runs: list[dict]) -> dict[str, Any]:
            'steps_per_s': statistics.median(rates) if rates else math.nan,
            'steps_per_s_min': min(rates, default=math.nan),
            'steps_per_s_max': max(rates, default=math.nan),
+           'cpu_us_per_step': bench_graph.median_of(runs, 'cpu_us_per_step'),
            'cpu_view': bench_graph.median_of(runs, 'cpu_view'),
            'client_messages_per_s': bench_graph.median_of(runs, 'client_messages_per_s')}
     late = [100 * r['late_share'] for r in done if math.isfinite(r.get('late_share', math.nan))]
@@ -255,7 +259,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         f'realtime graph alone), {seconds:g} s measured after a {warmup:g} s warm-up; the '
         f"client subscribes to {', '.join(LAYOUT_TOPICS)} (or the scene only); late %: share "
         'of samples due before any command answered the one before (median, min, max over '
-        'the runs); cpu view: share of one core; client msgs/s: what the client received '
+        'the runs); nodes cpu us/step: CPU time of the three nodes per step (median over the '
+        'runs); cpu view: share of one core; client msgs/s: what the client received '
         f'(the view sends at most {DEFAULT_MAX_RATE:g} a second and topic).',
         load_note(loads),
     ]
