@@ -213,7 +213,8 @@ class LiveView(Node):
         poll_rate = DRAIN_RATE_HZ if self.drain else max_rate
         self._poll_timer = self.create_timer(1.0 / poll_rate, self._poll, clock=WALL_CLOCK)
         self._draw_timer = self.create_timer(1.0 / SCENE_RATE_HZ, self._draw, clock=WALL_CLOCK)
-        self._run_timers(False)  # until a client watches something
+        for timer in (self._poll_timer, self._draw_timer):
+            timer.cancel()  # until a client watches something
 
     def start(self) -> None:
         """Start the server; call once the node is in the executor that spins it (the
@@ -296,16 +297,10 @@ class LiveView(Node):
         self._forwarded = sorted(forwarded,  # the sample times first
                                  key=lambda name: (name != clock, name not in stamped))
         self._scene_only = sorted(wanted - forwarded)
-        self._run_timers(bool(wanted))
-
-    def _run_timers(self, run: bool) -> None:
-        """Run the poll and draw timers only while there is something to send: a view
-        nobody watches wakes up only to look at the clients' subscriptions."""
-        for timer in (self._poll_timer, self._draw_timer):
-            if run and timer.is_canceled():
-                timer.reset()
-            elif not run and not timer.is_canceled():
-                timer.cancel()
+        # a view nobody watches wakes up only to look at the clients' subscriptions; one
+        # that draws the scene only, only to draw it
+        _run_timer(self._poll_timer, bool(self._forwarded))
+        _run_timer(self._draw_timer, bool(wanted))
 
     def _channel(self, name: str) -> str:
         """The channel the ROS topic ``name`` is served on (a feed: its rig topic's)."""
@@ -385,6 +380,14 @@ class LiveView(Node):
         if entities:
             self.scene.log(SceneUpdate(entities=entities), log_time=self.sim_time_ns)
             self.scenes_drawn += 1
+
+
+def _run_timer(timer: Any, run: bool) -> None:
+    """Start (reset) a cancelled ``timer``, or cancel a running one, as ``run`` says."""
+    if run and timer.is_canceled():
+        timer.reset()
+    elif not run and not timer.is_canceled():
+        timer.cancel()
 
 
 def _never_called(data: bytes) -> None:
