@@ -36,12 +36,14 @@ from pendubot_msgs_py.names import (
     CONTROLLER_STATE_TOPIC,
     JOINT_STATES_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
+    VIEW_CONTROLLER_STATE_TOPIC,
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import check_not_ahead, loop_answer_publisher, spin_node
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MAX_ANGLE, MAX_RATE, MessageError, check_within
+from pendubot_msgs_py.view_feed import ViewFeed
 from pendubot_msgs_py.wire import decode_joint_states, encode_voltage
 
 _D = SupervisorSettings()
@@ -133,6 +135,7 @@ class PendubotController(Node):
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
         self.voltage_pub = loop_answer_publisher(self, Float64, MOTOR_VOLTAGE_TOPIC)
+        self.view_feed = ViewFeed(self, DiagnosticStatus, VIEW_CONTROLLER_STATE_TOPIC)
         self.state_pub = self.create_publisher(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
                                                RECORD_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_estimate, LOOP_QOS,
@@ -170,10 +173,15 @@ class PendubotController(Node):
         self.stale = False
         self.samples += 1
         self.last_command = cmd
-        if self.state_pub.get_subscription_count() > 0:  # nobody listening: not built
-            self.state_pub.publish(make_controller_state(
-                stamp_ns, cmd.phase, cmd.mode, cmd.u_law, cmd.voltage, cmd.disturbance,
-                cmd.sigma, cmd.zeta))
+        listened = self.state_pub.get_subscription_count() > 0
+        viewed = self.view_feed.due()
+        if listened or viewed:  # nobody listening: not built
+            state = make_controller_state(stamp_ns, cmd.phase, cmd.mode, cmd.u_law,
+                                          cmd.voltage, cmd.disturbance, cmd.sigma, cmd.zeta)
+            if listened:
+                self.state_pub.publish(state)
+            if viewed:
+                self.view_feed.publish(state)
 
     def _check_estimates(self) -> None:
         """Stop driving when estimates stop; recover from hanging when they return."""

@@ -9,7 +9,7 @@
   were published (raw subscriptions), never decoded or encoded again;
 - the 3D scene ``<namespace>/scene`` (foxglove ``SceneUpdate``), drawn `SCENE_RATE_HZ` times
   a second (wall clock): the arm from the true state and, beside it, from the estimate, read
-  from the viewers' feeds ``view/true_state`` and ``view/joint_states`` (`FEEDS`); see
+  from the viewers' feeds ``view/true_state`` and ``view/joint_states`` (`SCENE_FEEDS`); see
   `pendubot_lab.view_scene`;
 - the parameters capability: the three nodes' parameters as ``<node>.<parameter>`` (e.g.
   ``pendubot_controller.integrator_mode``), read and set through each node's parameter
@@ -27,12 +27,13 @@ sample `DEFAULT_MAX_RATE` times a second (``--max-rate``; 0: every message, drai
 deeper history at `DRAIN_RATE_HZ`) and forwards it, the bytes as published, with its log
 time (the sample's stamp, else the newest ``/clock`` or stamp seen).
 
-``true_state`` and ``joint_states`` come from the feeds the sim and the observer publish for
-viewers (`pendubot_msgs_py.view_feed`: the same bytes, at most `VIEW_FEED_RATE_HZ` samples
-a wall-clock second, only while someone subscribes), unless ``max_rate`` asks for more
-(or 0, every message): then from the rig topics themselves. So neither the scene nor a
-plot of them makes the sim build ``true_state`` per step or DDS deliver every sample of
-them to the view. Topics only the scene needs are taken when the scene is drawn.
+``true_state``, ``joint_states`` and ``controller_state`` come from the feeds the sim, the
+observer and the controller publish for viewers (`pendubot_msgs_py.view_feed`: the same
+bytes, at most `VIEW_FEED_RATE_HZ` samples a wall-clock second, only while someone
+subscribes), unless ``max_rate`` asks for more (or 0, every message): then from the rig
+topics themselves. So neither the scene nor a plot of them makes the sim build
+``true_state`` or the controller ``controller_state`` per step, or DDS deliver every sample
+of them to the view. Topics only the scene needs are taken when the scene is drawn.
 ``/diagnostics`` (a few messages a second, every one of which matters) keeps a callback on
 the spun node. Nothing is subscribed that no client looks at: a topic is subscribed while a
 client subscribes to its channel (the scene needs the two feeds). A loop topic or
@@ -63,17 +64,18 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 
 from pendubot_msgs_py.diagnostics import status_node
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
+    CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
     ENCODERS_TOPIC,
     JOINT_STATES_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
     SIM_NODE,
     TRUE_STATE_TOPIC,
+    VIEW_CONTROLLER_STATE_TOPIC,
     VIEW_JOINT_STATES_TOPIC,
     VIEW_TRUE_STATE_TOPIC,
 )
@@ -94,9 +96,12 @@ VIEW_TOPICS: tuple[tuple[str, type], ...] = (*RECORDED_TOPICS, (CLOCK_TOPIC, Clo
 GATED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC, TRUE_STATE_TOPIC)
 #: Topics stamped with their sample time: while one is read, ``/clock`` is read only if watched.
 STAMPED_TOPICS = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC)
-#: The viewers' feeds (``sensor_msgs/JointState``) the scene is drawn from, and the rig topic
-#: each thins out (and stands in for, see the module docstring).
-FEEDS = {VIEW_TRUE_STATE_TOPIC: TRUE_STATE_TOPIC, VIEW_JOINT_STATES_TOPIC: JOINT_STATES_TOPIC}
+#: The viewers' feeds and the rig topic each thins out (and stands in for, see the module
+#: docstring).
+FEEDS = {VIEW_TRUE_STATE_TOPIC: TRUE_STATE_TOPIC, VIEW_JOINT_STATES_TOPIC: JOINT_STATES_TOPIC,
+         VIEW_CONTROLLER_STATE_TOPIC: CONTROLLER_STATE_TOPIC}
+#: The feeds the scene is drawn from (``sensor_msgs/JointState``, stamped).
+SCENE_FEEDS = (VIEW_TRUE_STATE_TOPIC, VIEW_JOINT_STATES_TOPIC)
 #: The polled readers: best effort (a reliable writer serves them too), keep-last 1, so DDS
 #: holds only the newest sample until the view takes it.
 POLL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -176,6 +181,9 @@ class LiveView(Node):
         #: channel -> the ROS topic it is read from, where that is a feed
         self._source = {} if self.drain or max_rate > VIEW_FEED_RATE_HZ else {
             channel: feed for feed, channel in self._feeds.items()}
+        self._scene_feeds = {self.resolve_topic_name(feed) for feed in SCENE_FEEDS}
+        #: the ROS topics whose samples carry their sample time
+        self._stamped = {self.resolve_topic_name(t) for t in STAMPED_TOPICS} | self._scene_feeds
         #: the rig subscriptions' node: never spun, its readers are polled (module docstring)
         self.reader = Node('pendubot_view_reader', namespace=namespace or None,
                            context=self.context)
@@ -272,9 +280,8 @@ class LiveView(Node):
             if source != channel or self.loop_running or channel not in gated:
                 wanted.add(source)
         if self.scene_topic in watched:
-            wanted |= set(self._feeds)
-        stamped = {self._resolve(t) for t in STAMPED_TOPICS} | set(self._feeds)
-        if watched and not wanted & stamped:
+            wanted |= self._scene_feeds
+        if watched and not wanted & self._stamped:
             wanted.add(self._resolve(CLOCK_TOPIC))  # the time capability follows it
         return wanted
 
@@ -284,18 +291,17 @@ class LiveView(Node):
             self.reader.destroy_subscription(self._ros_subs.pop(name))
         for name in wanted - set(self._ros_subs):
             feed = name in self._feeds
-            msg_type = JointState if feed else self.channels[name][2]
+            msg_type = self.channels[self._channel(name)][2]
             self._ros_subs[name] = self.reader.create_subscription(
                 msg_type, name, _never_called,
                 DRAIN_QOS if self.drain and not feed else POLL_QOS, raw=True)
         watched = self._watched()
         clock = self._resolve(CLOCK_TOPIC)
-        stamped = {self._resolve(t) for t in STAMPED_TOPICS} | set(self._feeds)
         forwarded = {name for name in wanted if name == clock or (
             self._channel(name) in watched
             and self._source.get(self._channel(name), self._channel(name)) == name)}
         self._forwarded = sorted(forwarded,  # the sample times first
-                                 key=lambda name: (name != clock, name not in stamped))
+                                 key=lambda name: (name != clock, name not in self._stamped))
         self._scene_only = sorted(wanted - forwarded)
         # a view nobody watches wakes up only to look at the clients' subscriptions; one
         # that draws the scene only, only to draw it

@@ -37,3 +37,5 @@ DIAGNOSTIC_TASKS: Final = {SIM_NODE: 'loop', OBSERVER_NODE: 'estimate',
 VIEW_TRUE_STATE_TOPIC: Final = 'view/true_state'
 #: observer -> viewers: ``joint_states`` thinned out for viewers.
 VIEW_JOINT_STATES_TOPIC: Final = 'view/joint_states'
+#: controller -> viewers: ``controller_state`` thinned out for viewers.
+VIEW_CONTROLLER_STATE_TOPIC: Final = 'view/controller_state'

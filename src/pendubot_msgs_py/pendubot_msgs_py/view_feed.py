@@ -13,6 +13,7 @@ nothing the loop computes depends on it.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from rclpy.node import Node
 
@@ -44,6 +45,7 @@ class ViewFeed:
         self._next_ns = now + self.period_ns
         return self.publisher.get_subscription_count() > 0
 
-    def publish(self, data: bytes) -> None:
-        """data: the serialized sample (the bytes the node's own topic carries)."""
+    def publish(self, data: bytes | Any) -> None:
+        """data: the serialized sample (the bytes the node's own topic carries), or the
+        message itself."""
         self.publisher.publish(data)
