@@ -11,8 +11,10 @@ from pendubot_model.model import (
     NOMINAL,
     PendubotParams,
     accelerations,
+    dynamics_terms,
     energy,
     linearise,
+    link2_pendulum,
     link2_tilt,
     upright_equilibrium,
     upright_error,
@@ -327,3 +329,10 @@ def test_link2_tilt_is_the_angle_of_link_2_from_upright_in_the_plane(q1, q2):
     assert link2_tilt(q1, q2) == pytest.approx(from_upright, abs=1e-12) or \
         abs(from_upright) == pytest.approx(math.pi)
     assert upright_error(q1, q2) == pytest.approx(abs(from_upright), abs=1e-12)
+
+
+def test_link2_pendulum_is_link_2s_small_swing_frequency_squared_with_link_1_held():
+    # link 1 held hanging: th2 q2'' = -th5 g0 cos(q1 + q2) = -th5 g0 sin(q2) ~ -a th2 q2
+    q2 = 1e-6
+    d11, d12, d22, h1, h2, g1, g12 = dynamics_terms(-math.pi / 2, 0.0, q2, 0.0)
+    assert -(h2 + g12) / d22 / q2 == pytest.approx(-link2_pendulum(), rel=1e-9)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-from pendubot_model.model import link2_tilt, wrap_angle
+from pendubot_model.model import link2_tilt, upright_error, wrap_angle
 
 #: Largest link-2 tilt from upright [rad] at which the energy swing-up catches.
 CATCH_TILT = 0.5
@@ -42,7 +42,7 @@ def in_capture_basin(x: tuple[float, float, float, float] | list[float], q1_ref:
     [rad], and the unstable mode m (sign flipped for q2 < 0) inside
     (-ADVERSE_FRACTION rate, rate) [rad/s]; a = th5 g0 / th2 [1/s^2]."""
     if not (abs(wrap_angle(x[0] - q1_ref)) < window and abs(x[1]) < rate_link1
-            and abs(link2_tilt(x[0], x[2])) < tilt):
+            and upright_error(x[0], x[2]) < tilt):
         return False
     m = unstable_mode(x, a)
     if math.sin(x[2]) < 0.0:

@@ -43,7 +43,8 @@ from pendubot_model.model import (
     NOMINAL,
     THESIS_TARGET_Q1,
     PendubotParams,
-    link2_tilt,
+    link2_pendulum,
+    upright_error,
     wrap_angle,
 )
 
@@ -175,7 +176,7 @@ class Supervisor:
         self.timeouts = 0
         self._swing_started = 0.0
         self._dob = LinkOneDisturbance(self.settings.swing_up_dob)
-        self._estimate = LinkTwoEstimate(params.th5 * params.g0 / params.th2,
+        self._estimate = LinkTwoEstimate(link2_pendulum(params),
                                          params.th3 / params.th2, dead_zone=0.01)
         self._energy = self._make_energy(0)
         self._capture: PflCapture | None = None
@@ -254,14 +255,14 @@ class Supervisor:
         if s.swing_up_method == 'energy':
             # link 2's unstable mode small enough for the capture law (capture.py)
             a = self._estimate.a if s.swing_up_estimate else (
-                self.params.th5 * self.params.g0 / self.params.th2)
+                link2_pendulum(self.params))
             return in_capture_basin(x, self.gains.q_ref[0], a, s.catch_rate, w,
                                     s.catch_rate_link1)
         return (abs(wrap_angle(x[0] - self.gains.q_ref[0])) < w
-                and abs(link2_tilt(x[0], x[2])) < w)
+                and upright_error(x[0], x[2]) < w)
 
     def _fallen(self, x: State) -> bool:
-        return abs(link2_tilt(x[0], x[2])) > self.settings.fall_angle
+        return upright_error(x[0], x[2]) > self.settings.fall_angle
 
     @staticmethod
     def _hanging_still(x: State) -> bool:

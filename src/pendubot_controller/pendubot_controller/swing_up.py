@@ -21,7 +21,9 @@ from pendubot_model.model import (
     NOMINAL,
     PendubotParams,
     dynamics_terms,
+    link2_pendulum,
     link2_tilt,
+    upright_error,
     wrap_angle,
 )
 from pendubot_model.portable_linalg import place_single_input
@@ -255,7 +257,7 @@ class EnergySwingUp:
         pump = 0.0
         if g.apex_gain > 0.0:
             self._observe_top(x)
-        if abs(link2_tilt(x[0], x[2])) > g.coast_angle:
+        if upright_error(x[0], x[2]) > g.coast_angle:
             if self.estimate is None:
                 error = (g.energy_ratio + self.trim) * p.th5 * p.g0 - link2_energy(x, p)
             else:  # link 2's energy per th2 with the estimated a = th5 g0 / th2
@@ -281,7 +283,7 @@ class EnergySwingUp:
         if self._top is not None:
             phi0, w0 = self._top
             p = self.params
-            a = self.estimate.a if self.estimate is not None else p.th5 * p.g0 / p.th2
+            a = self.estimate.a if self.estimate is not None else link2_pendulum(p)
             if w0 * w < 0.0 and w0 != 0.0:  # an apex short of upright
                 self.trim += g.apex_gain * (1.0 - math.cos(phi))
             elif phi0 * phi < 0.0:  # passing over the top
@@ -333,7 +335,7 @@ class PflCapture:
         self.q1_ref = q1_ref
         self.params = params
         q2_ref = math.pi / 2 - q1_ref
-        a, b2 = link2 if link2 is not None else (p.th5 * p.g0 / p.th2, p.th3 / p.th2)
+        a, b2 = link2 if link2 is not None else (link2_pendulum(p), p.th3 / p.th2)
         b = -b2 * math.cos(q2_ref)
         A = [[0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0],
              [0.0, 0.0, a, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0, 0.0]]

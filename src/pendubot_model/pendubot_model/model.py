@@ -251,3 +251,9 @@ def link2_tilt(q1: float, q2: float) -> float:
 def upright_error(q1: float, q2: float) -> float:
     """How far link 2 is from upright, |`link2_tilt`| in [0, pi] [rad]; nan for nan."""
     return abs(link2_tilt(q1, q2))
+
+
+def link2_pendulum(p: PendubotParams = NOMINAL) -> float:
+    """a = th5 g0 / th2 [1/s^2]: link 2 as a pendulum about the elbow, its small swings
+    hanging at sqrt(a) rad/s and its tilt from upright growing at sqrt(a) 1/s."""
+    return p.th5 * p.g0 / p.th2
