@@ -61,6 +61,7 @@ class McapRecordWriter:
         self.last_log_ns: int | None = None
         self.message_count = 0
         self.closed = False
+        self._closing_metadata: dict[str, str] = {}
         self._last_flush = time.monotonic()
         self.flush()
 
@@ -111,12 +112,19 @@ class McapRecordWriter:
             self._writer.flush()
             self._last_flush = time.monotonic()
 
+    def update_metadata(self, values: Mapping[str, object]) -> None:
+        """Values known only at the end (e.g. messages lost), written by `close`: a metadata
+        record ``'pendubot_recording'``; a bag directory also has them in ``custom_data``."""
+        self._closing_metadata.update({str(k): str(v) for k, v in values.items()})
+
     def close(self) -> None:
         """Write the summary and footer and close the file (idempotent)."""
         if self.closed:
             return
         self.closed = True
         try:
+            if self._closing_metadata:
+                self._writer.add_metadata('pendubot_recording', self._closing_metadata)
             self._writer.finish()
         finally:
             self._file.close()
@@ -154,6 +162,10 @@ class BagWriter(McapRecordWriter):
         tmp = self.directory / f'{METADATA_FILE}.tmp'
         tmp.write_text(text)
         tmp.replace(self.directory / METADATA_FILE)
+
+    def update_metadata(self, values: Mapping[str, object]) -> None:
+        super().update_metadata(values)
+        self.custom_data.update({str(k): str(v) for k, v in values.items()})
 
     def close(self) -> None:
         if self.closed:

@@ -23,7 +23,6 @@ import time
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 
 from pendubot_controller.gains import gains_for
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
@@ -41,12 +40,19 @@ from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import (
     CONTROLLER_STATE_TOPIC,
+    ENCODERS_TOPIC,
+    JOINT_STATES_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
     SIM_NODE,
     TRUE_STATE_TOPIC,
 )
+from pendubot_msgs_py.node_tools import make_executor, spin_slice
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON
 
 THESIS_DISTURBANCE = -1.6
+#: The topics with one message per sample that a graph run records complete.
+SAMPLE_TOPICS_RECORDED = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC,
+                          CONTROLLER_STATE_TOPIC)
 Progress = Callable[[float], None]
 
 
@@ -81,7 +87,7 @@ class Case:
     def graph_options(self, domain_id: int | None) -> GraphOptions:
         """The lockstep graph of the same run (start and encoder zero included)."""
         params = node_parameters(self.loop_config(1.0))
-        params[SIM_NODE]['wait_for_true_state_subscribers'] = 1
+        params[SIM_NODE]['wait_for_recorders'] = 1
         return GraphOptions(clock='lockstep', rate=self.rate, domain_id=domain_id,
                             node_params=params)
 
@@ -177,16 +183,16 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
     try:
         writer = open_writer(mcap_path, metadata={**asdict(case), 'duration': duration})
         recorder = Recorder(writer, context=context, sim_time=True)
-        executor = SingleThreadedExecutor(context=context)
+        executor = make_executor('single', context)  # the recorder's callbacks take message info
         executor.add_node(recorder)
         graph = GraphProcesses(case.graph_options(domain_id),
                                stdout=log_file.fileno() if log_file else subprocess.DEVNULL)
         graph.start()
         deadline = time.monotonic() + timeout
         next_check = 0.0
-        while min(recorder.counts[TRUE_STATE_TOPIC],
-                  recorder.counts[CONTROLLER_STATE_TOPIC]) < n:
-            executor.spin_once(timeout_sec=0.1)
+        while (min(recorder.counts[t] for t in SAMPLE_TOPICS_RECORDED) < n
+               or recorder.counts[MOTOR_VOLTAGE_TOPIC] < n - 1):  # the last may still come
+            spin_slice(executor, 0.1)
             now = time.monotonic()
             if now < next_check:
                 continue
@@ -204,7 +210,7 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
         if executor is not None:
             end = time.monotonic() + 0.3
             while time.monotonic() < end:  # what the graph sent before it stopped
-                executor.spin_once(timeout_sec=0.05)
+                spin_slice(executor, 0.05)
             executor.shutdown()
         if recorder is not None:
             recorder.destroy_node()
@@ -217,41 +223,35 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
 
 def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: int,
                  progress: Progress | None = None, timeout: float | None = None,
-                 attempts: int = 3, log: Path | None = None) -> Trajectory:
+                 log: Path | None = None) -> Trajectory:
     """Record the case from the lockstep graph to ``mcap_path`` (and its ``.csv``).
 
     ``mcap_path``: a bag directory, or a single ``.mcap`` file (`bag_writer.open_writer`).
 
-    A run whose ``true_state`` and ``controller_state`` are not complete from step 0, or
-    where a command was not applied as sent (a start-up race, see `Recorder`), is
-    discarded and started again, up to ``attempts`` times. ``encoders`` and
-    ``joint_states`` messages the recorder missed (their publishers keep only a short
-    queue; a recorder starved of CPU for a moment loses a burst) are reported, their
-    columns ``nan``. ``timeout``: wall seconds per attempt (default 30 + 5 x duration).
+    The sim waits for the recorder before step 0 and never runs far ahead of it, so the
+    recording is complete at any load: a run with a sample or a message missing, or where
+    a command was not applied as sent (the sim's watchdog), raises RuntimeError, which
+    means a fault, not a slow machine. ``timeout``: wall seconds (default 30 + 5 x
+    duration).
     """
     mcap_path = Path(mcap_path)
     n = int(round(duration / (sample_period_ns(case.rate) * 1e-9))) + 1
     if log is not None:
-        log.write_text('')  # the node output of every attempt goes here
-    for attempt in range(1, attempts + 1):
-        record_case(case, duration, mcap_path, domain_id, progress,
-                    30.0 + 5.0 * duration if timeout is None else timeout, log)
-        table = sample_table(mcap_path, duration=duration)
-        traj = trajectory_from_table(table)
-        if len(traj.t) == n and not np.isnan(traj.voltage).any() and commands_applied(traj):
-            write_csv(table, csv_path_for(mcap_path))
-            lost = {k: v for k, v in missing_samples(traj).items() if v}
-            if lost:
-                print(f'\n{case.key}: samples missing from the recording: {lost} (publisher '
-                      'queue overrun; true_state and controller_state complete)',
-                      file=sys.stderr, flush=True)
-            return traj
-        why = (f'{len(traj.t)} of {n} true_state samples from step 0' if len(traj.t) != n
-               else 'controller_state incomplete' if np.isnan(traj.voltage).any()
-               else 'a command was not applied as sent (sim watchdog)')
-        print(f'\n{case.key}: attempt {attempt} of {attempts} discarded: {why}',
-              file=sys.stderr, flush=True)
-    raise RuntimeError(f'{case.key}: no complete recording in {attempts} attempts')
+        log.write_text('')  # the nodes' output goes here
+    record_case(case, duration, mcap_path, domain_id, progress,
+                30.0 + 5.0 * duration if timeout is None else timeout, log)
+    table = sample_table(mcap_path, duration=duration)
+    traj = trajectory_from_table(table)
+    lost = {k: v for k, v in missing_samples(traj).items() if v}
+    why = (f'{len(traj.t)} of {n} true_state samples from step 0' if len(traj.t) != n
+           else 'controller_state incomplete' if np.isnan(traj.voltage).any()
+           else f'samples missing from the recording: {lost}' if lost
+           else None if commands_applied(traj)
+           else 'a command was not applied as sent (sim watchdog)')
+    if why is not None:
+        raise RuntimeError(f'{case.key}: incomplete graph run: {why}')
+    write_csv(table, csv_path_for(mcap_path))
+    return traj
 
 
 class ProgressBar:

@@ -1,14 +1,17 @@
 """The recorder node: the lab's topics into a `pendubot_lab.bag_writer` writer.
 
 `Recorder` is the node: it subscribes to `RECORDED_TOPICS` with ``RECORD_QOS`` as raw
-(serialised) messages, so nothing is decoded while recording. In lockstep the sim may wait
-for ``true_state`` subscribers before step 0 (``wait_for_true_state_subscribers``); the
-recorder joins in stages (see `Recorder`) and subscribes to ``true_state`` last, so every
-topic is recorded from step 0. ``true_state`` and ``controller_state`` have deep publisher
-queues and arrive complete; the loop topics' publishers keep 10 messages, so a recorder
-that stalls for ~0.1 s loses some of those (counted by `sample_table` as ``nan``). With
-``sim_time`` (lockstep) the log times are simulated time, so a replay runs at the recorded
-pace.
+(serialised) messages, so nothing is decoded while recording. The recorder joins in stages
+(see `Recorder`) and subscribes to ``true_state`` last; once every sample topic is matched
+it reports on ``recorder_progress`` the newest sample time up to which it has taken every
+sample topic's message (`Recorder.complete_through_ns`). A
+lockstep sim waits for ``wait_for_recorders`` such recorders before step 0 and never runs
+more than ``recorder_window`` steps ahead of the slowest, so a lockstep recording is
+complete from the step the recorder joined (step 0 when waited for), however slow the
+recorder. In real time nothing waits for it: a message it lost is counted per topic (from
+the gaps in its writer's sequence numbers) in ``lost``, in its ``/diagnostics`` (WARN),
+and in the recording's metadata (``lost_messages.<topic>``). With ``sim_time`` (lockstep)
+the log times are simulated time, so a replay runs at the recorded pace.
 
 Reading a recording back and its CSV export are `pendubot_lab.recording`.
 """
@@ -16,16 +19,19 @@ Reading a recording back and its CSV export are `pendubot_lab.recording`.
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Any
+import uuid
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Header
 
+from pendubot_msgs_py.diagnostics import Diagnostics
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     CONTROLLER_STATE_TOPIC,
@@ -33,9 +39,16 @@ from pendubot_msgs_py.names import (
     ENCODERS_TOPIC,
     JOINT_STATES_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
+    RECORDER_PROGRESS_TOPIC,
     TRUE_STATE_TOPIC,
 )
-from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, LOOP_QOS, RECORD_QOS
+from pendubot_msgs_py.qos import (
+    DIAGNOSTICS_QOS,
+    LOOP_WRITER_QOS,
+    RECORD_QOS,
+    RECORDER_PROGRESS_QOS,
+)
+from pendubot_msgs_py.stamps import ns_to_stamp
 from pendubot_msgs_py.wire import header_stamp_ns
 
 from .bag import type_name
@@ -53,17 +66,34 @@ RECORDED_TOPICS: tuple[tuple[str, type], ...] = (
 )
 #: The QoS each topic's publishers offer in the lab's nodes (recorded when the recorder
 #: subscribes before any publisher is discovered).
-INTERFACE_QOS = {ENCODERS_TOPIC: LOOP_QOS, JOINT_STATES_TOPIC: LOOP_QOS,
-                 MOTOR_VOLTAGE_TOPIC: LOOP_QOS, CONTROLLER_STATE_TOPIC: RECORD_QOS,
+INTERFACE_QOS = {ENCODERS_TOPIC: LOOP_WRITER_QOS, JOINT_STATES_TOPIC: LOOP_WRITER_QOS,
+                 MOTOR_VOLTAGE_TOPIC: LOOP_WRITER_QOS, CONTROLLER_STATE_TOPIC: RECORD_QOS,
                  TRUE_STATE_TOPIC: RECORD_QOS, DIAGNOSTICS_TOPIC: DIAGNOSTICS_QOS}
+
+
+#: A recorder reports its progress every this many ``true_state`` samples (the sim's
+#: ``recorder_window`` is at least twice this)...
+PROGRESS_EVERY = 8
+#: ... and every this many seconds (wall clock) in any case, so that a sim can tell a
+#: recorder that waits from one that is gone.
+PROGRESS_HEARTBEAT = 0.1
+#: Messages lost are counted on these topics (each has one publisher in the lab).
+COUNTED_TOPICS = frozenset(SAMPLE_TOPICS) | {CONTROLLER_STATE_TOPIC}
+
+
+def metadata_key(topic: str) -> str:
+    """The recording metadata key of the messages lost on ``topic``."""
+    return f"lost_messages.{topic.lstrip('/')}"
 
 
 # ----------------------------------------------------------------------------- the node
 class Recorder(Node):
     """Records ``topics`` (relative names resolve in the node's namespace) to ``writer``.
 
-    ``counts`` holds the number of messages per topic (keys as given in ``topics``);
-    ``first_stamp_ns``/``last_stamp_ns`` the ``true_state`` stamps seen.
+    ``counts`` holds the number of messages per topic (keys as given in ``topics``), ``lost``
+    the number lost (gaps in the publisher's sequence numbers, `COUNTED_TOPICS`);
+    ``first_stamp_ns``/``last_stamp_ns`` the ``true_state`` stamps seen. Destroying the node
+    writes ``lost`` to the recording's metadata.
 
     Subscribing to a loop topic makes the recorder count as a reader of it, and the lab's
     nodes start (lockstep sim) or stop holding an answer (observer, controller) once a
@@ -75,6 +105,9 @@ class Recorder(Node):
     starts, 3 s never failed in 36); ``gate_delays[1]`` seconds after every one of those has
     a writer, ``true_state``, which a lockstep sim may wait for. After ``gate_timeout``
     seconds (wall clock) it subscribes to whatever is left regardless.
+
+    Spin it with a SingleThreadedExecutor: its callbacks take the message info (the
+    sequence numbers), which rclpy's EventsExecutor does not pass.
 
     ``sim_time`` (lockstep): a ``JointState`` sample is logged at its stamp (its sample
     time), any other message at the newest simulated time seen, from ``/clock``
@@ -94,6 +127,18 @@ class Recorder(Node):
         super().__init__('pendubot_recorder', namespace=namespace or None, **node_kw)
         self.writer = writer
         self.counts = {topic: 0 for topic, _ in topics}
+        self.lost = {topic: 0 for topic, _ in topics if topic in COUNTED_TOPICS}
+        self._last_sequence: dict[str, int] = {}
+        #: Unique per recorder: its name, process and a random part.
+        self.recorder_id = (f'{self.get_fully_qualified_name()}#{os.getpid()}#'
+                            f'{uuid.uuid4().hex[:8]}')
+        self._progress_pub = None
+        self._since_report = 0
+        #: newest stamp [ns] taken per JointState topic (None: none yet)
+        self.newest_stamp_ns: dict[str, int | None] = {
+            t: None for t, m in topics if m is JointState}
+        self.diagnostics = Diagnostics(self, task='recording')
+        self.create_timer(1.0, self._publish_diagnostics)
         self.first_stamp_ns: int | None = None
         self.last_stamp_ns: int | None = None
         self.sim_time_ns = 0 if sim_time else None
@@ -125,6 +170,7 @@ class Recorder(Node):
                                           self.offered_qos(topic))
         on_true_state = topic == TRUE_STATE_TOPIC
         stamped = msg_type is JointState
+        counted = topic in self.lost
 
         def callback(data: bytes, info: dict) -> None:
             if self.sim_time_ns is None:
@@ -134,13 +180,20 @@ class Recorder(Node):
                 self.sim_time_ns = max(self.sim_time_ns, log_time)
             else:
                 log_time = self.sim_time_ns
+            if stamped:
+                self.newest_stamp_ns[topic] = header_stamp_ns(data)
             self.writer.write(channel, data, log_time, info.get('source_timestamp') or None,
                               info.get('publication_sequence_number') or 0)
             self.counts[topic] += 1
+            if counted:
+                self._count_lost(topic, info.get('publication_sequence_number') or 0)
             if on_true_state:
                 self.last_stamp_ns = header_stamp_ns(data)
                 if self.first_stamp_ns is None:
                     self.first_stamp_ns = self.last_stamp_ns
+                self._since_report += 1
+                if self._since_report >= PROGRESS_EVERY:
+                    self.report_progress()
 
         return self.create_subscription(msg_type, topic, callback, RECORD_QOS, raw=True)
 
@@ -167,11 +220,60 @@ class Recorder(Node):
         elif (self._ready_since is not None
               and now - self._ready_since >= self._gate_delays[self._stage - 1]):
             self._next_stage()
-        if self._stage == len(self._stages):
+        if self._stage == len(self._stages) and (
+                now - self._gate_start > self._gate_timeout or self._stage_ready()):
             self._gate_timer.cancel()
+            self._progress_pub = self.create_publisher(Header, RECORDER_PROGRESS_TOPIC,
+                                                       RECORDER_PROGRESS_QOS)
+            self.create_timer(PROGRESS_HEARTBEAT, self.report_progress)
+            self.report_progress()
+
+    def _count_lost(self, topic: str, sequence: int) -> None:
+        """Count the messages skipped before ``sequence`` (a publisher's sequence number;
+        one lower than the last seen: a new publisher, e.g. a restarted node)."""
+        last = self._last_sequence.get(topic)
+        if last is not None and sequence > last + 1:
+            self.lost[topic] += sequence - last - 1
+        self._last_sequence[topic] = sequence
+
+    def complete_through_ns(self) -> int | None:
+        """The newest sample time [ns] up to which every JointState topic's message has been
+        taken (None until each one that has a publisher has one). The SingleThreadedExecutor
+        takes one message of every ready subscription in turn, so the other topics keep up
+        with these."""
+        published = {s.topic_name.rsplit('/', 1)[-1] for s in self._subs
+                     if s.get_publisher_count()}
+        stamps = [v for t, v in self.newest_stamp_ns.items()
+                  if v is not None or t.rsplit('/', 1)[-1] in published]
+        return None if None in stamps or not stamps else min(stamps)
+
+    def report_progress(self) -> None:
+        """Tell a lockstep sim how far the recording is complete (once joined)."""
+        if self._progress_pub is None:
+            return
+        self._since_report = 0
+        msg = Header(frame_id=self.recorder_id)
+        complete = self.complete_through_ns()
+        if complete is None:
+            msg.stamp.sec = -1  # none yet: everything from the current step on
+        else:
+            msg.stamp = ns_to_stamp(complete)
+        self._progress_pub.publish(msg)
+
+    def _publish_diagnostics(self) -> None:
+        self.diagnostics.publish(
+            'recording' if self._progress_pub is not None else 'joining',
+            {'messages': self.writer.message_count,
+             **{f"lost_{t.lstrip('/')}": n for t, n in self.lost.items()}})
+
+    def destroy_node(self) -> None:
+        """Leave the rig; the messages lost go to the recording's metadata."""
+        self.writer.update_metadata({metadata_key(t): n for t, n in self.lost.items()})
+        super().destroy_node()
 
     def sim_time(self) -> float:
-        """Seconds from the first ``true_state`` stamp recorded to the newest."""
-        if self.first_stamp_ns is None or self.last_stamp_ns is None:
+        """Seconds from the first ``true_state`` stamp recorded to `complete_through_ns`."""
+        complete = self.complete_through_ns()
+        if self.first_stamp_ns is None or complete is None:
             return 0.0
-        return (self.last_stamp_ns - self.first_stamp_ns) * 1e-9
+        return max(0, complete - self.first_stamp_ns) * 1e-9

@@ -39,7 +39,7 @@ class RejectCounter:
 #: Counters whose rise within a diagnostics period makes the status WARN (besides every
 #: ``dropped_<topic>``): the machine could not keep the rate, a watchdog applied 0 V, the
 #: observer restarted at the measurement.
-WARN_COUNTERS = ('late_samples', 'watchdog_events', 'restarts')
+WARN_COUNTERS = ('late_samples', 'watchdog_events', 'restarts', 'recorders_dropped')
 #: Counters whose rise makes it ERROR: the arm fell.
 ERROR_COUNTERS = ('falls',)
 
@@ -59,14 +59,15 @@ def assess(previous: Mapping[str, Any], values: Mapping[str, Any],
     """Level and reasons of a diagnostics report from its counters.
 
     ERROR if a condition in ``errors`` holds (name -> holds) or an `ERROR_COUNTERS` counter
-    rose since ``previous`` (the last report's values); else WARN if a `WARN_COUNTERS` or
-    ``dropped_*`` counter rose; else OK. reasons: the conditions that hold, then each
+    rose since ``previous`` (the last report's values); else WARN if a `WARN_COUNTERS`,
+    ``dropped_*`` or ``lost_*`` counter rose; else OK. reasons: the conditions that hold, then each
     counter that rose as ``'<name> +<rise>'``.
     """
     reasons = [name for name, holds in (errors or {}).items() if holds]
     level = DiagnosticStatus.ERROR if reasons else DiagnosticStatus.OK
     for key, value in values.items():
-        watched = key in WARN_COUNTERS or key in ERROR_COUNTERS or key.startswith('dropped_')
+        watched = (key in WARN_COUNTERS or key in ERROR_COUNTERS
+                   or key.startswith(('dropped_', 'lost_')))
         if not watched or isinstance(value, bool) or not isinstance(value, int):
             continue
         rise = value - int(previous.get(key, 0))

@@ -16,6 +16,11 @@ JOINT_STATES_TOPIC: Final = 'joint_states'
 TRUE_STATE_TOPIC: Final = 'true_state'
 #: controller -> anyone: ``diagnostic_msgs/DiagnosticStatus``, see ``controller_state``.
 CONTROLLER_STATE_TOPIC: Final = 'controller_state'
+#: recorder -> sim: ``std_msgs/Header``, a recorder's progress in lockstep: ``frame_id`` names
+#: the recorder (unique per recorder), ``stamp`` is the newest sample time up to which it has
+#: every message (``stamp.sec`` = -1: none yet); the sim runs at most ``recorder_window``
+#: steps ahead of the slowest recorder that reports here.
+RECORDER_PROGRESS_TOPIC: Final = 'recorder_progress'
 #: ``diagnostic_msgs/DiagnosticArray`` of every node.
 DIAGNOSTICS_TOPIC: Final = '/diagnostics'
 #: ``rosgraph_msgs/Clock``, published by the sim in lockstep mode.

@@ -19,7 +19,7 @@ from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from .qos import LOOP_QOS
+from .qos import LOOP_WRITER_QOS
 from .validation import MessageError
 
 #: Steady clock for timers that wait on discovery (a wall-clock process) even when the
@@ -75,13 +75,13 @@ class HeldPublisher:
 
 
 def loop_answer_publisher(node: Node, msg_type: type, topic: str) -> HeldPublisher:
-    """The publisher of a node's answer in the loop (``LOOP_QOS``).
+    """The publisher of a node's answer in the loop (``LOOP_WRITER_QOS``).
 
     With ``use_sim_time`` (lockstep) it holds an answer that finds no subscriber and sends it
     from a `WALL_CLOCK` timer once one is matched; in real time it publishes directly.
     """
     lockstep = bool(node.get_parameter('use_sim_time').value)
-    answer = HeldPublisher(node.create_publisher(msg_type, topic, LOOP_QOS), hold=lockstep)
+    answer = HeldPublisher(node.create_publisher(msg_type, topic, LOOP_WRITER_QOS), hold=lockstep)
     if lockstep:
         node.create_timer(0.02, answer.flush, clock=WALL_CLOCK)
     return answer
@@ -133,6 +133,15 @@ class SignalStop(threading.Event):
         self.set()
 
 
+def spin_slice(executor: Executor, timeout_sec: float) -> None:
+    """Spin ``executor`` once for at most ``timeout_sec``: the SingleThreadedExecutor runs one
+    callback, the EventsExecutor every event for the whole slice (see `spin_until_stopped`)."""
+    if isinstance(executor, SingleThreadedExecutor):
+        executor.spin_once(timeout_sec=timeout_sec)
+    else:
+        executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
+
+
 def spin_until_stopped(executor: Executor, stop: threading.Event) -> None:
     """Spin ``executor`` in slices of `SPIN_SLICE` s until ``stop`` is set or ROS shuts down.
 
@@ -140,12 +149,8 @@ def spin_until_stopped(executor: Executor, stop: threading.Event) -> None:
     dispatching anything when spun without a timeout, and because a signal handler of this
     process runs only between them (or within a callback).
     """
-    if isinstance(executor, SingleThreadedExecutor):
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_SLICE)
-        return
     while not stop.is_set() and rclpy.ok():
-        executor.spin_until_future_complete(Future(), timeout_sec=SPIN_SLICE)
+        spin_slice(executor, SPIN_SLICE)
 
 
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:

@@ -1,14 +1,25 @@
 """QoS profiles of the Pendubot lab topics.
 
-``LOOP_QOS`` (``encoders``, ``motor_voltage``, ``joint_states``)
+``LOOP_QOS`` (``encoders``, ``motor_voltage``, ``joint_states``: their readers)
     reliable, keep-last 10, volatile. In lockstep exactly one message per topic is in
     flight and its one reader is the next node of the loop, so reliability alone guarantees
-    that none is lost; the depth is slack for an extra reader or a late step in realtime
-    mode. The ring benchmark (``scripts/bench.py ring``) found depth 1 and depth 10 equally
-    fast (within the run-to-run spread), so the slack costs nothing.
+    that none is lost; the depth is slack for a late step in realtime mode. The ring
+    benchmark (``scripts/bench.py ring``) found depth 1 and depth 10 equally fast (within
+    the run-to-run spread), so the slack costs nothing.
+``LOOP_WRITER_QOS`` (the same topics' publishers)
+    the same, keep-last `LOOP_WRITER_DEPTH`: a reliable keep-last writer drops its oldest
+    message once its history is full, delivered or not, so the history must hold every
+    message a recorder may still lack. In lockstep the sim runs at most
+    ``recorder_window`` (at most `MAX_RECORDER_WINDOW`) steps ahead of the slowest recorder,
+    so a deeper history than that loses nothing; in real time it is slack for a recorder
+    that falls behind for a moment.
+``RECORDER_PROGRESS_QOS`` (``recorder_progress``)
+    reliable, keep-last 10, volatile: only the newest report matters, and reliability makes
+    sure it arrives.
 ``RECORD_QOS`` (``true_state``, ``controller_state`` and every reader that records them)
     reliable, keep-last 2000 (4 s at 500 Hz), volatile: a recorder that falls behind for a
-    moment catches up instead of losing samples; the loop never waits for it.
+    moment catches up instead of losing samples; in real time the loop never waits for it
+    (in lockstep it waits, see ``LOOP_WRITER_QOS``).
     ``STATE_QOS`` is the same profile under the name of the interface description.
 ``VIEW_QOS`` (``view/true_state``, ``view/joint_states``)
     best effort, keep-last 1, volatile: a viewer wants the newest sample, and a best-effort
@@ -33,6 +44,25 @@ LOOP_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+#: The largest ``recorder_window`` [steps] of a lockstep sim; see `LOOP_WRITER_DEPTH`.
+MAX_RECORDER_WINDOW = 500
+#: Depth of ``LOOP_WRITER_QOS``: twice `MAX_RECORDER_WINDOW`, 2 s at 500 Hz.
+LOOP_WRITER_DEPTH = 2 * MAX_RECORDER_WINDOW
+
+LOOP_WRITER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=LOOP_WRITER_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+RECORDER_PROGRESS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 DIAGNOSTICS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10,
@@ -45,7 +75,7 @@ RECORD_DEPTH = 2000
 
 #: ``true_state`` and ``controller_state``, and every reader that records them: reliable
 #: with a deep history, so a recorder that falls behind for a moment (a busy machine, a
-#: disk write) catches up instead of losing samples; the loop itself never waits for it.
+#: disk write) catches up instead of losing samples (in lockstep the sim also waits for it).
 RECORD_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=RECORD_DEPTH,

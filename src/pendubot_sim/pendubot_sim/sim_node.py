@@ -15,7 +15,12 @@ answering command, median and 99th percentile over the last second.
   answered with sample k+1. Once the loop has answered, an answer missing for
   ``lockstep_timeout`` (wall clock) is replaced by 0 V with a warning, so the loop never
   freezes; before the first answer the sim waits longer, ``lockstep_start_timeout`` (and
-  says so every 5 s).
+  says so every 5 s). Recorders that report on ``recorder_progress`` hold the loop back:
+  the sim runs at most ``recorder_window`` steps ahead of the slowest (an answer that would
+  take it further is applied once that recorder has caught up), so a lockstep recording is
+  complete at any load; step 0 waits for ``wait_for_recorders`` of them. A recorder that
+  leaves (its publisher is gone) is dropped at once, one silent for ``recorder_timeout``
+  (wall clock) while the loop waits for it with a warning.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from typing import Any
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Header
 
 from pendubot_model.model import HANGING, NOMINAL, PendubotParams
 from pendubot_model.run_defaults import (
@@ -44,13 +49,21 @@ from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     ENCODERS_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
+    RECORDER_PROGRESS_TOPIC,
     SIM_NODE,
     TRUE_STATE_TOPIC,
     VIEW_TRUE_STATE_TOPIC,
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import spin_node
-from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
+from pendubot_msgs_py.qos import (
+    LOOP_QOS,
+    LOOP_WRITER_QOS,
+    MAX_RECORDER_WINDOW,
+    RECORD_QOS,
+    RECORDER_PROGRESS_QOS,
+)
+from pendubot_msgs_py.stamps import stamp_to_ns
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.view_feed import ViewFeed
 from pendubot_msgs_py.wire import (
@@ -126,9 +139,20 @@ PARAMETERS = [
     ParamSpec('effects_seed', RIG_DEFAULTS['effects_seed'], 'seed of the torque noise and '
               'pulses', int_range=(0, 2**62), read_only=True),
     ParamSpec('wait_for_true_state_subscribers', 0, 'lockstep: also wait for this many '
-              'true_state subscribers (e.g. a recorder) before step 0', int_range=(0, 100),
+              'true_state subscribers before step 0 (monitors count too; for recorders use '
+              'wait_for_recorders)', int_range=(0, 100), read_only=True),
+    ParamSpec('wait_for_recorders', 0, 'lockstep: wait for this many recorders reporting on '
+              'recorder_progress before step 0 (monitors do not count)', int_range=(0, 100),
               read_only=True),
+    ParamSpec('recorder_window', 100, 'lockstep: run at most this many steps ahead of the '
+              'slowest recorder [steps]', int_range=(16, MAX_RECORDER_WINDOW), read_only=True),
+    ParamSpec('recorder_timeout', 10.0, 'lockstep: a recorder that the loop waits for and that '
+              'reports nothing for this long (wall clock) is dropped with a warning [s]',
+              float_range=(0.1, 3600.0)),
 ]
+
+#: [s] a recorder heard from less recently than this is never taken for one that left.
+RECORDER_GRACE = 0.5
 
 
 def rig_from_parameters(values: Mapping[str, ParamValue]) -> tuple[PendubotParams,
@@ -178,7 +202,8 @@ class PendubotSim(Node):
                                   x0[2] + p['encoder_zero_offset_q2']))
         self.rejects = RejectCounter(self)
         self.diagnostics = Diagnostics(self)
-        self.encoders_pub = self.create_publisher(JointState, ENCODERS_TOPIC, LOOP_QOS)
+        self.encoders_pub = self.create_publisher(JointState, ENCODERS_TOPIC,
+                                                  LOOP_WRITER_QOS)
         self.true_state_pub = self.create_publisher(JointState, TRUE_STATE_TOPIC, RECORD_QOS)
         self.view_feed = ViewFeed(self, JointState, VIEW_TRUE_STATE_TOPIC)
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if self.lockstep \
@@ -200,7 +225,17 @@ class PendubotSim(Node):
         self._next_start_warning = 5.0
         self._unanswered_since_ns: int | None = None  # monotonic: oldest unanswered sample
         self._latencies_ns: list[int] = []  # loop latencies since the last diagnostics
+        # Lockstep recorders: id -> [newest complete sample time ns (None: none yet),
+        # monotonic time last heard]; the loop may step while t_ns <= _recorder_limit_ns.
+        self._recorders: dict[str, list] = {}
+        self._recorder_limit_ns = math.inf
+        self._held_command: float | None = None  # an answer waiting for a slow recorder
+        self._held_since = 0.0
+        self.recorder_holds = 0
+        self.recorders_dropped = 0
         if self.lockstep:
+            self._progress_sub = self.create_subscription(
+                Header, RECORDER_PROGRESS_TOPIC, self._on_progress, RECORDER_PROGRESS_QOS)
             self._start_timer = self.create_timer(0.02, self._try_start)
             self._watchdog = self.create_timer(0.02, self._check_answer)
         else:
@@ -283,7 +318,8 @@ class PendubotSim(Node):
         ready = (self.encoders_pub.get_subscription_count() > 0
                  and self.voltage_sub.get_publisher_count() > 0
                  and self.true_state_pub.get_subscription_count()
-                 >= self.ros_params['wait_for_true_state_subscribers'])
+                 >= self.ros_params['wait_for_true_state_subscribers']
+                 and len(self._recorders) >= self.ros_params['wait_for_recorders'])
         if not ready:
             return
         self._start_timer.cancel()
@@ -300,6 +336,9 @@ class PendubotSim(Node):
         break determinism), but a loop that never answers it (e.g. a restarted sim whose
         earlier clock the others still follow) must not freeze the sim either.
         """
+        if self._held_command is not None:
+            self._check_recorders()
+            return
         if not self.started or self._sent_time is None:
             return
         waited = (self.get_clock().now().nanoseconds - self._sent_time) * 1e-9
@@ -319,8 +358,60 @@ class PendubotSim(Node):
             self._step_lockstep(0.0)
 
     def _step_lockstep(self, command: float) -> None:
+        if self.t_ns > self._recorder_limit_ns:  # a recorder is too far behind: hold
+            if self._held_command is None:
+                self.recorder_holds += 1
+                self._held_since = time.monotonic()
+            self._held_command = command
+            return
+        self._held_command = None
         self._advance(command)
         self._sent_time = self.get_clock().now().nanoseconds
+
+    # ------------------------------------------------------------------ recorders
+    def _on_progress(self, msg: Header) -> None:
+        """A recorder's report: every message up to sample time ``msg.stamp`` recorded."""
+        if not msg.frame_id:
+            self.rejects.reject(RECORDER_PROGRESS_TOPIC, 'a progress report names no recorder')
+            return
+        entry = self._recorders.get(msg.frame_id)
+        stamp = None if msg.stamp.sec < 0 else stamp_to_ns(msg.stamp)
+        if entry is None:  # a new recorder: it has what comes from the current step on
+            self.get_logger().info(f'recorder {msg.frame_id} joined at step {self.k}')
+            entry = self._recorders[msg.frame_id] = [self.t_ns if stamp is None else stamp, 0.0]
+        elif stamp is not None:
+            entry[0] = max(entry[0], stamp)
+        entry[1] = time.monotonic()
+        self._update_recorder_limit()
+
+    def _update_recorder_limit(self) -> None:
+        if not self._recorders:
+            self._recorder_limit_ns = math.inf
+        else:
+            slowest = min(entry[0] for entry in self._recorders.values())
+            self._recorder_limit_ns = slowest + (self.ros_params['recorder_window'] - 1) * \
+                self._dt_ns()
+        if self._held_command is not None and self.t_ns <= self._recorder_limit_ns:
+            self._step_lockstep(self._held_command)
+
+    def _check_recorders(self) -> None:
+        """While the loop waits for a recorder: drop recorders that left or went silent."""
+        now = time.monotonic()
+        left = len(self._recorders) - self._progress_sub.get_publisher_count()
+        by_age = sorted(self._recorders.items(), key=lambda item: item[1][1])
+        for name, (_, heard) in by_age:
+            silent = now - heard
+            if left > 0 and silent > RECORDER_GRACE:
+                reason = 'it left'
+                left -= 1
+            elif silent > self.ros_params['recorder_timeout']:
+                reason = f'it reported nothing for {silent:.1f} s'
+            else:
+                continue
+            del self._recorders[name]
+            self.recorders_dropped += 1
+            self.get_logger().warning(f'recorder {name} dropped at step {self.k}: {reason}')
+        self._update_recorder_limit()
 
     def _on_voltage(self, data: bytes) -> None:
         """data: a serialized ``motor_voltage`` message."""
@@ -357,6 +448,8 @@ class PendubotSim(Node):
              'sim_time_s': self.t_ns * 1e-9, 'q1': x[0], 'q2': x[2],
              'applied_voltage': self.applied, 'late_samples': self.late_samples,
              'watchdog_events': self.watchdog_events, **self._latency_values(),
+             'recorders': len(self._recorders), 'recorder_holds': self.recorder_holds,
+             'recorders_dropped': self.recorders_dropped,
              **self.rejects.as_values()})
 
     def _latency_values(self) -> dict[str, float | int]:

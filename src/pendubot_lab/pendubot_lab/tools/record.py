@@ -7,8 +7,11 @@ CSV of the time series beside it (one row per sample, see pendubot_lab.recorder.
 The recording is a bag directory as ``ros2 bag record -s mcap`` writes it (metadata.yaml and
 one .mcap; ``ros2 bag info/play`` and Foxglove open it); an --output ending in .mcap writes
 that one MCAP file instead. With --sim-time (a lockstep rig) the log times are the rig's
-simulated time, so a replay runs at the recorded pace. A lockstep sim started with
-``-p wait_for_true_state_subscribers:=1`` waits for the recorder.
+simulated time, so a replay runs at the recorded pace. A lockstep sim never runs far ahead
+of a recorder (the recording is complete however slow the recorder), and one started with
+``-p wait_for_recorders:=1`` (``start_graph --record DIR`` does it all) waits for it before
+step 0. In real time a message the recorder loses is counted per topic: in the summary
+line, its /diagnostics (WARN) and the recording's metadata (``lost_messages.<topic>``).
 
     scripts/record.py --output out/run --duration 60 --namespace rig2 --sim-time
 """
@@ -27,7 +30,10 @@ from pendubot_lab.bag import csv_path_for
 from pendubot_lab.bag_writer import open_writer
 from pendubot_lab.recorder import Recorder
 from pendubot_lab.recording import export_csv
-from pendubot_msgs_py.node_tools import SignalStop
+from pendubot_msgs_py.node_tools import SignalStop, make_executor, spin_slice
+
+#: [s] the recorder goes on taking messages this long after it was asked to stop.
+DRAIN_TIME = 0.3
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -53,23 +59,30 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     writer = open_writer(args.output, metadata={'namespace': args.namespace})
     recorder = Recorder(writer, namespace=args.namespace, sim_time=args.sim_time)
+    executor = make_executor('single')  # the recorder's callbacks take message info
+    executor.add_node(recorder)
     print(f'recording to {args.output}', flush=True)
     last_print = 0.0
     try:
         while stop.why is None:
-            rclpy.spin_once(recorder, timeout_sec=0.05)
+            spin_slice(executor, 0.05)
             if args.duration > 0 and recorder.sim_time() >= args.duration:
                 stop.request('duration reached')
             if time.monotonic() - last_print > 2.0:
                 last_print = time.monotonic()
                 print(f't={recorder.sim_time():8.2f} s  messages={writer.message_count}',
                       flush=True)
+        drain_until = time.monotonic() + DRAIN_TIME
+        while time.monotonic() < drain_until:  # what the rig sent with the last samples
+            spin_slice(executor, 0.05)
     finally:
+        executor.shutdown()
         recorder.destroy_node()
         writer.close()
         rclpy.try_shutdown()
-    print(f'stopped ({stop.why}): {writer.message_count} messages in {args.output}',
-          flush=True)
+    lost = ', '.join(f'{t} {n}' for t, n in recorder.lost.items())
+    print(f'stopped ({stop.why}): {writer.message_count} messages in {args.output}; '
+          f'lost: {lost}', flush=True)
     if not args.no_csv:
         csv_path = csv_path_for(args.output)
         rows = export_csv(args.output, csv_path, args.namespace)
