@@ -8,7 +8,7 @@ complete record); `sample_table` joins the per-sample topics into one row per sa
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 import csv
 import math
 from pathlib import Path
@@ -78,13 +78,34 @@ def resolve(topic: str, namespace: str = '') -> str:
     return '/'.join(('', namespace.strip('/'), topic)).replace('//', '/')
 
 
+#: The most samples in a row that `sample_stamps` takes for lost (more end the table).
+MAX_LOST_RUN = 100_000
+
+
+def sample_stamps(stamps: Sequence[int]) -> list[int]:
+    """The sample times [ns] of sorted ``true_state`` stamps: from the first on at the
+    step most common between neighbours, through gaps of whole steps (samples lost), up to
+    a stamp off that grid (e.g. a restarted sim or a changed rate), which ends them."""
+    if len(stamps) < 2:
+        return list(stamps)
+    steps, counts = np.unique(np.diff(np.asarray(stamps, dtype=np.int64)), return_counts=True)
+    step = int(steps[np.argmax(counts)])
+    rows = [stamps[0]]
+    for stamp in stamps[1:]:
+        gap = stamp - rows[-1]
+        if step <= 0 or gap % step or gap // step > MAX_LOST_RUN:
+            break
+        rows.extend(range(rows[-1] + step, stamp + 1, step))
+    return rows
+
+
 def sample_table(path: str | Path, namespace: str = '', duration: float | None = None,
                  on_truncated: Callable[[Exception], None] | None = None,
                  ) -> dict[str, np.ndarray]:
     """One row per sample of a recording, columns `COLUMNS` (arrays of length N).
 
-    Rows are the ``true_state`` samples from the first one on while the stamps keep the
-    first step (a gap ends the table), cut at ``duration`` [s] after the first when given.
+    Rows are the sample times of `sample_stamps` (``true_state`` samples lost in between
+    are rows of ``nan``), cut at ``duration`` [s] after the first when given.
     ``t`` is the stamp [s] from the first row; ``y*`` and ``applied`` come from
     ``encoders``, ``*_hat`` from ``joint_states``, the rest from ``controller_state``, each
     ``nan`` (``phase`` ``''``) where that message is missing from the recording;
@@ -106,15 +127,11 @@ def sample_table(path: str | Path, namespace: str = '', duration: float | None =
             found[topic][state['stamp_ns']] = state
     true, enc, est, ctl = (found[t] for t in (TRUE_STATE_TOPIC, ENCODERS_TOPIC,
                                               JOINT_STATES_TOPIC, CONTROLLER_STATE_TOPIC))
-    rows: list[int] = []
-    for stamp in sorted(true):
-        if len(rows) >= 2 and stamp - rows[-1] != rows[1] - rows[0]:
-            break
-        if rows and duration is not None and (stamp - rows[0]) * 1e-9 > duration + 1e-9:
-            break
-        rows.append(stamp)
+    rows = sample_stamps(sorted(true))
+    if duration is not None:
+        rows = [r for r in rows if (r - rows[0]) * 1e-9 <= duration + 1e-9]
     stamps = np.array(rows, dtype=np.int64)
-    columns = [np.array([true[s] for s in rows]).reshape(-1, 4).T,
+    columns = [np.array([true.get(s, (math.nan,) * 4) for s in rows]).reshape(-1, 4).T,
                np.array([enc.get(s, (math.nan,) * 3) for s in rows]).reshape(-1, 3).T,
                np.array([est.get(s, (math.nan,) * 4) for s in rows]).reshape(-1, 4).T]
     table = dict(zip(('q1', 'q1dot', 'q2', 'q2dot', 'y1', 'y2', 'applied', 'q1_hat',

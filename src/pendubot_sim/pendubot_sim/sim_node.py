@@ -402,15 +402,15 @@ class PendubotSim(Node):
         for name, (_, heard) in by_age:
             silent = now - heard
             if left > 0 and silent > RECORDER_GRACE:
-                reason = 'it left'
                 left -= 1
+                self.get_logger().info(f'recorder {name} left at step {self.k}')
             elif silent > self.ros_params['recorder_timeout']:
-                reason = f'it reported nothing for {silent:.1f} s'
+                self.recorders_dropped += 1
+                self.get_logger().warning(f'recorder {name} dropped at step {self.k}: it '
+                                          f'reported nothing for {silent:.1f} s')
             else:
                 continue
             del self._recorders[name]
-            self.recorders_dropped += 1
-            self.get_logger().warning(f'recorder {name} dropped at step {self.k}: {reason}')
         self._update_recorder_limit()
 
     def _on_voltage(self, data: bytes) -> None:

@@ -1,0 +1,81 @@
+"""A real-time recorder never slows the loop and counts every message it loses.
+
+The recorder tool is frozen (SIGSTOP) for longer than any publisher keeps messages, as a
+recorder starved of CPU would be; afterwards its summary line, the recording's metadata,
+the CSV and its WARN diagnostic must all tell the same losses, and the stamps that are
+missing must be exactly as many as it counted.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
+from rclpy.serialization import deserialize_message
+from test_recording_complete import REPO_ROOT, domain_id
+import yaml
+
+from pendubot_lab.launcher import GraphOptions, GraphProcesses
+from pendubot_lab.recorder import metadata_key
+from pendubot_lab.recording import read_csv, read_messages
+from pendubot_msgs_py.diagnostics import status_values
+from pendubot_msgs_py.wire import header_stamp_ns
+
+STAMPED = ('encoders', 'joint_states', 'true_state')
+
+
+def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None:
+    bag = tmp_path / 'rt'
+    graph = GraphProcesses(GraphOptions(namespace='rt', domain_id=domain_id()),
+                           stdout=subprocess.DEVNULL)
+    graph.start()
+    try:
+        recorder = subprocess.Popen(
+            [sys.executable, str(REPO_ROOT / 'scripts' / 'record.py'), '--output', str(bag),
+             '--namespace', '/rt'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, start_new_session=True)
+        time.sleep(8.0)  # joined (its gate takes about 3.5 s) and recording
+        os.kill(recorder.pid, signal.SIGSTOP)
+        time.sleep(7.0)  # 3500 samples: more than any publisher keeps
+        os.kill(recorder.pid, signal.SIGCONT)
+        time.sleep(3.0)
+        recorder.send_signal(signal.SIGINT)
+        out, _ = recorder.communicate(timeout=120)
+        assert not graph.dead(), graph.dead()
+    finally:
+        graph.stop()
+    assert recorder.returncode == 0, out
+    custom = yaml.safe_load((bag / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']['custom_data']
+    lost = {t: int(custom[metadata_key(t)]) for t in (*STAMPED, 'motor_voltage')}
+    assert all(n > 500 for n in lost.values()), lost
+    summary = out.strip().splitlines()
+    assert any(f'{t} {n}' in line for line in summary for t, n in lost.items()), out
+
+    stamps: dict[str, list[int]] = {t: [] for t in STAMPED}
+    warned = []
+    for channel, _schema, msg in read_messages(bag):
+        topic = channel.topic.rsplit('/', 1)[-1]
+        if topic in stamps:
+            stamps[topic].append(header_stamp_ns(msg.data))
+        elif channel.topic == '/diagnostics':
+            for status in deserialize_message(msg.data, DiagnosticArray).status:
+                if status.name.endswith(': recording') and status.level == DiagnosticStatus.WARN:
+                    warned.append(status_values(status, typed=True))
+    for topic, values in stamps.items():
+        steps = np.diff(np.array(values))
+        missing = int(np.sum(steps // int(np.median(steps)) - 1))
+        if topic == 'joint_states':  # real time: the observer may skip a sample itself
+            assert missing >= lost[topic]
+        else:  # the sim publishes every sample
+            assert missing == lost[topic], topic
+    assert warned and any(v['lost_true_state'] > 0 for v in warned), warned
+
+    table = read_csv(bag.with_suffix('.csv'))
+    assert int(np.isnan(table['q1']).sum()) == lost['true_state']
