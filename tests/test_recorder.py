@@ -183,9 +183,9 @@ def test_sigint_closes_the_file_and_sigkill_keeps_what_was_flushed(tmp_path: Pat
     `read_messages`, return every message up to the last complete chunk (flushed every
     0.5 s), then stop at the cut.
 
-    Also pinned: the SIGINTed recorder is first stopped (SIGSTOP) for 1 s. Afterwards its
-    true_state has no gap (the deep RECORD_QOS queue of the sim re-sends what the stalled
-    reader missed) but encoders has one: its LOOP_QOS publisher keeps 10 messages only."""
+    Also pinned: the SIGINTed recorder is first stopped (SIGSTOP) for 1 s. Afterwards
+    neither true_state nor encoders has a gap: the publishers keep more than 1 s of
+    messages (RECORD_QOS, LOOP_WRITER_QOS) and re-send what the stalled reader missed."""
     dom = domain_id()
     graph = GraphProcesses(GraphOptions(clock='realtime', mode='conditional',
                                         disturbance=-1.6, domain_id=dom),
@@ -219,7 +219,7 @@ def test_sigint_closes_the_file_and_sigkill_keeps_what_was_flushed(tmp_path: Pat
     true_clean = stamps('/true_state')
     assert len(true_clean) > 500
     assert np.all(np.diff(true_clean) == DT_NS), 'true_state gap after the stall'
-    assert np.max(np.diff(stamps('/encoders'))) > 100 * DT_NS, 'encoders survived a 1 s stall'
+    assert np.all(np.diff(stamps('/encoders')) == DT_NS), 'encoders gap after a 1 s stall'
     table = sample_table(paths[0])
     assert paths[0].with_suffix('.csv').exists() and len(table['t']) > 400
 

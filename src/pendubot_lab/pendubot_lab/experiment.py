@@ -183,7 +183,7 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
     try:
         writer = open_writer(mcap_path, metadata={**asdict(case), 'duration': duration})
         recorder = Recorder(writer, context=context, sim_time=True)
-        executor = make_executor('single', context)  # the recorder's callbacks take message info
+        executor = make_executor(context=context)
         executor.add_node(recorder)
         graph = GraphProcesses(case.graph_options(domain_id),
                                stdout=log_file.fileno() if log_file else subprocess.DEVNULL)

@@ -19,6 +19,7 @@ Reading a recording back and its CSV export are `pendubot_lab.recording`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import os
 import time
 from typing import Any
@@ -27,6 +28,7 @@ import uuid
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
@@ -77,6 +79,10 @@ PROGRESS_EVERY = 8
 #: ... and every this many seconds (wall clock) in any case, so that a sim can tell a
 #: recorder that waits from one that is gone.
 PROGRESS_HEARTBEAT = 0.1
+#: [s] wall clock between two takes of every waiting message (`Recorder.drain`).
+DRAIN_PERIOD = 0.005
+#: The most messages of one topic taken at once (the rest wait for the next take).
+MAX_TAKE = 2000
 #: Messages lost are counted on these topics (each has one publisher in the lab).
 COUNTED_TOPICS = frozenset(SAMPLE_TOPICS) | {CONTROLLER_STATE_TOPIC}
 
@@ -106,8 +112,10 @@ class Recorder(Node):
     a writer, ``true_state``, which a lockstep sim may wait for. After ``gate_timeout``
     seconds (wall clock) it subscribes to whatever is left regardless.
 
-    Spin it with a SingleThreadedExecutor: its callbacks take the message info (the
-    sequence numbers), which rclpy's EventsExecutor does not pass.
+    Its subscriptions belong to a second node that no executor spins: a timer takes every
+    waiting message of every topic each `DRAIN_PERIOD` (with its message info, the
+    sequence numbers that count losses), at a fraction of an executor's cost per message.
+    Spin the recorder with any executor.
 
     ``sim_time`` (lockstep): a ``JointState`` sample is logged at its stamp (its sample
     time), any other message at the newest simulated time seen, from ``/clock``
@@ -142,9 +150,13 @@ class Recorder(Node):
         self.first_stamp_ns: int | None = None
         self.last_stamp_ns: int | None = None
         self.sim_time_ns = 0 if sim_time else None
+        self._reader = Node('pendubot_recorder_reader', namespace=namespace or None,
+                            context=self.context)
+        self._takers: list[tuple[Subscription, Callable[[bytes, dict], None]]] = []
         if sim_time:
-            self.create_subscription(Clock, 'clock' if namespace.strip('/') else CLOCK_TOPIC,
-                                     self._on_clock, 10, raw=True)
+            clock = CLOCK_TOPIC if not namespace.strip('/') else 'clock'
+            self._takers.append((self._reader.create_subscription(
+                Clock, clock, lambda *_: None, 10, raw=True), self._on_clock))
         stage = {t: 2 if t == TRUE_STATE_TOPIC else 1 if t in self.LOOP_TOPICS else 0
                  for t, _ in topics}
         self._stages = [[(t, m) for t, m in topics if stage[t] == k] for k in range(3)]
@@ -155,9 +167,22 @@ class Recorder(Node):
         self._ready_since: float | None = None
         self._gate_timeout, self._gate_delays = gate_timeout, gate_delays
         self._gate_timer = self.create_timer(0.02, self._open_gate)
+        self.create_timer(DRAIN_PERIOD, self.drain)
+        self.create_timer(PROGRESS_HEARTBEAT, self.report_progress)
         self.create_timer(max(writer.flush_interval / 2, 0.01), writer.maybe_flush)
 
-    def _on_clock(self, data: bytes) -> None:
+    def drain(self) -> None:
+        """Take every message waiting in the subscriptions, topic by topic, each in order."""
+        for sub, handle_message in self._takers:
+            with sub.handle:
+                take = sub.handle.take_message
+                for _ in range(MAX_TAKE):
+                    taken = take(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    handle_message(*taken)
+
+    def _on_clock(self, data: bytes, _info: dict) -> None:
         self.sim_time_ns = header_stamp_ns(data)  # Clock starts with its Time, like a Header
 
     def offered_qos(self, topic: str) -> list[QoSProfile]:
@@ -195,7 +220,10 @@ class Recorder(Node):
                 if self._since_report >= PROGRESS_EVERY:
                     self.report_progress()
 
-        return self.create_subscription(msg_type, topic, callback, RECORD_QOS, raw=True)
+        sub = self._reader.create_subscription(msg_type, topic, lambda *_: None, RECORD_QOS,
+                                               raw=True)
+        self._takers.append((sub, callback))
+        return sub
 
     def _next_stage(self) -> None:
         self._subs += [self._subscribe(t, m) for t, m in self._stages[self._stage]]
@@ -225,7 +253,6 @@ class Recorder(Node):
             self._gate_timer.cancel()
             self._progress_pub = self.create_publisher(Header, RECORDER_PROGRESS_TOPIC,
                                                        RECORDER_PROGRESS_QOS)
-            self.create_timer(PROGRESS_HEARTBEAT, self.report_progress)
             self.report_progress()
 
     def _count_lost(self, topic: str, sequence: int) -> None:
@@ -238,9 +265,8 @@ class Recorder(Node):
 
     def complete_through_ns(self) -> int | None:
         """The newest sample time [ns] up to which every JointState topic's message has been
-        taken (None until each one that has a publisher has one). The SingleThreadedExecutor
-        takes one message of every ready subscription in turn, so the other topics keep up
-        with these."""
+        taken (None until each one that has a publisher has one). `drain` takes every topic
+        each time, so the other topics keep up with these."""
         published = {s.topic_name.rsplit('/', 1)[-1] for s in self._subs
                      if s.get_publisher_count()}
         stamps = [v for t, v in self.newest_stamp_ns.items()
@@ -268,7 +294,9 @@ class Recorder(Node):
 
     def destroy_node(self) -> None:
         """Leave the rig; the messages lost go to the recording's metadata."""
+        self.drain()
         self.writer.update_metadata({metadata_key(t): n for t, n in self.lost.items()})
+        self._reader.destroy_node()
         super().destroy_node()
 
     def sim_time(self) -> float:

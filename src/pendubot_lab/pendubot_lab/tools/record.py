@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     writer = open_writer(args.output, metadata={'namespace': args.namespace})
     recorder = Recorder(writer, namespace=args.namespace, sim_time=args.sim_time)
-    executor = make_executor('single')  # the recorder's callbacks take message info
+    executor = make_executor()
     executor.add_node(recorder)
     print(f'recording to {args.output}', flush=True)
     last_print = 0.0
