@@ -62,8 +62,10 @@ def test_ring_runs_every_executor_and_qos(bench: dict) -> None:
 def test_lockstep_compares_the_graph_with_the_ring_per_executor(bench: dict) -> None:
     rows = bench['sections']['lockstep']['rows']
     assert {(row['loop'], row['executor']) for row in rows} == {
-        (loop, e) for loop in ('ring', 'bytes ring', 'graph') for e in EXECUTORS}
-    rings = {(row['loop'], row['executor']): row for row in rows if row['loop'] != 'graph'}
+        (loop, e) for loop in ('ring', 'bytes ring', 'graph') for e in EXECUTORS} | {
+        ('graph + recorder', EXECUTORS[0])}
+    rings = {(row['loop'], row['executor']): row for row in rows if 'ring' in row['loop']}
+    graphs = {row['executor']: row for row in rows if row['loop'] == 'graph'}
     for row in rows:
         assert row['failed_runs'] == 0, row['runs']
         assert finite_positive(row['steps_per_s'])
@@ -76,6 +78,9 @@ def test_lockstep_compares_the_graph_with_the_ring_per_executor(bench: dict) -> 
             for node in ('sim', 'observer', 'controller'):
                 assert 0 < row[f'cpu_pendubot_{node}'] < os.cpu_count()
             assert finite_positive(row['cpu_us_per_step'])
+        if row['loop'] == 'graph + recorder':
+            assert row['ratio_to_graph'] == pytest.approx(
+                row['steps_per_s'] / graphs[row['executor']]['steps_per_s'])
 
 
 def test_realtime_reports_rate_late_samples_latency_and_cpu(bench: dict) -> None:

@@ -13,6 +13,7 @@ from core_helpers import thesis_ensemble
 import numpy as np
 import pytest
 
+from pendubot_lab import experiment_runs
 from pendubot_lab.experiment import (
     FIGURES,
     THESIS_CASES,
@@ -26,6 +27,8 @@ from pendubot_lab.experiment import (
 )
 from pendubot_lab.experiment_runs import (
     CaseEnsemble,
+    graph_members,
+    graph_note,
     outcome_of,
     run_experiment,
     run_sweep,
@@ -66,7 +69,7 @@ def metrics(runs: dict) -> dict:
 
 # ------------------------------------------------------------------------ the runner
 def test_in_process_runner_writes_every_file(tmp_path: Path) -> None:
-    results = run_experiment(tmp_path, duration=2.0, in_process=True, runs=3)
+    results = run_experiment(tmp_path, duration=2.0, graph_runs=0, runs=3)
     names = {p.name for p in tmp_path.iterdir()}
     assert {f'{stem}.png' for stem in FIGURES} <= names
     assert {'metrics.md', 'metrics.json'} <= names
@@ -84,11 +87,14 @@ def test_in_process_runner_writes_every_file(tmp_path: Path) -> None:
 
 
 def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
-    """Two cases on the graph (2 s each): MCAP + CSV + figures written; the trajectory and
-    every metric from the recording equal those of the in-process loop."""
+    """Two cases, run 0 of each on the graph and run 1 in-process (2 s each): MCAP + CSV +
+    figures written; the trajectory and every metric from the recording equal those of the
+    in-process loop; metrics.md says which runs came from the graph."""
     cases = [CASES['linear_dist'], CASES['conditional_mu0.15']]
-    results = run_experiment(tmp_path, duration=2.0, in_process=False, cases=cases, runs=1,
+    results = run_experiment(tmp_path, duration=2.0, cases=cases, runs=2,
                              domain_id=domain_id())
+    assert 'run 0 from the lockstep graph' in (tmp_path / 'metrics.md').read_text()
+    assert not (tmp_path / f'{cases[0].key}_run1').exists()  # run 1 ran in-process only
     for case in cases:
         bag = tmp_path / case.key  # a rosbag2 bag directory
         assert (bag / 'metadata.yaml').is_file() and (bag / f'{case.key}_0.mcap').stat().st_size
@@ -105,11 +111,11 @@ def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
         assert np.max(np.abs(recorded.xhat[seen] - ref.xhat[seen])) <= 1e-9
         assert commands_applied(recorded)
         expected = case_metrics(case, ref)
-        assert results[case.key]['runs'] == 1
+        assert results[case.key]['runs'] == 2
         for key, stats in results[case.key].items():
             if key == 'runs':
                 continue
-            value = stats['median']
+            value = stats['values'][0]  # run 0's, the recorded run
             if expected[key] is None or (isinstance(expected[key], float)
                                          and math.isnan(expected[key])):
                 assert value is None, key
@@ -131,6 +137,21 @@ def test_a_perturbed_ensemble_member_on_the_graph_equals_in_process(tmp_path: Pa
     assert np.max(np.abs(recorded.x - ref.x)) <= 1e-9
 
 
+def test_a_graph_run_that_differs_from_its_twin_fails_the_experiment(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The check itself, without ROS: a 'graph run' that is another member's trajectory."""
+    def other_member(member, duration, *_args, **_kw):
+        return run_in_process(replace(member, run=member.run + 1), duration)
+    monkeypatch.setattr(experiment_runs, 'run_on_graph', other_member)
+    with pytest.raises(RuntimeError, match='differs from its in-process twin'):
+        run_experiment(tmp_path, duration=1.0, cases=[CASES['integral']], runs=2)
+    assert graph_note(16, 1) == ('run 0 from the lockstep graph (recorded, digest equal to '
+                                 'the in-process twin), runs 1-15 in-process')
+    assert graph_members(16, 'all') == 16 and graph_members(2, 5) == 2
+    with pytest.raises(ValueError):
+        graph_members(16, -1)
+
+
 def test_csv_of_an_in_process_run_round_trips(tmp_path: Path) -> None:
     traj = run_in_process(CASES['conditional_mu0.25'], 1.5)
     write_csv(table_from_trajectory(traj), tmp_path / 'c.csv')
@@ -142,7 +163,7 @@ def test_csv_of_an_in_process_run_round_trips(tmp_path: Path) -> None:
 
 def test_sweep_writes_plot_and_table(tmp_path: Path) -> None:
     name, values = parse_sweep('mu=0.15,0.25')
-    results = run_sweep(name, values, tmp_path, duration=3.0, runs=2)
+    results = run_sweep(name, values, tmp_path, duration=3.0, graph_runs=0, runs=2)
     assert len(results) == 2 and all(r['runs'] == 2 for r in results)
     assert {'sweep_mu.png', 'sweep_mu.md', 'sweep_mu.json'} <= {p.name for p in
                                                                tmp_path.iterdir()}

@@ -33,7 +33,6 @@ from pendubot_lab.experiment import (
     THESIS_CASES,
     Case,
     ProgressBar,
-    missing_samples,
     run_in_process,
     run_on_graph,
     table_from_trajectory,
@@ -57,12 +56,13 @@ class RunOutcome:
     catch: float | None
     digest: str
     trajectory: Trajectory | None = None
+    recorded_digest: str = ''  # `comparable_digest`, to check a graph run against
 
 
 def outcome_of(case: Case, traj: Trajectory) -> RunOutcome:
     """The `RunOutcome` of a run (the whole trajectory kept for run 0)."""
     return RunOutcome(traj.x[:, (0, 2)].copy(), traj.voltage.copy(), traj.catch_time(),
-                      traj.digest(), traj if case.run == 0 else None)
+                      traj.digest(), traj if case.run == 0 else None, comparable_digest(traj))
 
 
 def run_member(job: tuple[Case, float]) -> RunOutcome:
@@ -124,57 +124,96 @@ def members(case: Case, runs: int) -> list[Case]:
     return [replace(case, run=i) for i in range(runs)]
 
 
+def graph_members(runs: int, graph_runs: int | str) -> int:
+    """How many members (0..n-1) of an ensemble of ``runs`` run on the graph: ``graph_runs``
+    as a number, or ``'all'``."""
+    if graph_runs == 'all':
+        return runs
+    if not isinstance(graph_runs, int) or graph_runs < 0:
+        raise ValueError(f"graph_runs must be a count >= 0 or 'all', got {graph_runs!r}")
+    return min(graph_runs, runs)
+
+
+def comparable_digest(traj: Trajectory) -> str:
+    """`Trajectory.digest` of what a recording of the run holds: the voltage applied over
+    the interval after the last sample is not recorded yet, so it counts as ``nan``."""
+    return replace(traj, applied=np.append(traj.applied[:-1], np.nan)).digest()
+
+
 def run_ensembles(cases: Sequence[Case], duration: float, runs: int, out_dir: Path | None,
-                  in_process: bool = True, executor: Executor | None = None,
+                  graph_runs: int | str = 0, executor: Executor | None = None,
                   domain_id: int | None = None, csv: bool = True
                   ) -> dict[str, CaseEnsemble]:
-    """Every case's ensemble; run 0's CSV (and from the graph its MCAP) in ``out_dir``.
+    """Every case's ensemble; run 0's CSV (and from the graph its bag) in ``out_dir``.
 
-    In-process, all runs of all cases go to ``executor`` at once (in this process if
-    None); on the graph they run one after another, each in its own lockstep graph.
+    Every member runs in-process, all of them at once through ``executor`` (in this process
+    if None). The first ``graph_runs`` members of each case (`graph_members`) also run on
+    the lockstep graph, one after another, recorded; each recording must equal its
+    in-process twin digest for digest (`comparable_digest`), else RuntimeError: the graph
+    is the lab, the in-process loop its fast twin.
     """
     jobs = [m for case in cases for m in members(case, runs)]
-    bar = ProgressBar(len(jobs), duration)
-    if in_process:
-        bar.start(f'{len(jobs)} runs')
-        outcomes = map_runs(run_member, [(m, duration) for m in jobs], executor,
-                            lambda done, _total: bar.finish_one())
-    else:
+    on_graph = [m for m in jobs if m.run < graph_members(runs, graph_runs)]
+    bar = ProgressBar(len(jobs), duration, graph_runs=len(on_graph))
+    bar.start(f'{len(jobs)} runs in-process')
+    outcomes = map_runs(run_member, [(m, duration) for m in jobs], executor,
+                        lambda done, _total: bar.finish_one())
+    if on_graph:
         assert out_dir is not None, 'graph runs are recorded to out_dir'
         domain_id = claim_free_domain_id() if domain_id is None else domain_id
-        outcomes = []
-        for member in jobs:
-            bar.start(f'{member.key} #{member.run}')
+        twins = {(m.key, m.run): o for m, o in zip(jobs, outcomes, strict=True)}
+        for member in on_graph:
+            bar.start(f'{member.key} #{member.run} graph')
             stem = member.key if member.run == 0 else f'{member.key}_run{member.run}'
             path = out_dir / stem  # a bag directory
             traj = run_on_graph(member, duration, path, domain_id, bar.show,
                                 log=out_dir / f'{member.key}.log')
+            twin = twins[member.key, member.run]
+            if comparable_digest(traj) != twin.recorded_digest:
+                raise RuntimeError(
+                    f'{member.key} run {member.run}: the graph run differs from its '
+                    f'in-process twin (digest {comparable_digest(traj)[:12]} against '
+                    f'{twin.recorded_digest[:12]}); the recording is in {path}')
             if member.run:  # keep run 0's recording; the ensemble file keeps the rest
                 shutil.rmtree(path)
                 csv_path_for(path).unlink(missing_ok=True)
-            outcomes.append(outcome_of(member, traj))
-            bar.finish_one()
+            bar.finish_graph_run()
+    graph_keys = {m.key for m in on_graph}
     results: dict[str, CaseEnsemble] = {}
     for i, case in enumerate(cases):
         mine = outcomes[i * runs:(i + 1) * runs]
-        t = mine[0].trajectory.t
-        results[case.key] = CaseEnsemble(case, t, mine)
+        results[case.key] = CaseEnsemble(case, mine[0].trajectory.t, mine)
         if out_dir is not None:
             results[case.key].save(out_dir / f'{case.key}_ensemble.npz')
-            if in_process and csv:
+            if csv and case.key not in graph_keys:
                 write_csv(table_from_trajectory(mine[0].trajectory), out_dir / f'{case.key}.csv')
     return results
 
 
-def run_experiment(out_dir: Path | str, duration: float = 60.0, in_process: bool = False,
+def graph_note(runs: int, graph_runs: int | str) -> str:
+    """Which runs of each ensemble came from the graph, for reports and figure captions."""
+    n = graph_members(runs, graph_runs)
+    if n == 0:
+        return 'all runs in-process'
+    if n == runs:
+        return 'every run from the lockstep graph (each equal to its in-process twin)'
+    graph = 'run 0' if n == 1 else f'runs 0-{n - 1}'
+    rest = f'run {n}' if n == runs - 1 else f'runs {n}-{runs - 1}'
+    return (f'{graph} from the lockstep graph (recorded, digest equal to the in-process '
+            f'twin), {rest} in-process')
+
+
+def run_experiment(out_dir: Path | str, duration: float = 60.0, graph_runs: int | str = 1,
                    cases: Sequence[Case] = THESIS_CASES, runs: int = 16, reuse: bool = False,
                    domain_id: int | None = None, executor: Executor | None = None
                    ) -> dict[str, dict]:
     """Run the thesis cases as ensembles; write figures and metrics; return the
     statistics per case key.
 
-    reuse: run nothing, redraw from the ``_ensemble.npz`` files of an earlier run in
-    ``out_dir``. domain_id: of the graph runs (default: a free one).
+    graph_runs: members of each case that also run on the graph (`run_ensembles`; default
+    run 0, the thesis run; 0: none, ``'all'``: every one). reuse: run nothing, redraw from
+    the ``_ensemble.npz`` files of an earlier run in ``out_dir``. domain_id: of the graph
+    runs (default: a free one).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -182,49 +221,47 @@ def run_experiment(out_dir: Path | str, duration: float = 60.0, in_process: bool
         ensembles = {c.key: CaseEnsemble.load(c, out_dir / f'{c.key}_ensemble.npz')
                      for c in cases}
         runs = len(next(iter(ensembles.values())).outcomes)
+        origin = 'redrawn from the saved runs'
     else:
-        ensembles = run_ensembles(cases, duration, runs, out_dir, in_process, executor,
+        ensembles = run_ensembles(cases, duration, runs, out_dir, graph_runs, executor,
                                   domain_id)
+        origin = graph_note(runs, graph_runs)
     by_key = {c.key: c for c in cases}
     for stem, (keys, joint, title) in FIGURES.items():
         if all(k in ensembles for k in keys):
             plot_cases(out_dir / f'{stem}.png',
                        [ensembles[k].band(joint, by_key[k].label) for k in keys], joint,
-                       by_key[keys[0]].target()[joint], title)
+                       by_key[keys[0]].target()[joint], f'{title}\n{origin}')
     stats = {c.key: ensembles[c.key].statistics() for c in cases}
-    source = (f"{'In-process loop (`simulate`)' if in_process else 'Lockstep graph, recorded'}"
-              f', {duration:g} s of simulated time per run, {runs} run(s) per case (run 0 '
+    source = (f'{duration:g} s of simulated time per run, {runs} run(s) per case (run 0 '
               'unperturbed, the others with the start and the encoder zero moved within one '
-              'count); metrics of the true angles, median [p5, p95] over the runs.')
-    missing = None
-    if not in_process and not reuse:
-        missing = {by_key[k].label: missing_samples(e.outcomes[0].trajectory)
-                   for k, e in ensembles.items()}
+              f'count): {origin}; metrics of the true angles, median [p5, p95] over the runs.')
     write_report(out_dir, [(by_key[k].label, s) for k, s in stats.items()],
-                 'Metrics of the thesis experiment', source, missing=missing)
+                 'Metrics of the thesis experiment', source)
     return stats
 
 
 def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
-              duration: float = 60.0, graph: bool = False, base: Case = SWEEP_BASE,
+              duration: float = 60.0, graph_runs: int | str = 1, base: Case = SWEEP_BASE,
               runs: int = 16, executor: Executor | None = None) -> list[dict]:
     """An ensemble of the base case for each value of ``name``; plot and table.
 
-    Files: ``sweep_<name>.png/.md/.json`` (``sweep_<name>_<base key>`` for another base).
-    Returns the statistics per value.
+    graph_runs: as for `run_experiment`, per value. Files: ``sweep_<name>.png/.md/.json``
+    (``sweep_<name>_<base key>`` for another base), and each value's graph recording of
+    run 0. Returns the statistics per value.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cases = [replace(base, key=f'{base.key}_{name}_{v:g}', label=f'{name} = {v:g}', **{name: v})
              for v in values]
-    ensembles = run_ensembles(cases, duration, runs, out_dir, in_process=not graph,
-                              executor=executor, csv=False)
+    ensembles = run_ensembles(cases, duration, runs, out_dir, graph_runs, executor=executor,
+                              csv=False)
     stats = [ensembles[c.key].statistics() for c in cases]
     stem = f'sweep_{name}' + ('' if base == SWEEP_BASE else f'_{base.key}')
-    plot_sweep(out_dir / f'{stem}.png', name, list(values), stats, base.label)
-    source = (f"Sweep of {name} around '{base.label}', "
-              f"{'lockstep graph' if graph else 'in-process loop'}, {duration:g} s each, "
-              f'{runs} run(s) per value; median [p5, p95] over the runs.')
+    origin = graph_note(runs, graph_runs)
+    plot_sweep(out_dir / f'{stem}.png', name, list(values), stats, f'{base.label}; {origin}')
+    source = (f"Sweep of {name} around '{base.label}', {duration:g} s each, {runs} run(s) "
+              f'per value: {origin}; median [p5, p95] over the runs.')
     write_report(out_dir, [(f'{v:g}', s) for v, s in zip(values, stats, strict=True)],
                  f'Sweep of {name}', source, stem=stem, first=name)
     return stats

@@ -198,26 +198,17 @@ def markdown_table(rows: Sequence[tuple[str, dict]], columns: Sequence[tuple[str
 
 
 def write_report(out_dir: Path, rows: Sequence[tuple[str, dict]], title: str,
-                 source: str, stem: str = 'metrics', first: str = 'case',
-                 missing: dict[str, dict[str, int]] | None = None) -> None:
+                 source: str, stem: str = 'metrics', first: str = 'case') -> None:
     """``<stem>.md`` (both tables, how they were made) and ``<stem>.json``.
 
     rows: (case label, ensemble statistics: ``runs`` and metric -> distribution) each;
-    the JSON holds them under ``cases``. missing: per case, samples of run 0 whose
-    encoders / joint_states message the recording lacks.
+    the JSON holds them under ``cases``.
     """
-    lost = ''
-    if missing:
-        lost = ('## Recording\n\nSamples without their message in the recording (the '
-                'metrics use true_state and controller_state only, which are complete):\n\n'
-                + '\n'.join(f'- {name}: ' + ', '.join(f'{t} {n}' for t, n in m.items())
-                            for name, m in missing.items()) + '\n\n')
     text = (f'# {title}\n\n{source}\n\n' + markdown_table(rows, TABLE_Q1, first) + '\n\n'
             + markdown_table(rows, TABLE_Q2, first) + '\n\n— : not settled / not defined.\n\n'
-            + lost + '## Definitions\n' + metrics.__doc__.split('\n', 1)[1])
+            + '## Definitions\n' + metrics.__doc__.split('\n', 1)[1])
     (out_dir / f'{stem}.md').write_text(text)
     (out_dir / f'{stem}.json').write_text(json.dumps(
-        {'source': source, 'cases': dict(rows),
-         **({'missing_samples': missing} if missing else {})}, indent=2,
+        {'source': source, 'cases': dict(rows)}, indent=2,
         allow_nan=False) + '\n')
 

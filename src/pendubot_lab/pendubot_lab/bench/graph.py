@@ -25,7 +25,9 @@ from collections.abc import Callable
 import math
 import os
 from pathlib import Path
+import signal
 import statistics
+import subprocess
 import sys
 import tempfile
 from typing import Any
@@ -200,15 +202,45 @@ def span_summary(graph: GraphProcesses, start: SimReport, end: SimReport,
     return summary
 
 
-def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: float,
-              domain_id: int) -> dict[str, Any]:
-    """One graph run; on failure ``completed`` is False and ``error`` says why."""
-    opts = GraphOptions(clock=clock, rate=rate, domain_id=domain_id, **THESIS_RUN)
-    probe = GraphProbe(opts, nodes)
+def start_recorder(domain_id: int, output: Path, sim_time: bool) -> subprocess.Popen:
+    """``scripts/record.py`` (this tree's) recording the rig to ``output``, until SIGINT."""
+    return subprocess.Popen(
+        [sys.executable, '-m', 'pendubot_lab.tools.record', '--output', str(output),
+         '--domain-id', str(domain_id), '--no-csv', *(['--sim-time'] if sim_time else [])],
+        stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, start_new_session=True,
+        env=localhost_only_env(domain_id))
+
+
+def stop_recorder(recorder: subprocess.Popen) -> None:
+    recorder.send_signal(signal.SIGINT)
     try:
-        with probe:
-            start, end, window = probe.measure(warmup, seconds)
-            summary = span_summary(probe.graph, start, end, window)
+        recorder.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(recorder.pid, signal.SIGKILL)
+        recorder.wait()
+
+
+def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: float,
+              domain_id: int, record: bool = False) -> dict[str, Any]:
+    """One graph run; on failure ``completed`` is False and ``error`` says why.
+
+    record: with the recorder tool attached (a lockstep sim waits for it before step 0).
+    """
+    opts = GraphOptions(clock=clock, rate=rate, domain_id=domain_id, **THESIS_RUN)
+    if record:
+        opts.node_params = {SIM_NODE: {'wait_for_recorders': 1}} if clock == 'lockstep' else {}
+    probe = GraphProbe(opts, nodes)
+    recorder = None
+    try:
+        with probe, tempfile.TemporaryDirectory() as tmp:
+            if record:
+                recorder = start_recorder(domain_id, Path(tmp) / 'bench', clock == 'lockstep')
+            try:
+                start, end, window = probe.measure(warmup, seconds)
+                summary = span_summary(probe.graph, start, end, window)
+            finally:
+                if recorder is not None:
+                    stop_recorder(recorder)
     except RuntimeError as err:
         return {'completed': False, 'error': f'{err}; output: {probe.output[-1500:]}'}
     summary['clean_stop'] = (all(code == 0 for code in probe.codes.values())
@@ -243,12 +275,15 @@ def prepare_domain() -> int:
 # --- section lockstep ------------------------------------------------------------------------
 
 LOCKSTEP_HELP = 'full graph in lockstep at 500 Hz (steps/s) and its ratio to the bare ring'
+#: Label of the graph with the recorder tool attached.
+RECORDED = 'graph + recorder'
 #: Label of the ring on the lab nodes' message path (serialized bytes) with /clock.
 BYTES_RING = 'bytes ring'
 LOCKSTEP_COLUMNS = [
     ('loop', 'loop'), ('executor', 'executor'), ('steps_per_s', 'steps/s (median)'),
     ('steps_per_s_min', 'min'), ('steps_per_s_max', 'max'),
-    ('real_time_factor', 'x real time'), ('ratio_to_ring', 'graph/ring'),
+    ('real_time_factor', 'x real time'), ('ratio_to_graph', 'recorded/graph'),
+    ('ratio_to_ring', 'graph/ring'),
     ('ratio_to_bytes_ring', 'graph/bytes ring'),
     ('round_trip_us_median', 'round trip us (median)'), ('round_trip_us_p99', 'p99 us'),
     ('cpu_us_per_step', 'cpu us/step'), ('cpu_pendubot_sim', 'cpu sim'),
@@ -291,6 +326,9 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
     sets = node_sets(args, list(EXECUTORS))
     ring_executors = sorted({nodes.executor for nodes in sets}, key=EXECUTORS.index)
     graph_runs: dict[str, list[dict]] = {nodes.label + nodes.executor: [] for nodes in sets}
+    # this tree's graph with the recorder tool attached, for the default executor
+    recorded = [n for n in sets if n.src is None and n.executor == EXECUTORS[0]]
+    recorded_runs: list[dict] = []
     # The transport limit of the issue: the bare ring, message objects, same executor and QoS;
     # beside it the ring on the lab nodes' own message path with the whole protocol.
     ring_kinds = {'ring': {'clock': False, 'wire': False},
@@ -305,6 +343,13 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
             graph_runs[nodes.label + nodes.executor].append(run)
             state = f"{run['steps_per_s']:.0f} steps/s" if run['completed'] else 'FAILED'
             progress('lockstep', f'run {repeat + 1}/{repeats} {nodes.label} {nodes.executor}: '
+                                 f'{state}')
+        for nodes in recorded:
+            run = run_graph('lockstep', args.rate, nodes, warmup, seconds, domain_id,
+                            record=True)
+            recorded_runs.append(run)
+            state = f"{run['steps_per_s']:.0f} steps/s" if run['completed'] else 'FAILED'
+            progress('lockstep', f'run {repeat + 1}/{repeats} {RECORDED} {nodes.executor}: '
                                  f'{state}')
         for (kind, executor), kind_runs in ring_runs.items():
             ring_config = {'executor': executor, 'reliability': 'reliable', 'depth': LOOP_DEPTH,
@@ -325,6 +370,11 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
             row['ratio_to_bytes_ring'] = (row['steps_per_s']
                                           / rings[BYTES_RING, executor]['steps_per_s'])
             rows.append(row)
+            if nodes in recorded:
+                with_recorder = lockstep_row(RECORDED, executor, recorded_runs, args.rate)
+                with_recorder['ratio_to_graph'] = with_recorder['steps_per_s'] / row[
+                    'steps_per_s']
+                rows.append(with_recorder)
     notes = [
         f'{repeats} run(s) per row, interleaved; graph: the thesis run at {args.rate:g} Hz, '
         f'{seconds:g} s measured after a {warmup:g} s warm-up; ring: {ring_steps} steps, '
@@ -334,6 +384,9 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
         "graph 'round trip': encoders publish to the motor_voltage arrival, the sim's own "
         "measurement (median over 1 s windows); 'cpu': share of one core; 'cpu us/step': "
         'all three nodes.',
+        f"'{RECORDED}': the same graph with scripts/record.py --sim-time attached (the sim "
+        "waits for it and never runs far ahead of it); 'recorded/graph': its steps/s over "
+        "the graph's without it, measured in the same interleaved runs.",
         load_note(loads),
     ]
     notes += failure_notes(rows, 'loop')

@@ -1,18 +1,22 @@
 """Reproduce the thesis experiment (figures 4.3-4.5) from the running graph.
 
 Runs the five cases of the thesis, each as an ensemble of --runs runs from hanging (run 0
-unperturbed, the others with the start and the encoders' zero moved within one count), in
-lockstep on its own ROS domain (localhost only), records run 0 (MCAP + CSV), and writes
-fig_4_3.png, fig_4_4.png, fig_4_5.png (median run, p5-p95 band), metrics.md and
+unperturbed, the others with the start and the encoders' zero moved within one count).
+Every run goes through the in-process loop; the first --graph-runs of each case (default
+1: run 0, the thesis run) also run on the lockstep graph, on a ROS domain of their own
+(localhost only), recorded (bag + CSV), and each must equal its in-process twin digest for
+digest, else the experiment fails. Writes fig_4_3.png, fig_4_4.png, fig_4_5.png (median
+run, p5-p95 band; the caption says which runs came from the graph), metrics.md and
 metrics.json (median, p5, p95, min, max and every run's value) to --output.
 
-    scripts/experiment.py                         # the graph, 16 x 60 s per case
-    scripts/experiment.py --in-process            # the same with the in-process loop
+    scripts/experiment.py                         # 16 x 60 s per case, run 0 on the graph
+    scripts/experiment.py --graph-runs all        # every run on the graph (slow)
+    scripts/experiment.py --in-process            # no graph run (--graph-runs 0)
     scripts/experiment.py --runs 1                # the thesis run alone
     scripts/experiment.py --duration 10 --output out/quick
     scripts/experiment.py --replot                # figures + metrics from the saved runs
-    scripts/experiment.py --sweep mu=0.05,0.1,0.15,0.25,0.5          # in-process
-    scripts/experiment.py --sweep disturbance=-2,-1.6,-1,0 --graph   # from the graph
+    scripts/experiment.py --sweep mu=0.05,0.1,0.15,0.25,0.5 --in-process
+    scripts/experiment.py --sweep disturbance=-2,-1.6,-1,0     # run 0 of each on the graph
     scripts/experiment.py --sweep counts=1250,5000,20000 --base conditional_mu0.15
     scripts/experiment.py --in-process --dask-scheduler tcp://10.0.0.5:8786  # a cluster
     scripts/experiment.py --in-process --plant coulomb=0.15,0 --plant delay_samples=1 \
@@ -36,6 +40,19 @@ from pendubot_lab.experiment_runs import run_experiment, run_sweep
 from pendubot_lab.overrides import Overrides
 
 
+def graph_runs_value(text: str) -> int | str:
+    """``--graph-runs``: a count >= 0 or ``all``."""
+    if text == 'all':
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a count >= 0 or 'all'")
+    return value
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -43,8 +60,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help='output folder (default out/experiment)')
     parser.add_argument('--duration', type=float, default=60.0,
                         help='simulated seconds per case (default 60)')
-    parser.add_argument('--in-process', action='store_true',
-                        help='run the cases with the in-process loop instead of the graph')
+    parser.add_argument('--graph-runs', type=graph_runs_value, default=1, metavar='N|all',
+                        help='ensemble members of each case (or sweep value) that also run '
+                        'on the graph, checked against their in-process twins (default 1: '
+                        'run 0)')
+    parser.add_argument('--in-process', action='store_const', const=0, dest='graph_runs',
+                        help='run nothing on the graph (--graph-runs 0)')
     parser.add_argument('--cases', default=','.join(c.key for c in THESIS_CASES),
                         help='comma-separated case keys (default: all five)')
     parser.add_argument('--sweep', metavar='NAME=V1,V2,...',
@@ -52,8 +73,6 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         'epsilon (observer) of the base case')
     parser.add_argument('--base', default=SWEEP_BASE.key,
                         help=f'case a sweep varies (default {SWEEP_BASE.key})')
-    parser.add_argument('--graph', action='store_true',
-                        help='run a sweep on the graph (default: in-process)')
     parser.add_argument('--runs', type=int, default=16,
                         help='ensemble size per case or sweep value; 1 = the unperturbed '
                         'run alone (default 16)')
@@ -104,7 +123,7 @@ def run(args: argparse.Namespace, executor: Executor) -> int:
             print(f'unknown base case {args.base!r}', file=sys.stderr)
             return 2
         base = overrides.on_case(base)
-        results = run_sweep(name, values, args.output, args.duration, graph=args.graph,
+        results = run_sweep(name, values, args.output, args.duration, args.graph_runs,
                             base=base, runs=args.runs, executor=executor)
         print(f'sweep of {name} over {len(results)} values written to {args.output}',
               flush=True)
@@ -115,7 +134,7 @@ def run(args: argparse.Namespace, executor: Executor) -> int:
         if unknown:
             print(f'unknown case(s) {sorted(unknown)}', file=sys.stderr)
             return 2
-        run_experiment(args.output, args.duration, args.in_process, cases, runs=args.runs,
+        run_experiment(args.output, args.duration, args.graph_runs, cases, runs=args.runs,
                        reuse=args.replot, executor=executor)
         print(f'wrote {args.output}/metrics.md and the figures', flush=True)
         print((args.output / 'metrics.md').read_text().split('## Definitions')[0])
