@@ -268,7 +268,8 @@ def format_left(seconds: float) -> str:
 
 class ProgressBar:
     """A plain-text progress bar over an ensemble's runs, in-process ones first, then the
-    graph runs, with an estimate of the time left:
+    graph runs, filled by the share of the time (spent and estimated) done, with the
+    estimate of the time left:
     ``[#####-----] 40/80 in-process, 0/5 graph  conditional #0 graph  31.0/60 s  ~3 min 10 s
     left``. The estimate extrapolates the pace measured so far (a guess,
     `GRAPH_PACE_GUESS`, for graph runs before the first has shown its pace)."""
@@ -315,14 +316,14 @@ class ProgressBar:
         if not force and now - self._last < (0.2 if self.tty else 5.0):
             return
         self._last = now
-        units = self.total + self.graph_runs
-        frac = (self.done + self.graph_done + min(sim_time / self.duration, 1.0)
-                * (self._graph_started is not None)) / units
+        left = self.seconds_left()
+        elapsed = now - self._started
+        frac = (elapsed / (elapsed + left) if left is not None and elapsed + left > 0
+                else (self.done + self.graph_done) / (self.total + self.graph_runs))
         filled = int(round(frac * self.width))
         status = status or (f'{sim_time:6.1f}/{self.duration:g} s'
                             if self._graph_started is not None else '')
         graph = f', {self.graph_done}/{self.graph_runs} graph' if self.graph_runs else ''
-        left = self.seconds_left()
         line = (f"[{'#' * filled}{'-' * (self.width - filled)}] {self.done}/{self.total} "
                 f'in-process{graph}  {self.name:20s} {status}'
                 f"{'  ' + format_left(left) if left is not None else ''}")
