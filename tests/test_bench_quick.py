@@ -91,6 +91,9 @@ def test_realtime_reports_rate_late_samples_latency_and_cpu(bench: dict) -> None
         assert 0 < row['achieved_hz'] <= 1.05 * row['rate_hz']
         assert 0 <= row['late_percent'] <= 100
         assert row['meets_goal'] in ('yes', 'no')
+        lateness = row['lateness']  # the run with a recorder: late answers by cause
+        assert lateness['samples'] > 0 and 0 <= lateness['late'] <= lateness['samples']
+        assert sum(c['count'] for c in lateness['by_cause'].values()) == lateness['late']
         assert 0 < row['latency_us_median'] <= row['latency_us_p99']
         for node in ('sim', 'observer', 'controller'):
             assert 0 < row[f'cpu_pendubot_{node}'] < os.cpu_count()

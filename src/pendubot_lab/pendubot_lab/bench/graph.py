@@ -39,9 +39,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from pendubot_lab.bench import ring as bench_ring
+from pendubot_lab.bench.lateness import cause_summary, lateness_by_cause
 from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
-from pendubot_model.run_defaults import SAMPLE_RATE_HZ
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import DIAGNOSTICS_TOPIC, SIM_NODE
 from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS
@@ -224,7 +225,8 @@ def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: f
               domain_id: int, record: bool = False) -> dict[str, Any]:
     """One graph run; on failure ``completed`` is False and ``error`` says why.
 
-    record: with the recorder tool attached (a lockstep sim waits for it before step 0).
+    record: with the recorder tool attached (a lockstep sim waits for it before step 0);
+    in real time the recording gives ``lateness`` (`lateness_by_cause`, the whole run).
     """
     opts = GraphOptions(clock=clock, rate=rate, domain_id=domain_id, **THESIS_RUN)
     if record:
@@ -241,6 +243,9 @@ def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: f
             finally:
                 if recorder is not None:
                     stop_recorder(recorder)
+            if record and clock == 'realtime':
+                summary['lateness'] = lateness_by_cause(Path(tmp) / 'bench',
+                                                        sample_period_ns(rate))
     except RuntimeError as err:
         return {'completed': False, 'error': f'{err}; output: {probe.output[-1500:]}'}
     summary['clean_stop'] = (all(code == 0 for code in probe.codes.values())
@@ -445,7 +450,7 @@ REALTIME_COLUMNS = [
     ('latency_us_p99', 'p99 us'), ('latency_us_p99_worst', 'p99 worst 1 s'),
     ('cpu_pendubot_sim', 'cpu sim'), ('cpu_pendubot_observer', 'cpu obs'),
     ('cpu_pendubot_controller', 'cpu ctrl'), ('meets_goal', 'goal met'),
-    ('failed_runs', 'failed runs'),
+    ('failed_runs', 'failed runs'), ('late_by_cause', 'late by cause (with a recorder)'),
 ]
 #: Goals: share of late samples [%] per rate [Hz].
 LATE_GOALS = {500.0: 0.5, 1000.0: 2.0}
@@ -478,6 +483,15 @@ def run_realtime(args: argparse.Namespace) -> dict[str, Any]:
                                  f'{nodes.executor}: {state}')
     rows = [realtime_row(rate, nodes, config_runs)
             for (rate, nodes), config_runs in zip(configs, runs, strict=True)]
+    for row, (rate, nodes) in zip(rows, configs, strict=True):
+        if nodes.src is not None:
+            continue  # a baseline tree's nodes: headline rows only
+        run = run_graph('realtime', rate, nodes, warmup, seconds, domain_id, record=True)
+        row['late_by_cause'] = (cause_summary(run['lateness']) if run.get('lateness')
+                                else 'FAILED')
+        row['lateness'] = run.get('lateness') or run.get('error')
+        progress('realtime', f'{rate:g} Hz with a recorder, late by cause: '
+                             f"{row['late_by_cause']}")
     notes = [
         f'{repeats} run(s) per row of {seconds:g} s after a {warmup:g} s warm-up (the thesis '
         'run: swing-up, then balance); late: a sample due before any command answered the '
@@ -485,6 +499,11 @@ def run_realtime(args: argparse.Namespace) -> dict[str, Any]:
         'latency: encoders publish to the arrival of the answering command at the sim (a '
         'late answer counts from the sample it answers); median and p99 are medians over 1 s '
         "windows, 'p99 worst 1 s' the largest; cpu: share of one core.",
+        'late by cause: one more run per rate with scripts/record.py attached; from the '
+        'publish times it recorded, each late answer (command published more than a period '
+        'after its sample) is put down to the part that took longest: the sim (its tick '
+        'behind the sample time), the observer or the controller; over the whole run, '
+        'swing-up included (pendubot_lab.bench.lateness).',
         load_note(loads),
     ]
     notes += failure_notes(rows, 'nodes')
