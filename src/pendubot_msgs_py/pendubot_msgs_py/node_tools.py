@@ -4,6 +4,7 @@ the stamp check against the node's clock (its diagnostics are `diagnostics`)."""
 from __future__ import annotations
 
 from collections.abc import Callable
+import gc
 import os
 import signal
 import threading
@@ -153,6 +154,15 @@ def spin_until_stopped(executor: Executor, stop: threading.Event) -> None:
         spin_slice(executor, SPIN_SLICE)
 
 
+def freeze_heap() -> None:
+    """Move every object made so far (modules, the node, its entities) out of the garbage
+    collector's reach (`gc.freeze`): a full collection then walks only what the loop
+    allocates, not the whole interpreter, and no longer holds a real-time node for
+    milliseconds. Call once after set-up."""
+    gc.collect()
+    gc.freeze()
+
+
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
     """A node's main: init, spin until SIGINT or SIGTERM, then destroy and shut down.
 
@@ -169,6 +179,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
         node = make_node()
         executor = make_executor()
         executor.add_node(node)
+        freeze_heap()
         spin_until_stopped(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -30,7 +30,7 @@ from pendubot_lab.bag import csv_path_for
 from pendubot_lab.bag_writer import open_writer
 from pendubot_lab.recorder import Recorder
 from pendubot_lab.recording import export_csv
-from pendubot_msgs_py.node_tools import SignalStop, make_executor, spin_slice
+from pendubot_msgs_py.node_tools import SignalStop, freeze_heap, make_executor, spin_slice
 
 #: [s] the recorder goes on taking messages this long after it was asked to stop.
 DRAIN_TIME = 0.3
@@ -61,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     recorder = Recorder(writer, namespace=args.namespace, sim_time=args.sim_time)
     executor = make_executor()
     executor.add_node(recorder)
+    freeze_heap()
     print(f'recording to {args.output}', flush=True)
     last_print = 0.0
     try:
