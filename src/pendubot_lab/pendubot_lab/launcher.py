@@ -3,6 +3,8 @@
 `GraphOptions` says how the graph runs; `node_commands` turns it into the three command
 lines (the nodes' executables with ``--ros-args``); `GraphProcesses` starts, watches and stops
 them (SIGINT, then SIGTERM, then SIGKILL; never longer than ``stop_timeout`` in all).
+Every process a starter starts (`start_child`: the nodes, the live view) ends when the
+starter does, however it ends, SIGKILL included.
 A lockstep rig in a namespace keeps its simulated time to itself: ``/clock`` is remapped
 to ``<namespace>/clock`` for its three nodes (a node of your own that joins such a rig
 with ``use_sim_time`` needs ``-r /clock:=clock`` too).
@@ -18,6 +20,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
@@ -27,10 +30,13 @@ from rclpy.task import Future
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+from pendubot_msgs_py.node_tools import PARENT_PID_ENV
 
 from .isolation import localhost_only_env
 
 NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)
+#: The wrapper that arms a child's parent-death signal before it runs its command.
+DIE_WITH_PARENT = Path(__file__).with_name('die_with_parent.py')
 
 
 @dataclass
@@ -130,6 +136,31 @@ def executable(name: str, package: str) -> str:
     return found
 
 
+def start_child(command: list[str], env: dict[str, str] | None = None,
+                **popen_kw: object) -> subprocess.Popen:
+    """Start ``command`` in a session of its own, as a process that ends with this one.
+
+    Two measures, so that it stops within a second or two of this process ending in any
+    way (SIGKILL included, and while it is still starting):
+
+    * run through `DIE_WITH_PARENT` (when called from the main thread: Linux signals the
+      child when the thread that started it ends): the kernel sends it SIGTERM when this
+      process ends, and it starts nothing if this process ended before the signal was armed;
+    * ``$PENDUBOT_PARENT_PID`` (`PARENT_PID_ENV`) is this process's pid: the lab's nodes, the
+      live view and the recorder watch it (``node_tools.watch_parent``), stop when it is gone
+      and, if their shutdown hangs, end anyway.
+
+    ``env``: the child's environment (default: this one's); ``popen_kw``: more arguments of
+    ``subprocess.Popen``. The child is its own process group: stop it with ``os.killpg``.
+    """
+    env = dict(os.environ if env is None else env)
+    env[PARENT_PID_ENV] = str(os.getpid())
+    if threading.current_thread() is threading.main_thread():
+        command = [sys.executable, '-I', '-S', str(DIE_WITH_PARENT), str(os.getpid()),
+                   str(int(signal.SIGTERM)), *command]
+    return subprocess.Popen(command, env=env, start_new_session=True, **popen_kw)
+
+
 class GraphProcesses:
     """The three node processes of one graph."""
 
@@ -151,10 +182,9 @@ class GraphProcesses:
             self.start_node(node)
 
     def start_node(self, node: str) -> None:
-        self.procs[node] = subprocess.Popen(
-            self.commands[node], env=self.env, stdout=self.stdout,
-            stderr=subprocess.STDOUT if self.stdout is not None else None,
-            start_new_session=True)
+        self.procs[node] = start_child(
+            self.commands[node], self.env, stdout=self.stdout,
+            stderr=subprocess.STDOUT if self.stdout is not None else None)
 
     def dead(self) -> dict[str, int]:
         """Nodes that have exited, with their exit codes."""

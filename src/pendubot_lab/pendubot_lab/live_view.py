@@ -79,7 +79,13 @@ from pendubot_msgs_py.names import (
     VIEW_JOINT_STATES_TOPIC,
     VIEW_TRUE_STATE_TOPIC,
 )
-from pendubot_msgs_py.node_tools import WALL_CLOCK, SignalStop, make_executor, spin_until_stopped
+from pendubot_msgs_py.node_tools import (
+    WALL_CLOCK,
+    SignalStop,
+    make_executor,
+    spin_until_stopped,
+    watch_parent,
+)
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ
@@ -421,6 +427,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     os.nice(args.nice)
     stop = SignalStop()
+    watch = watch_parent(stop)  # started by a starter: ends with it
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     view = LiveView(args.namespace, args.port, args.host, args.max_rate)
     executor = make_executor()
@@ -431,8 +438,12 @@ def main(argv: list[str] | None = None) -> int:
               f'ws://{args.host}:{view.port}', flush=True)
         spin_until_stopped(executor, stop)
     finally:
+        if watch is not None:
+            watch.before_shutdown()
         view.stop()
         executor.shutdown()
         view.destroy_node()
         rclpy.try_shutdown()
+        if watch is not None:
+            watch.exit_if_gone()
     return 0

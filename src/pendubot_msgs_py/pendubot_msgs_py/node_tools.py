@@ -1,12 +1,15 @@
 """What every lab node uses at run time: executors, signal handling, held lockstep answers,
-the stamp check against the node's clock (its diagnostics are `diagnostics`)."""
+the stamp check against the node's clock (its diagnostics are `diagnostics`), and the watch
+that ends a process started by a starter when the starter is gone."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 import os
 import signal
+import sys
 import threading
+import time
 from typing import Any
 
 import rclpy
@@ -133,6 +136,99 @@ class SignalStop(threading.Event):
         self.set()
 
 
+#: Environment variable with the pid of the process that started this one and that it must
+#: not outlive (a starter sets it, see ``pendubot_lab.launcher.start_child``).
+PARENT_PID_ENV = 'PENDUBOT_PARENT_PID'
+#: [s] `watch_parent` looks at the parent this often.
+PARENT_CHECK_INTERVAL = 0.1
+#: [s] a process whose parent has gone and that is still running this long after it was asked
+#: to stop is killed (`watch_parent`).
+ORPHAN_EXIT_GRACE = 1.0
+#: Exit status of a process that `watch_parent` ended itself (when SIGALRM did not end it).
+ORPHAN_EXIT_STATUS = 3
+
+
+def process_start_ticks(pid: int) -> int | None:
+    """When process ``pid`` started [clock ticks after boot]; None if it is gone (or a zombie).
+
+    With the pid, it names one process: a pid used again later has another start time.
+    """
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            fields = f.read().rpartition(')')[2].split()
+    except (FileNotFoundError, ProcessLookupError):
+        return None
+    # After the command: state (field 3), ... starttime (field 22).
+    return None if fields[0] in ('Z', 'X') else int(fields[19])
+
+
+class ParentWatch:
+    """Stops a process whose parent has ended, and kills it if its shutdown hangs.
+
+    A daemon thread looks at the parent every `PARENT_CHECK_INTERVAL` s; once it is gone
+    (or was gone already) it requests the stop with the reason ``'parent gone'`` and `arm`s
+    a timer that kills this process (SIGALRM, whose default action ends it) if it is still
+    running ``grace`` s later. The main thread calls `before_shutdown` once its loop has
+    ended, so that the timer is armed even if the watch thread has not run yet (it needs the
+    GIL), and `exit_if_gone` at its very end. A process with a SIGALRM handler of its own
+    ends with `os._exit` (status `ORPHAN_EXIT_STATUS`) a second later. The parent need not be
+    the direct one (e.g. a starter that ran this through ``nice``).
+    """
+
+    def __init__(self, stop: SignalStop, parent: int, grace: float = ORPHAN_EXIT_GRACE) -> None:
+        self.stop = stop
+        self.parent = parent
+        self.grace = grace
+        self._started = process_start_ticks(parent)
+        self._armed = threading.Lock()
+        self._thread = threading.Thread(target=self._watch, name='parent-watch', daemon=True)
+        self._thread.start()
+
+    def gone(self) -> bool:
+        """Whether the parent has ended."""
+        return not (os.getppid() == self.parent or (
+            self._started is not None and process_start_ticks(self.parent) == self._started))
+
+    def arm(self) -> None:
+        """Kill this process (SIGALRM) ``grace`` s from now, unless armed already."""
+        if self._armed.acquire(blocking=False):
+            signal.setitimer(signal.ITIMER_REAL, self.grace)
+
+    def before_shutdown(self) -> None:
+        """Arm the timer now if the parent is gone (call from the main thread)."""
+        if self.gone():
+            self.arm()
+
+    def exit_if_gone(self, status: int = 0) -> None:
+        """End this process now, with ``status``, if the parent is gone: its work is done,
+        and an orphan skips the interpreter's finalization, which with DDS took 0.3 s to
+        more than 2 s on a busy 2-core machine. Call it from the main thread, last."""
+        if self.gone():
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(status)
+
+    def _watch(self) -> None:
+        while not self.gone():
+            time.sleep(PARENT_CHECK_INTERVAL)
+        self.stop.request('parent gone')
+        self.arm()
+        time.sleep(self.grace + 1.0)
+        os._exit(ORPHAN_EXIT_STATUS)
+
+
+def watch_parent(stop: SignalStop, grace: float = ORPHAN_EXIT_GRACE,
+                 parent: int | None = None) -> ParentWatch | None:
+    """A `ParentWatch` of ``parent`` (default: the pid in `PARENT_PID_ENV`) that stops
+    ``stop``; None (no watch) when no parent is named."""
+    if parent is None:
+        try:
+            parent = int(os.environ[PARENT_PID_ENV])
+        except (KeyError, ValueError):
+            return None
+    return ParentWatch(stop, parent, grace)
+
+
 def spin_until_stopped(executor: Executor, stop: threading.Event) -> None:
     """Spin ``executor`` in slices of `SPIN_SLICE` s until ``stop`` is set or ROS shuts down.
 
@@ -154,9 +250,11 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     The executor is `make_executor`'s. A signal only asks the spin loop to stop: rclpy's own
     handlers would shut the context down from another thread while a callback may still be
     publishing on it (the node then dies with an error, at about every second stop with the
-    EventsExecutor), so they are not used.
+    EventsExecutor), so they are not used. A node started by a starter ends when the starter
+    does (`watch_parent`).
     """
     stop = SignalStop()
+    watch = watch_parent(stop)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = None
@@ -168,8 +266,12 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if watch is not None:
+            watch.before_shutdown()
         if executor is not None:
             executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        if watch is not None:
+            watch.exit_if_gone()

@@ -27,7 +27,11 @@ from pendubot_lab.bag import csv_path_for
 from pendubot_lab.bag_writer import open_writer
 from pendubot_lab.recorder import Recorder
 from pendubot_lab.recording import export_csv
-from pendubot_msgs_py.node_tools import SignalStop
+from pendubot_msgs_py.node_tools import SignalStop, watch_parent
+
+#: [s] a recorder started by a starter that is gone closes its recording and writes its CSV
+#: within this, else it ends anyway (`watch_parent`).
+ORPHAN_GRACE = 10.0
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -50,6 +54,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     stop = SignalStop()
+    watch = watch_parent(stop, ORPHAN_GRACE)  # started by a starter: stops when it is gone
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     writer = open_writer(args.output, metadata={'namespace': args.namespace})
     recorder = Recorder(writer, namespace=args.namespace, sim_time=args.sim_time)
@@ -65,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f't={recorder.sim_time():8.2f} s  messages={writer.message_count}',
                       flush=True)
     finally:
+        if watch is not None:
+            watch.before_shutdown()
         recorder.destroy_node()
         writer.close()
         rclpy.try_shutdown()
@@ -74,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
         csv_path = csv_path_for(args.output)
         rows = export_csv(args.output, csv_path, args.namespace)
         print(f'{rows} samples in {csv_path}', flush=True)
+    if watch is not None:
+        watch.exit_if_gone()
     return 0
 
 

@@ -35,6 +35,7 @@ from pendubot_lab.launcher import (
     GraphProcesses,
     executable,
     namespace_remap,
+    start_child,
 )
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.controller_state import parse_controller_state
@@ -205,13 +206,13 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
 
 
 def start_view(args: argparse.Namespace) -> subprocess.Popen:
-    """The live view (the ``view`` tool, scripts/view.py) of this rig, as a process."""
+    """The live view (the ``view`` tool, scripts/view.py) of this rig, as a process that
+    ends with the starter (`start_child`)."""
     command = [executable('view', 'pendubot_lab'), '--port', str(args.view_port),
                '--namespace', args.namespace]
     if args.domain_id is not None:
         command += ['--domain-id', str(args.domain_id)]
-    return subprocess.Popen(command, env=localhost_only_env(args.domain_id),
-                            start_new_session=True)
+    return start_child(command, localhost_only_env(args.domain_id))
 
 
 def stop_view(view: subprocess.Popen) -> None:
