@@ -439,11 +439,9 @@ def main(argv: list[str] | None = None) -> int:
         spin_until_stopped(executor, stop)
     finally:
         if watch is not None:
-            watch.before_shutdown()
+            watch.end_if_gone()  # an orphan: nobody is left to shut down for
         view.stop()
         executor.shutdown()
         view.destroy_node()
         rclpy.try_shutdown()
-        if watch is not None:
-            watch.exit_if_gone()
     return 0

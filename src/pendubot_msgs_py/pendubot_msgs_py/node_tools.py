@@ -118,16 +118,23 @@ class SignalStop(threading.Event):
     the reason given to `request`; None while running. rclpy's own handlers are not wanted
     with it (``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``): they would
     shut the context down from another thread while a callback may still be using it.
+
+    The Event's lock is re-entrant: a signal may come while the handler of the one before
+    is inside `set` (a starter that dies sends its children the parent-death signal once for
+    each of its threads), and with the plain lock of ``threading.Event`` the handler then
+    waits for itself for ever.
     """
 
     def __init__(self) -> None:
         super().__init__()
+        self._cond = threading.Condition(threading.RLock())
         self.why: str | None = None
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, self._on_signal)
 
     def _on_signal(self, signum: int, _frame: object) -> None:
-        self.request(signal.Signals(signum).name)
+        if not self.is_set():
+            self.request(signal.Signals(signum).name)
 
     def request(self, why: str) -> None:
         """Ask the loop to stop, for the reason ``why`` (the first reason given stays)."""
@@ -163,16 +170,20 @@ def process_start_ticks(pid: int) -> int | None:
 
 
 class ParentWatch:
-    """Stops a process whose parent has ended, and kills it if its shutdown hangs.
+    """Stops a process whose parent has ended, and kills it if it does not end by itself.
 
     A daemon thread looks at the parent every `PARENT_CHECK_INTERVAL` s; once it is gone
-    (or was gone already) it requests the stop with the reason ``'parent gone'`` and `arm`s
-    a timer that kills this process (SIGALRM, whose default action ends it) if it is still
-    running ``grace`` s later. The main thread calls `before_shutdown` once its loop has
-    ended, so that the timer is armed even if the watch thread has not run yet (it needs the
-    GIL), and `exit_if_gone` at its very end. A process with a SIGALRM handler of its own
-    ends with `os._exit` (status `ORPHAN_EXIT_STATUS`) a second later. The parent need not be
-    the direct one (e.g. a starter that ran this through ``nice``).
+    (or was gone already) it `arm`s a timer that kills this process (SIGALRM, whose default
+    action ends it) ``grace`` s later, and requests the stop with the reason
+    ``'parent gone'``. The main thread, once its loop has ended, calls `end_if_gone`: a
+    process with nothing left to save (a node, the live view) ends there and then, without
+    shutting ROS down or finalizing the interpreter, which on a busy 2-core machine took
+    from 0.3 s to more than 2 s and serves nobody once the starter is gone. A process with
+    files to close (the recorder) calls `before_shutdown` instead, which arms the timer
+    even if the watch thread has not run yet (it needs the GIL), closes them, and calls
+    `end_if_gone` last. A process with a SIGALRM handler of its own ends with `os._exit`
+    (status `ORPHAN_EXIT_STATUS`) a second after the timer. The parent need not be the
+    direct one (e.g. a starter that ran this through ``nice``).
     """
 
     def __init__(self, stop: SignalStop, parent: int, grace: float = ORPHAN_EXIT_GRACE) -> None:
@@ -199,10 +210,9 @@ class ParentWatch:
         if self.gone():
             self.arm()
 
-    def exit_if_gone(self, status: int = 0) -> None:
-        """End this process now, with ``status``, if the parent is gone: its work is done,
-        and an orphan skips the interpreter's finalization, which with DDS took 0.3 s to
-        more than 2 s on a busy 2-core machine. Call it from the main thread, last."""
+    def end_if_gone(self, status: int = 0) -> None:
+        """End this process now, with ``status``, if the parent is gone (call from the main
+        thread)."""
         if self.gone():
             sys.stdout.flush()
             sys.stderr.flush()
@@ -211,8 +221,8 @@ class ParentWatch:
     def _watch(self) -> None:
         while not self.gone():
             time.sleep(PARENT_CHECK_INTERVAL)
+        self.arm()  # first: nothing may keep the timer from being armed
         self.stop.request('parent gone')
-        self.arm()
         time.sleep(self.grace + 1.0)
         os._exit(ORPHAN_EXIT_STATUS)
 
@@ -267,11 +277,9 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
         pass
     finally:
         if watch is not None:
-            watch.before_shutdown()
+            watch.end_if_gone()  # an orphan: nobody is left to shut down for
         if executor is not None:
             executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-        if watch is not None:
-            watch.exit_if_gone()

@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = export_csv(args.output, csv_path, args.namespace)
         print(f'{rows} samples in {csv_path}', flush=True)
     if watch is not None:
-        watch.exit_if_gone()
+        watch.end_if_gone()
     return 0
 
 
