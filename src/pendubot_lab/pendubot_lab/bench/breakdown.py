@@ -39,7 +39,7 @@ from pendubot_lab.bench.graph import (
     span_summary,
 )
 from pendubot_lab.isolation import localhost_only_env
-from pendubot_lab.launcher import GraphOptions
+from pendubot_lab.launcher import GraphOptions, start_child
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_msgs_py.node_tools import EXECUTORS
 from pendubot_msgs_py.qos import LOOP_DEPTH
@@ -81,8 +81,8 @@ def run_variant(observer: str, controller: str, warmup: float, seconds: float,
     env = localhost_only_env(domain_id)
     # The stand-ins publish their answer at once (no held answer as the lab's nodes have),
     # so the sim starts last, once they have been discovered.
-    stand_ins = [subprocess.Popen(bench_ring.role_command(STAND_IN) + ['--role', role], env=env,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    stand_ins = [start_child(bench_ring.role_command(STAND_IN) + ['--role', role], env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                  for role in roles]
     probe = GraphProbe(opts, NodeSet(EXECUTORS[0]), order=lab + (SIM_NODE,), start_delay=1.5)
     try:

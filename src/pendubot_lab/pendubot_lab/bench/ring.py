@@ -48,6 +48,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
+from pendubot_lab.launcher import start_child
 from pendubot_msgs_py.conversions import (
     make_encoders,
     make_joint_states,
@@ -331,8 +332,7 @@ def run_ring(config: dict[str, Any], steps: int, warmup: int, env: dict[str, str
     run_timeout = 30.0 + steps / 100.0
     with tempfile.TemporaryFile('w+') as err:
         peers = [
-            subprocess.Popen(base + ['--role', role], env=env, stdout=subprocess.DEVNULL,
-                             stderr=err)
+            start_child(base + ['--role', role], env, stdout=subprocess.DEVNULL, stderr=err)
             for role in ('observer', 'controller')
         ]
         try:

@@ -55,7 +55,7 @@ from pendubot_lab.bench.graph import (
     span_summary,
 )
 from pendubot_lab.isolation import localhost_only_env
-from pendubot_lab.launcher import GraphOptions, checkout_pythonpath, executable
+from pendubot_lab.launcher import GraphOptions, checkout_pythonpath, executable, start_child
 from pendubot_lab.live_view import DEFAULT_MAX_RATE
 from pendubot_lab.view_client import FoxgloveClient
 from pendubot_msgs_py.node_tools import EXECUTORS
@@ -140,9 +140,8 @@ def start_view(domain_id: int, src: Path | None = None) -> tuple[subprocess.Pope
         module = 'pendubot_msgs_py' if old_home.exists() else 'pendubot_lab'
         command = [sys.executable, '-c', f'import sys; from {module}.live_view import main; '
                    'sys.exit(main())']
-    view = subprocess.Popen(command + ['--port', '0', '--domain-id', str(domain_id)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+    view = start_child(command + ['--port', '0', '--domain-id', str(domain_id)], env,
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     for line in view.stdout:
         found = re.search(r'to Foxglove on (ws://\S+)', line)
         if found:
