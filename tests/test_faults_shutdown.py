@@ -38,14 +38,18 @@ def messages_recorded(proc: subprocess.Popen, at_least: int, timeout: float) -> 
 
 
 def stop_all(procs: list[subprocess.Popen], pids: dict[str, int]) -> None:
-    """Leave nothing behind: the starter gets SIGINT first so that it stops its nodes."""
+    """Leave nothing behind: the starter gets SIGINT first so that it stops its nodes; what
+    does not stop, its whole process group (the first process leads it) gets SIGKILL."""
     for proc in procs:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
             try:
                 proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
-                proc.kill()
+                try:
+                    os.killpg(procs[0].pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
                 proc.wait()
     for pid in pids.values():
         if alive(pid):

@@ -20,6 +20,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from process_guard import spawn
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -41,10 +42,9 @@ RIG_TOPICS = {**TYPES, '/clock': 'rosgraph_msgs/msg/Clock'}
 @pytest.fixture
 def rig():
     """A lockstep rig with its live view on a free port; yields the view's URL."""
-    proc = subprocess.Popen([sys.executable, str(SCRIPT), '--clock', 'lockstep', '--view',
-                             '--view-port', '0', '--quiet', '--disturbance', '-1.6'],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            bufsize=1)
+    proc = spawn([sys.executable, str(SCRIPT), '--clock', 'lockstep', '--view', '--view-port',
+                  '0', '--quiet', '--disturbance', '-1.6'], stdout=subprocess.PIPE,
+                 stderr=subprocess.STDOUT, text=True, bufsize=1)
     lines = []
     try:
         for line in proc.stdout:

@@ -6,6 +6,7 @@ import subprocess
 import sys
 import threading
 
+from process_guard import spawn
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -66,8 +67,7 @@ finally:
 @pytest.fixture(scope='module')
 def target():
     """A running node ``/param_target`` in a child process (domain and discovery inherited)."""
-    proc = subprocess.Popen([sys.executable, '-c', TARGET_NODE, TARGET], stdout=subprocess.PIPE,
-                            text=True)
+    proc = spawn([sys.executable, '-c', TARGET_NODE, TARGET], stdout=subprocess.PIPE, text=True)
     try:
         assert proc.stdout.readline().strip() == 'ready'
         yield TARGET

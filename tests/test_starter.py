@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+from process_guard import alive, spawn
 import pytest
 
 from pendubot_lab.tools.start_graph import LATE_WARN_INTERVAL, LateWatch
@@ -18,8 +19,9 @@ SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'start_graph.py'
 
 
 def start(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, str(SCRIPT), *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, bufsize=1)
+    """The starter in a process group of its own (stopped after the test if still there)."""
+    return spawn([sys.executable, str(SCRIPT), *args], stdout=subprocess.PIPE,
+                 stderr=subprocess.STDOUT, text=True, bufsize=1)
 
 
 def read_until(proc: subprocess.Popen, pattern: str, timeout: float) -> list[str]:
@@ -39,19 +41,6 @@ def read_until(proc: subprocess.Popen, pattern: str, timeout: float) -> list[str
 def node_pids(lines: list[str]) -> dict[str, int]:
     return {name: int(pid) for name, pid in re.findall(r'(pendubot_\w+) \(pid (\d+)\)',
                                                        ''.join(lines))}
-
-
-def alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    # A zombie is gone for every purpose but the process table.
-    try:
-        with open(f'/proc/{pid}/stat') as f:
-            return f.read().split(')')[-1].split()[0] != 'Z'
-    except FileNotFoundError:
-        return False
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

@@ -1,0 +1,184 @@
+"""Processes the tests start, and the check that none of the project's is left running.
+
+`spawn` starts a process in a session (and process group) of its own and keeps it;
+`stop_group` stops a whole group (SIGINT, then SIGKILL), and `stop_spawned`, which
+conftest.py runs after every test (for the processes the test started) and at the end of
+the session, stops every group `spawn` started that is still there.
+
+As a pytest plugin (conftest.py registers it; ``-p process_guard`` for a session of its
+own) it marks the session's environment with `SESSION_ENV`, which every process the tests
+start inherits, and at the end of the session looks for processes of the project with that
+mark still running (`leftover_processes`): it names them, kills them and fails the session.
+Processes of other test sessions on the machine carry another mark and are left alone.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+import uuid
+
+import pytest
+
+#: Environment variable marking the processes started by one test session.
+SESSION_ENV = 'PENDUBOT_TEST_SESSION'
+#: Executables of the project: the nodes and the tools (console scripts, scripts/<name>.py).
+PROJECT_EXECUTABLES = frozenset({
+    'pendubot_sim', 'pendubot_observer', 'pendubot_controller', 'start_graph', 'param_tool',
+    'record', 'experiment', 'bench', 'view', 'soak', 'robustness', 'foxglove_layout'})
+#: [s] at the end of the session a process still stopping gets this long to go.
+LEFTOVER_GRACE = 5.0
+
+_spawned: list[subprocess.Popen] = []
+
+
+def spawn(command: list[str], **popen_kw: object) -> subprocess.Popen:
+    """``subprocess.Popen(command)`` in a new session; kept for `stop_spawned`."""
+    proc = subprocess.Popen(command, start_new_session=True, **popen_kw)
+    _spawned.append(proc)
+    return proc
+
+
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (gone for every purpose but the
+    process table)."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rpartition(')')[2].split()[0] not in ('Z', 'X')
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+
+
+def stop_group(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 10.0) -> None:
+    """Stop the process group led by ``proc`` (``sig``, then SIGKILL after ``timeout`` s)
+    and reap ``proc``. Its pipes are drained while it stops, so a full pipe never holds it."""
+    for signum in (sig, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, signum)
+        except ProcessLookupError:
+            break
+        try:
+            proc.communicate(timeout=timeout)
+            break
+        except subprocess.TimeoutExpired:
+            pass
+        except ValueError:  # its pipes were read to the end already
+            try:
+                proc.wait(timeout=timeout)
+                break
+            except subprocess.TimeoutExpired:
+                pass
+    try:  # anything else left in the group
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
+
+
+def spawned_count() -> int:
+    """How many processes `spawn` has started and `stop_spawned` not yet stopped."""
+    return len(_spawned)
+
+
+def stop_spawned(since: int = 0) -> None:
+    """Stop every process group `spawn` started after the first ``since`` (and reap them)."""
+    while len(_spawned) > since:
+        proc = _spawned.pop()
+        if proc.returncode is None:
+            stop_group(proc)
+
+
+def children_of(pid: int) -> list[int]:
+    """The pids of the running children of process ``pid``."""
+    found = []
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rpartition(')')[2].split()
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        if int(fields[1]) == pid and fields[0] not in ('Z', 'X'):
+            found.append(int(stat.parent.name))
+    return sorted(found)
+
+
+def is_project_command(argv: list[str]) -> bool:
+    """Whether a command line runs a node or tool of the project (or its code)."""
+    return any('pendubot' in arg or Path(arg).name.removesuffix('.py') in PROJECT_EXECUTABLES
+               for arg in argv)
+
+
+def _ancestors(pid: int) -> set[int]:
+    found = set()
+    while pid > 1:
+        found.add(pid)
+        try:
+            with open(f'/proc/{pid}/stat') as f:
+                pid = int(f.read().rpartition(')')[2].split()[1])
+        except (FileNotFoundError, ProcessLookupError):
+            break
+    return found
+
+
+def leftover_processes(marker: str) -> dict[int, str]:
+    """pid -> command line of every running process of the project whose environment has
+    ``SESSION_ENV=marker``, but this process and its ancestors."""
+    mine = _ancestors(os.getpid())
+    want = f'{SESSION_ENV}={marker}'.encode()
+    found = {}
+    for proc in Path('/proc').glob('[0-9]*'):
+        pid = int(proc.name)
+        if pid in mine or not alive(pid):
+            continue
+        try:
+            environ = (proc / 'environ').read_bytes().split(b'\0')
+            argv = (proc / 'cmdline').read_bytes().decode(errors='replace').split('\0')[:-1]
+        except (FileNotFoundError, ProcessLookupError, PermissionError):
+            continue
+        if want in environ and is_project_command(argv):
+            found[pid] = ' '.join(argv)
+    return found
+
+
+def mark_session() -> str:
+    """Give this session (and every process it starts) its mark; returns it."""
+    marker = os.environ.get(SESSION_ENV)
+    if not marker or not marker.startswith(f'{os.getpid()}-'):
+        marker = f'{os.getpid()}-{uuid.uuid4().hex[:12]}'
+        os.environ[SESSION_ENV] = marker
+    return marker
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    mark_session()
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    """Fail the session if a process of the project that it started is still running."""
+    stop_spawned()
+    marker = os.environ.get(SESSION_ENV, '')
+    deadline = time.monotonic() + LEFTOVER_GRACE
+    left = leftover_processes(marker)
+    while left and time.monotonic() < deadline:
+        time.sleep(0.1)
+        left = leftover_processes(marker)
+    if not left:
+        return
+    lines = [f'{len(left)} process(es) of the project outlived the test session:']
+    lines += [f'  pid {pid}: {command}' for pid, command in sorted(left.items())]
+    reporter = session.config.pluginmanager.get_plugin('terminalreporter')
+    if reporter is not None:
+        reporter.ensure_newline()
+        for line in lines:
+            reporter.write_line(line, red=True)
+    else:
+        print('\n'.join(lines), file=sys.stderr, flush=True)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    session.exitstatus = pytest.ExitCode.TESTS_FAILED
