@@ -30,10 +30,19 @@ from pendubot_lab.bag import csv_path_for
 from pendubot_lab.bag_writer import open_writer
 from pendubot_lab.recorder import Recorder
 from pendubot_lab.recording import export_csv
-from pendubot_msgs_py.node_tools import SignalStop, freeze_heap, make_executor, spin_slice
+from pendubot_msgs_py.node_tools import (
+    SignalStop,
+    freeze_heap,
+    make_executor,
+    spin_slice,
+    watch_parent,
+)
 
 #: [s] the recorder goes on taking messages this long after it was asked to stop.
 DRAIN_TIME = 0.3
+#: [s] a recorder started by a starter that is gone closes its recording and writes its CSV
+#: within this, else it ends anyway (`watch_parent`).
+ORPHAN_GRACE = 10.0
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -56,6 +65,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     stop = SignalStop()
+    watch = watch_parent(stop, ORPHAN_GRACE)  # started by a starter: stops when it is gone
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     writer = open_writer(args.output, metadata={'namespace': args.namespace})
     recorder = Recorder(writer, namespace=args.namespace, sim_time=args.sim_time)
@@ -77,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         while time.monotonic() < drain_until:  # what the rig sent with the last samples
             spin_slice(executor, 0.05)
     finally:
+        if watch is not None:
+            watch.before_shutdown()
         executor.shutdown()
         recorder.destroy_node()
         writer.close()
@@ -88,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
         csv_path = csv_path_for(args.output)
         rows = export_csv(args.output, csv_path, args.namespace)
         print(f'{rows} samples in {csv_path}', flush=True)
+    if watch is not None:
+        watch.end_if_gone()
     return 0
 
 
