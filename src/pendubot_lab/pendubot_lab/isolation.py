@@ -20,6 +20,8 @@ from typing import IO
 LOCK_DIR = Path('/tmp/pendubot-domain-ids')
 #: Domain ids handed out (inclusive); 0 is the ROS default and stays free for interactive use.
 DOMAIN_ID_RANGE = (1, 100)
+#: ``ROS_DOMAIN_ID`` values a rig may use (inclusive; the highest whose DDS ports are valid).
+ROS_DOMAIN_ID_RANGE = (0, 232)
 
 _claimed: dict[str, tuple[int, IO[bytes]]] = {}
 
@@ -30,13 +32,15 @@ def localhost_only_env(
     """Return a copy of ``base`` (default ``os.environ``) for a graph local to this machine.
 
     Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the variable is already set, and
-    ``ROS_DOMAIN_ID=domain_id`` when ``domain_id`` is given (0..232, else ``ValueError``).
+    ``ROS_DOMAIN_ID=domain_id`` when ``domain_id`` is given (within `ROS_DOMAIN_ID_RANGE`,
+    else ``ValueError``).
     """
     env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if domain_id is not None:
-        if not 0 <= domain_id <= 232:
-            raise ValueError(f'ROS domain id must be in 0..232, got {domain_id}')
+        low, high = ROS_DOMAIN_ID_RANGE
+        if not low <= domain_id <= high:
+            raise ValueError(f'ROS domain id must be in {low}..{high}, got {domain_id}')
         env['ROS_DOMAIN_ID'] = str(domain_id)
     return env
 

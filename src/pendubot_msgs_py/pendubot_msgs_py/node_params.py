@@ -69,6 +69,16 @@ class ParamSpec:
             d.additional_constraints = f"one of: {', '.join(self.choices)}"
         return d
 
+    def coerce(self, value: Any) -> Any:
+        """``value`` as ROS hands it over (a list for an array, an int for a whole float),
+        in this parameter's Python type where that is lossless; anything else unchanged."""
+        if isinstance(self.default, tuple) and isinstance(value, (list, tuple, array)):
+            return tuple(value)
+        if isinstance(self.default, float) and isinstance(value, int) \
+                and not isinstance(value, bool):
+            return float(value)
+        return value
+
     def check(self, value: Any) -> None:
         """Raise ValueError if ``value`` is not acceptable for this parameter on its own."""
         kind = type(self.default)
@@ -130,12 +140,7 @@ class ParameterBank:
 
     @staticmethod
     def _coerce(spec: ParamSpec, value: Any) -> ParamValue:
-        if isinstance(spec.default, tuple) and isinstance(value, (list, tuple, array)):
-            return tuple(value)
-        if isinstance(spec.default, float) and isinstance(value, int) \
-                and not isinstance(value, bool):
-            return float(value)
-        return value
+        return spec.coerce(value)
 
     def __getitem__(self, name: str) -> ParamValue:
         return self.values[name]
