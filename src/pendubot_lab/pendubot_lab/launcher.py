@@ -35,6 +35,8 @@ from pendubot_msgs_py.node_tools import PARENT_PID_ENV
 from .isolation import localhost_only_env
 
 NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)
+#: Niceness values Linux allows (inclusive), for `GraphOptions.nice`.
+NICE_RANGE = (-20, 19)
 #: The wrapper that arms a child's parent-death signal before it runs its command.
 DIE_WITH_PARENT = Path(__file__).with_name('die_with_parent.py')
 
@@ -73,8 +75,8 @@ def namespace_remap(namespace: str) -> list[str]:
     return ['-r', f"__ns:=/{namespace.lstrip('/')}"] if namespace else []
 
 
-def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
-    """Command line of each node (its executable as `executable` finds it)."""
+def node_parameter_values(opts: GraphOptions) -> dict[str, dict[str, object]]:
+    """node -> the parameters its command line sets (before any ``opts.ros_args``)."""
     lockstep = opts.clock == 'lockstep'
     params: dict[str, dict[str, object]] = {
         SIM_NODE: {'clock_mode': opts.clock, 'rate_hz': float(opts.rate)},
@@ -82,11 +84,16 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         CONTROLLER_NODE: {'use_sim_time': lockstep, 'integrator_mode': opts.mode,
                           'mu': float(opts.mu), 'disturbance_voltage': float(opts.disturbance)},
     }
+    return {node: {**params[node], **opts.node_params.get(node, {})} for node in NODES}
+
+
+def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
+    """Command line of each node (its executable as `executable` finds it)."""
+    lockstep = opts.clock == 'lockstep'
     commands = {}
-    for node in NODES:
-        merged = {**params[node], **opts.node_params.get(node, {})}
+    for node, values in node_parameter_values(opts).items():
         args = [executable(node, node), '--ros-args']  # each node is named as its package
-        for name, value in merged.items():
+        for name, value in values.items():
             args += _param(name, value)
         args += namespace_remap(opts.namespace)
         if opts.namespace and lockstep:

@@ -5,7 +5,9 @@ every node on Ctrl-C or SIGTERM within 5 s, and exits non-zero if a node died. I
 time it warns when more than 1 % of the samples of a second came late (the machine does
 not keep the rate). --view serves the rig to Foxglove (see scripts/view.py).
 Anything after ``--`` is passed to every node as ROS arguments, e.g.
-``-- -p pendubot_sim:hidden_torque:=0.3`` or ``-- --log-level warn``.
+``-- -p pendubot_sim:hidden_torque:=0.3`` or ``-- --log-level warn``. A value a node would
+refuse (an option's or a ``-p`` one's) is refused before anything starts: one line naming
+it and the valid range, exit status 2.
 
     scripts/start_graph.py --clock lockstep --mode conditional --mu 0.15 \\
         --disturbance -1.6 --duration 60
@@ -31,17 +33,29 @@ from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.isolation import localhost_only_env
 from pendubot_lab.launcher import (
+    NICE_RANGE,
     GraphOptions,
     GraphProcesses,
     executable,
     namespace_remap,
+    node_parameter_values,
     start_child,
+)
+from pendubot_lab.option_checks import (
+    LabArgumentParser,
+    check_domain_id,
+    check_namespace,
+    check_parameter,
+    check_port,
+    check_range,
+    check_ros_args,
 )
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.conversions import parse_true_state
 from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import (
+    CONTROLLER_NODE,
     CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
     SIM_NODE,
@@ -175,7 +189,7 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     if '--' in argv:
         i = argv.index('--')
         argv, ros_args = argv[:i], argv[i + 1:]
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
+    parser = LabArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument('--clock', choices=('realtime', 'lockstep'), default='realtime',
                         help='realtime: wall-clock sampling like the hardware; lockstep: one '
                         'step per answer, on simulated time (/clock)')
@@ -186,7 +200,7 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument('--disturbance', type=float, default=DEFAULTS.disturbance_voltage,
                         help='disturbance added to the balance law [V] (thesis: -1.6)')
     parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ,
-                        help='sample rate [Hz] (200 Hz to 1 kHz work)')
+                        help='sample rate [Hz] (200 Hz to 1 kHz keep real time)')
     parser.add_argument('--duration', type=float, default=0.0,
                         help='simulated seconds, then stop (0 = until stopped)')
     parser.add_argument('--namespace', default='', help='namespace of the whole rig')
@@ -202,7 +216,39 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
                         help='serve the rig to Foxglove over its WebSocket protocol')
     parser.add_argument('--view-port', type=int, default=8765,
                         help='port of the Foxglove WebSocket server (with --view)')
-    return parser.parse_args(argv), ros_args
+    args = parser.parse_args(argv)
+    check_options(parser, args, ros_args)
+    return args, ros_args
+
+
+def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
+                  ros_args: list[str]) -> None:
+    """Refuse a value a node would refuse, or the starter cannot use, before anything
+    starts (one line, exit status 2)."""
+    check_parameter(parser, '--mu', args.mu, CONTROLLER_NODE, 'mu')
+    check_parameter(parser, '--disturbance', args.disturbance, CONTROLLER_NODE,
+                    'disturbance_voltage')
+    check_parameter(parser, '--rate', args.rate, SIM_NODE, 'rate_hz')
+    check_range(parser, '--duration', args.duration, 0.0, unit='s')
+    check_namespace(parser, '--namespace', args.namespace)
+    check_domain_id(parser, '--domain-id', args.domain_id)
+    check_range(parser, '--nice', args.nice, *NICE_RANGE)
+    check_port(parser, '--view-port', args.view_port)
+    check_ros_args(parser, ros_args, node_parameter_values(graph_options(args, ros_args)))
+
+
+def graph_options(args: argparse.Namespace, ros_args: list[str]) -> GraphOptions:
+    """The graph the options ask for.
+
+    In lockstep the sim waits for the monitor's true_state subscription, so --duration and
+    the status line count from step 0 however fast the loop runs.
+    """
+    return GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
+                        disturbance=args.disturbance, rate=args.rate,
+                        namespace=args.namespace, domain_id=args.domain_id,
+                        ros_args=ros_args, nice=args.nice,
+                        node_params={SIM_NODE: {'wait_for_true_state_subscribers': 1}}
+                        if args.clock == 'lockstep' else {})
 
 
 def start_view(args: argparse.Namespace) -> subprocess.Popen:
@@ -228,15 +274,7 @@ def stop_view(view: subprocess.Popen) -> None:
 def main(argv: list[str] | None = None) -> int:
     args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
     lockstep = args.clock == 'lockstep'
-    # In lockstep the sim waits for the monitor's true_state subscription, so --duration and
-    # the status line count from step 0 however fast the loop runs.
-    opts = GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
-                        disturbance=args.disturbance, rate=args.rate,
-                        namespace=args.namespace, domain_id=args.domain_id,
-                        ros_args=ros_args, nice=args.nice,
-                        node_params={SIM_NODE: {'wait_for_true_state_subscribers': 1}}
-                        if lockstep else {})
-    graph = GraphProcesses(opts)
+    graph = GraphProcesses(graph_options(args, ros_args))
     stopping = SignalStop()
     rclpy.init(args=['--ros-args', *namespace_remap(args.namespace)] if args.namespace else None,
                domain_id=args.domain_id,
