@@ -7,7 +7,7 @@ The same as the installed `view` command; this wrapper keeps the command line of
 
 import sys
 
-from pendubot_lab.live_view import main
+from pendubot_lab.tools.view import main
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -45,10 +45,7 @@ go to the view. The feeds are counted by nobody.
 
 from __future__ import annotations
 
-import argparse
 from collections import Counter
-import os
-import sys
 import threading
 from typing import Any
 
@@ -58,11 +55,9 @@ from foxglove import Channel, Parameter, Schema, StatusLevel
 from foxglove.channels import SceneUpdateChannel
 from foxglove.messages import SceneUpdate
 from foxglove.websocket import Capability
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from pendubot_msgs_py.diagnostics import status_node
@@ -79,13 +74,7 @@ from pendubot_msgs_py.names import (
     VIEW_JOINT_STATES_TOPIC,
     VIEW_TRUE_STATE_TOPIC,
 )
-from pendubot_msgs_py.node_tools import (
-    WALL_CLOCK,
-    SignalStop,
-    make_executor,
-    spin_until_stopped,
-    watch_parent,
-)
+from pendubot_msgs_py.node_tools import WALL_CLOCK
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ
@@ -407,41 +396,7 @@ def _never_called(data: bytes) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``view``: serve a running rig to Foxglove until Ctrl-C or SIGTERM."""
-    parser = argparse.ArgumentParser(
-        description='Serve a running Pendubot rig to Foxglove over its WebSocket protocol '
-        '(Foxglove: Open connection > Foxglove WebSocket > ws://HOST:PORT).',
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument('--namespace', default='', help='namespace of the rig')
-    parser.add_argument('--port', type=int, default=8765, help='WebSocket port (0: any free)')
-    parser.add_argument('--host', default='127.0.0.1',
-                        help='address to listen on (0.0.0.0: every interface)')
-    parser.add_argument('--domain-id', type=int, default=None,
-                        help="ROS_DOMAIN_ID (None: the environment's)")
-    parser.add_argument('--max-rate', type=float, default=DEFAULT_MAX_RATE,
-                        help='[Hz] each watched topic is polled this often (wall clock) and its '
-                        'newest sample sent (0: every message; true_state and joint_states '
-                        f"come from the viewers' feeds up to {VIEW_FEED_RATE_HZ:g} Hz)")
-    parser.add_argument('--nice', type=int, default=VIEW_NICENESS,
-                        help='niceness added to the view, so that the loop comes first')
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    os.nice(args.nice)
-    stop = SignalStop()
-    watch = watch_parent(stop)  # started by a starter: ends with it
-    rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    view = LiveView(args.namespace, args.port, args.host, args.max_rate)
-    executor = make_executor()
-    try:
-        executor.add_node(view)
-        view.start()
-        print(f'serving the rig {rig_prefix(args.namespace) or "/"} to Foxglove on '
-              f'ws://{args.host}:{view.port}', flush=True)
-        spin_until_stopped(executor, stop)
-    finally:
-        if watch is not None:
-            watch.end_if_gone()  # an orphan: nobody is left to shut down for
-        view.stop()
-        executor.shutdown()
-        view.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """``view``: the command line of `pendubot_lab.tools.view` (the console script's entry
+    point stays here)."""
+    from pendubot_lab.tools.view import main as view_main  # it imports this module
+    return view_main(argv)

@@ -8,7 +8,8 @@ The recording is a bag directory as ``ros2 bag record -s mcap`` writes it (metad
 one .mcap; ``ros2 bag info/play`` and Foxglove open it); an --output ending in .mcap writes
 that one MCAP file instead. With --sim-time (a lockstep rig) the log times are the rig's
 simulated time, so a replay runs at the recorded pace. A lockstep sim started with
-``-p wait_for_true_state_subscribers:=1`` waits for the recorder.
+``-p wait_for_true_state_subscribers:=1`` waits for the recorder. A bad option value or an
+output that cannot be written is refused before anything starts (one line, exit status 2).
 
     scripts/record.py --output out/run --duration 60 --namespace rig2 --sim-time
 """
@@ -25,6 +26,13 @@ from rclpy.signals import SignalHandlerOptions
 
 from pendubot_lab.bag import csv_path_for
 from pendubot_lab.bag_writer import open_writer
+from pendubot_lab.option_checks import (
+    LabArgumentParser,
+    check_domain_id,
+    check_namespace,
+    check_range,
+    check_recording_output,
+)
 from pendubot_lab.recorder import Recorder
 from pendubot_lab.recording import export_csv
 from pendubot_msgs_py.node_tools import SignalStop, watch_parent
@@ -35,8 +43,8 @@ ORPHAN_GRACE = 10.0
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = LabArgumentParser(description=__doc__,
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--output', type=Path, default=Path('out/recording'),
                         help='bag directory to write, or a file name ending in .mcap '
                         '(default out/recording)')
@@ -48,7 +56,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--domain-id', type=int, default=None,
                         help="ROS_DOMAIN_ID (default: the environment's)")
     parser.add_argument('--no-csv', action='store_true', help='write no CSV export')
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    check_recording_output(parser, '--output', args.output)
+    check_range(parser, '--duration', args.duration, 0.0, unit='s')
+    check_namespace(parser, '--namespace', args.namespace)
+    check_domain_id(parser, '--domain-id', args.domain_id)
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:
