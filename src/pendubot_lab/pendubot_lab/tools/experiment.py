@@ -20,6 +20,9 @@ metrics.json (median, p5, p95, min, max and every run's value) to --output.
 
 In-process runs go to a local process pool over the machine's cores (--workers), or to a
 Dask distributed cluster (--dask-scheduler); the results are the same bits either way.
+A bad option value (a sweep value, a --plant or --controller setting the node would refuse,
+an unknown case) or an --output that cannot be written is refused before anything starts:
+one line naming it and what is valid, exit status 2.
 """
 
 from __future__ import annotations
@@ -33,12 +36,36 @@ import time
 from pendubot_lab.ensemble import lab_executor
 from pendubot_lab.experiment import SWEEP_BASE, THESIS_CASES, parse_sweep
 from pendubot_lab.experiment_runs import run_experiment, run_sweep
-from pendubot_lab.overrides import Overrides
+from pendubot_lab.option_checks import (
+    LabArgumentParser,
+    check_node_values,
+    check_output,
+    check_range,
+    node_spec,
+    refuse,
+    shown,
+    spec_refusal,
+)
+from pendubot_lab.overrides import (
+    CONTROLLER_DEFAULTS,
+    PLANT_DEFAULTS,
+    Overrides,
+    parse_settings,
+)
+from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+
+#: The node parameter each sweepable setting (experiment.SWEEPABLE) becomes on the graph
+#: (graph_config.node_parameters): a swept value must be one the node takes.
+SWEPT_PARAMETERS = {'mu': (CONTROLLER_NODE, 'mu'),
+                    'disturbance': (CONTROLLER_NODE, 'disturbance_voltage'),
+                    'rate': (SIM_NODE, 'rate_hz'),
+                    'counts': (SIM_NODE, 'encoder_counts_per_rev'),
+                    'epsilon': (OBSERVER_NODE, 'epsilon')}
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = LabArgumentParser(description=__doc__,
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--output', type=Path, default=Path('out/experiment'),
                         help='output folder (default out/experiment)')
     parser.add_argument('--duration', type=float, default=60.0,
@@ -73,13 +100,57 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help='run nothing: redraw figures and metrics from the runs saved '
                         'in --output')
     args = parser.parse_args(argv)
-    if args.duration <= 0:
-        parser.error('--duration must be positive')
-    if args.runs < 1:
-        parser.error('--runs must be at least 1')
-    if args.workers is not None and args.workers < 1:
-        parser.error('--workers must be at least 1')
+    check_options(parser, args)
     return args
+
+
+def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse a bad value before anything starts (one line, exit status 2); sets
+    ``args.overrides`` (the --plant and --controller settings) and ``args.swept`` (the
+    sweep's name and values, or None)."""
+    check_output(parser, '--output', args.output)
+    check_range(parser, '--duration', args.duration, 0.0, unit='s', above=True)
+    check_range(parser, '--runs', args.runs, 1)
+    check_range(parser, '--workers', args.workers, 1)
+    keys = [c.key for c in THESIS_CASES]
+    unknown = [k for k in args.cases.split(',') if k not in keys]
+    if unknown:
+        refuse(parser, '--cases', args.cases, f"unknown case {unknown[0]!r}; the cases are "
+               f"{', '.join(keys)}")
+    if args.base not in keys:
+        refuse(parser, '--base', args.base, f"unknown case; the cases are {', '.join(keys)}")
+    settings = {}
+    for option, items, defaults, node, what in (
+            ('--plant', args.plant, PLANT_DEFAULTS, SIM_NODE, 'plant'),
+            ('--controller', args.controller, CONTROLLER_DEFAULTS, CONTROLLER_NODE,
+             'controller')):
+        settings[node] = {}
+        for item in items or ():
+            try:
+                ((name, value),) = parse_settings([item], defaults, what)
+            except ValueError as err:
+                refuse(parser, option, item, str(err))
+            why = spec_refusal(node_spec(node, name), value)
+            if why:
+                refuse(parser, option, item, why)
+            settings[node][name] = value
+        if items:
+            check_node_values(parser, f"{option} {' '.join(items)}", node, settings[node])
+    try:
+        args.overrides = Overrides.parse(args.plant, args.controller)
+    except ValueError as err:
+        parser.error(f'--plant/--controller: {err}')
+    args.swept = None
+    if args.sweep:
+        try:
+            name, values = parse_sweep(args.sweep)
+        except ValueError as err:
+            refuse(parser, '--sweep', args.sweep, str(err))
+        for value in values:
+            why = spec_refusal(node_spec(*SWEPT_PARAMETERS[name]), value)
+            if why:
+                refuse(parser, '--sweep', args.sweep, f'{name} {shown(value)}: {why}')
+        args.swept = name, values
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -92,18 +163,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run(args: argparse.Namespace, executor: Executor) -> int:
-    try:
-        overrides = Overrides.parse(args.plant, args.controller)
-    except ValueError as err:
-        print(f'bad --plant/--controller setting: {err}', file=sys.stderr)
-        return 2
-    if args.sweep:
-        name, values = parse_sweep(args.sweep)
-        base = {c.key: c for c in THESIS_CASES}.get(args.base)
-        if base is None:
-            print(f'unknown base case {args.base!r}', file=sys.stderr)
-            return 2
-        base = overrides.on_case(base)
+    """Run what the (checked) options ask for."""
+    overrides = args.overrides
+    if args.swept:
+        name, values = args.swept
+        base = overrides.on_case({c.key: c for c in THESIS_CASES}[args.base])
         results = run_sweep(name, values, args.output, args.duration, graph=args.graph,
                             base=base, runs=args.runs, executor=executor)
         print(f'sweep of {name} over {len(results)} values written to {args.output}',
@@ -111,10 +175,6 @@ def run(args: argparse.Namespace, executor: Executor) -> int:
     else:
         wanted = args.cases.split(',')
         cases = [overrides.on_case(c) for c in THESIS_CASES if c.key in wanted]
-        unknown = set(wanted) - {c.key for c in cases}
-        if unknown:
-            print(f'unknown case(s) {sorted(unknown)}', file=sys.stderr)
-            return 2
         run_experiment(args.output, args.duration, args.in_process, cases, runs=args.runs,
                        reuse=args.replot, executor=executor)
         print(f'wrote {args.output}/metrics.md and the figures', flush=True)

@@ -8,6 +8,9 @@ robustness_<criterion>.png, robustness.md and robustness.json to --output.
     scripts/robustness.py                              # 4 runs x 20 s per condition
     scripts/robustness.py --criteria delay,model --runs 8 --duration 40
     scripts/robustness.py --dask-scheduler tcp://10.0.0.5:8786 --runs 32   # a cluster
+
+A bad option value or an --output that cannot be written is refused before anything starts
+(one line, exit status 2).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import sys
 import time
 
 from pendubot_lab.ensemble import lab_executor
+from pendubot_lab.option_checks import LabArgumentParser, check_output, check_range, refuse
 from pendubot_lab.robustness import (
     CRITERIA,
     CRITERIA_BY_KEY,
@@ -26,10 +30,13 @@ from pendubot_lab.robustness import (
     write_outputs,
 )
 
+#: [s] a run must be longer than this: the swing-up, then some balance.
+MIN_DURATION = 6.0
+
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = LabArgumentParser(description=__doc__,
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--output', type=Path, default=Path('out/robustness'))
     parser.add_argument('--criteria', default=','.join(c.key for c in CRITERIA),
                         help='comma-separated criteria (default: all)')
@@ -40,16 +47,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--dask-scheduler', metavar='ADDRESS',
                         help='run on this Dask distributed scheduler instead')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    try:
-        criteria = tuple(CRITERIA_BY_KEY[k] for k in args.criteria.split(','))
-        laws = tuple(args.laws.split(','))
-        unknown = set(laws) - set(LAWS)
+    for option, text, known in (('--criteria', args.criteria, CRITERIA_BY_KEY),
+                                ('--laws', args.laws, LAWS)):
+        unknown = [k for k in text.split(',') if k not in known]
         if unknown:
-            raise KeyError(sorted(unknown)[0])
-    except KeyError as err:
-        parser.error(f'unknown criterion or law {err}')
-    if args.runs < 1 or args.duration <= 6.0:
-        parser.error('--runs must be >= 1 and --duration > 6 s (swing-up and balance)')
+            refuse(parser, option, text, f"unknown {unknown[0]!r}; known: {', '.join(known)}")
+    criteria = tuple(CRITERIA_BY_KEY[k] for k in args.criteria.split(','))
+    laws = tuple(args.laws.split(','))
+    check_range(parser, '--runs', args.runs, 1)
+    check_range(parser, '--duration', args.duration, MIN_DURATION, unit='s (swing-up and '
+                'balance)', above=True)
+    check_range(parser, '--workers', args.workers, 1)
+    check_output(parser, '--output', args.output)
     start = time.monotonic()
 
     def progress(done: int, total: int) -> None:
