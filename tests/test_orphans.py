@@ -2,7 +2,8 @@
 
 The nodes and the live view of ``scripts/start_graph.py`` stop within 2 s of the starter
 being killed with SIGKILL, in real time and in lockstep, also while they are still
-starting (`pendubot_lab.die_with_parent`, ``node_tools.watch_parent``). The end-of-session
+starting (`pendubot_lab.die_with_parent`, ``node_tools.watch_parent``); a recorder a
+starter started closes its recording and ends too. The end-of-session
 check of `process_guard` finds a project process this session left running, and only that.
 """
 
@@ -17,6 +18,7 @@ import textwrap
 import threading
 import time
 
+from mcap.reader import make_reader
 from process_guard import (
     SESSION_ENV,
     alive,
@@ -32,7 +34,7 @@ from pendubot_lab.die_with_parent import NOT_STARTED
 from pendubot_lab.launcher import DIE_WITH_PARENT
 from pendubot_msgs_py.node_tools import PARENT_PID_ENV
 
-#: [s] the issue's budget: every process of a killed starter gone within this.
+#: [s] every process of a killed starter is gone within this.
 BUDGET = 2.0
 SLEEPER = 'import sys, time; print("ready", flush=True); time.sleep(float(sys.argv[1]))'
 
@@ -119,6 +121,37 @@ def test_nodes_still_starting_when_the_starter_is_killed_stop_too() -> None:
     finally:
         stop_group(starter)
         kill_all(pids)
+
+
+STARTS_A_RECORDER = textwrap.dedent("""
+    import sys, time
+    from pendubot_lab.launcher import start_child
+    recorder = start_child([sys.executable, sys.argv[1], '--output', sys.argv[2]])
+    print(recorder.pid, flush=True)
+    time.sleep(60)
+""")
+
+
+def test_a_recorder_a_starter_started_closes_its_recording_and_ends_with_it(
+        tmp_path: Path) -> None:
+    bag = tmp_path / 'run'
+    starter = spawn([sys.executable, '-c', STARTS_A_RECORDER, str(SCRIPT.with_name('record.py')),
+                     str(bag)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                    bufsize=1)
+    recorder = int(starter.stdout.readline())
+    try:
+        read_until(starter, r'recording to', 30)
+        os.kill(starter.pid, signal.SIGKILL)
+        drain(starter)
+        took, left = gone_within([recorder], BUDGET)
+        assert not left, f'the recorder still runs {BUDGET} s after its starter was killed'
+    finally:
+        stop_group(starter)
+        kill_all([recorder])
+    with open(bag / f'{bag.name}_0.mcap', 'rb') as f:
+        assert make_reader(f).get_summary() is not None, 'the recording was not closed'
+    assert (bag / 'metadata.yaml').exists() and bag.with_suffix('.csv').exists()
+    print(f'\nrecorder gone in {took:.2f} s, its recording closed')
 
 
 def test_die_with_parent_arms_the_signal_and_starts_nothing_without_its_parent(
