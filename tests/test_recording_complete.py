@@ -152,3 +152,37 @@ def test_a_60_s_experiment_graph_run_completes_and_equals_in_process(
                                         (recorded.xhat, ref.xhat),
                                         (recorded.voltage, ref.voltage)):
         np.testing.assert_array_equal(recorded_values, ref_values)
+
+
+def start_graph(*options: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, str(REPO_ROOT / 'scripts' / 'start_graph.py'), '--clock', 'lockstep',
+         '--mode', 'conditional', '--mu', '0.25', '--disturbance', '-1.6', '--quiet',
+         '--domain-id', str(domain_id()), *options],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+def test_start_graph_record_holds_every_step_from_0(tmp_path: Path) -> None:
+    duration = 3.0
+    starter = start_graph('--namespace', 'started', '--duration', str(duration), '--record',
+                          str(tmp_path / 'run'))
+    out, _ = starter.communicate(timeout=300)
+    assert starter.returncode == 0, out
+    assert 'recorder: stopped' in out and 'lost: encoders 0' in out, out
+    check_complete(tmp_path / 'run', 'started', CASES['conditional_mu0.25'], duration)
+
+
+def test_a_recorder_started_before_the_rig_records_it_from_step_0(tmp_path: Path) -> None:
+    """The recipe of docs/usage.md the other way round: the recorder first, then the rig
+    with ``-p pendubot_sim:wait_for_recorders:=1`` in a namespace."""
+    duration = 3.0
+    recorder = record_tool(tmp_path / 'run', '/later', duration)
+    starter = start_graph('--namespace', 'later', '--', '-p',
+                          'pendubot_sim:wait_for_recorders:=1')
+    try:
+        out, _ = recorder.communicate(timeout=300)
+    finally:
+        starter.send_signal(signal.SIGINT)
+        starter.communicate(timeout=60)
+    assert recorder.returncode == 0, out
+    check_complete(tmp_path / 'run', 'later', CASES['conditional_mu0.25'], duration)

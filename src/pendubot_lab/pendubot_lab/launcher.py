@@ -104,8 +104,30 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
             # Set before the process starts, so that every thread it creates (the DDS
             # threads too) inherits it.
             args = [shutil.which('nice') or 'nice', '-n', str(int(opts.nice))] + args
-        commands[node] = args + list(opts.ros_args)
+        commands[node] = args + ros_args_for(node, opts.ros_args)
     return commands
+
+
+def ros_args_for(node: str, ros_args: list[str]) -> list[str]:
+    """The ROS arguments for ``node`` of the user's: a ``-p <lab node>:name:=value`` goes to
+    that node only, as ``-p name:=value`` (rcl matches such a prefix against the node's
+    fully qualified name, so in a namespace it would reach no node); the rest to every
+    node."""
+    out: list[str] = []
+    args = iter(ros_args)
+    for arg in args:
+        if arg not in ('-p', '--param'):
+            out.append(arg)
+            continue
+        item = next(args, '')
+        target, sep, value = item.partition(':=')
+        prefix, _, name = target.rpartition(':')
+        if sep and prefix.rsplit('/', 1)[-1] in NODES:
+            if prefix.rsplit('/', 1)[-1] == node:
+                out += [arg, f'{name}:={value}']
+        else:
+            out += [arg, item]
+    return out
 
 
 def checkout_pythonpath(tree: Path, current: str = '') -> str:

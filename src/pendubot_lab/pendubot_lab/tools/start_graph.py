@@ -3,7 +3,10 @@
 Prints a live status line (phase, q1, q2, voltage, sigma) a few times a second, stops
 every node on Ctrl-C or SIGTERM within 5 s, and exits non-zero if a node died. In real
 time it warns when more than 1 % of the samples of a second came late (the machine does
-not keep the rate). --view serves the rig to Foxglove (see scripts/view.py).
+not keep the rate). --view serves the rig to Foxglove (see scripts/view.py). --record DIR
+records it (scripts/record.py) to the bag directory DIR and its CSV DIR.csv; in lockstep
+the sim waits for that recorder before step 0 and never runs far ahead of it, so the
+recording holds every step from 0.
 Anything after ``--`` is passed to every node as ROS arguments, e.g.
 ``-- -p pendubot_sim:hidden_torque:=0.3`` or ``-- --log-level warn``. A value a node would
 refuse (an option's or a ``-p`` one's) is refused before anything starts: one line naming
@@ -17,10 +20,13 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 import signal
 import subprocess
 import sys
+import tempfile
 import time
+from typing import IO
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import rclpy
@@ -48,6 +54,7 @@ from pendubot_lab.option_checks import (
     check_parameter,
     check_port,
     check_range,
+    check_recording_output,
     check_ros_args,
 )
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
@@ -216,6 +223,9 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
                         help='serve the rig to Foxglove over its WebSocket protocol')
     parser.add_argument('--view-port', type=int, default=8765,
                         help='port of the Foxglove WebSocket server (with --view)')
+    parser.add_argument('--record', type=Path, metavar='DIR', default=None,
+                        help='record the rig to this bag directory and DIR.csv (lockstep: '
+                        'complete from step 0)')
     args = parser.parse_args(argv)
     check_options(parser, args, ros_args)
     return args, ros_args
@@ -234,6 +244,8 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
     check_domain_id(parser, '--domain-id', args.domain_id)
     check_range(parser, '--nice', args.nice, *NICE_RANGE)
     check_port(parser, '--view-port', args.view_port)
+    if args.record is not None:
+        check_recording_output(parser, '--record', args.record)
     check_ros_args(parser, ros_args, node_parameter_values(graph_options(args, ros_args)))
 
 
@@ -241,14 +253,23 @@ def graph_options(args: argparse.Namespace, ros_args: list[str]) -> GraphOptions
     """The graph the options ask for.
 
     In lockstep the sim waits for the monitor's true_state subscription, so --duration and
-    the status line count from step 0 however fast the loop runs.
+    the status line count from step 0 however fast the loop runs, and for the recorder of
+    --record.
     """
+    sim: dict[str, object] = {}
+    if args.clock == 'lockstep':
+        sim['wait_for_true_state_subscribers'] = 1
+        if args.record is not None:
+            sim['wait_for_recorders'] = 1
     return GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
                         disturbance=args.disturbance, rate=args.rate,
                         namespace=args.namespace, domain_id=args.domain_id,
                         ros_args=ros_args, nice=args.nice,
-                        node_params={SIM_NODE: {'wait_for_true_state_subscribers': 1}}
-                        if args.clock == 'lockstep' else {})
+                        node_params={SIM_NODE: sim} if sim else {})
+
+
+#: [s] the recorder of --record closes its recording and writes its CSV within this.
+RECORDER_STOP_TIMEOUT = 60.0
 
 
 def start_view(args: argparse.Namespace) -> subprocess.Popen:
@@ -261,14 +282,28 @@ def start_view(args: argparse.Namespace) -> subprocess.Popen:
     return start_child(command, localhost_only_env(args.domain_id))
 
 
-def stop_view(view: subprocess.Popen) -> None:
-    if view.poll() is None:
-        view.send_signal(signal.SIGINT)
+def start_recorder(args: argparse.Namespace, log: IO[str]) -> subprocess.Popen:
+    """The recorder (the ``record`` tool, scripts/record.py) of --record, as a process that
+    ends with the starter; its output goes to ``log``."""
+    command = [executable('record', 'pendubot_lab'), '--output', str(args.record),
+               '--namespace', args.namespace]
+    if args.clock == 'lockstep':
+        command.append('--sim-time')
+    if args.domain_id is not None:
+        command += ['--domain-id', str(args.domain_id)]
+    return start_child(command, localhost_only_env(args.domain_id), stdout=log,
+                       stderr=subprocess.STDOUT)
+
+
+def stop_child(child: subprocess.Popen, timeout: float) -> None:
+    """SIGINT, then SIGKILL after ``timeout`` s (the view, the recorder)."""
+    if child.poll() is None:
+        child.send_signal(signal.SIGINT)
         try:
-            view.wait(timeout=3.0)
+            child.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            view.kill()
-            view.wait()
+            child.kill()
+            child.wait()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -281,8 +316,10 @@ def main(argv: list[str] | None = None) -> int:
                signal_handler_options=SignalHandlerOptions.NO)
     monitor = StatusMonitor(staged=lockstep, namespace=args.namespace,
                             late_watch=None if lockstep else LateWatch(args.rate))
+    record_log = tempfile.TemporaryFile('w+') if args.record is not None else None
     graph.start()
     view = start_view(args) if args.view else None
+    recorder = start_recorder(args, record_log) if record_log is not None else None
     print(f"started {', '.join(f'{n} (pid {p})' for n, p in graph.pids().items())}",
           flush=True)
     exit_code = 0
@@ -313,7 +350,14 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         codes = graph.stop()
         if view is not None:
-            stop_view(view)
+            stop_child(view, 3.0)
+        if recorder is not None:  # after the nodes: it takes what they sent last
+            stop_child(recorder, RECORDER_STOP_TIMEOUT)
+            record_log.seek(0)
+            for line in record_log.read().splitlines():
+                if line.startswith(('stopped', 'error', 'Traceback')) or ' samples in ' in line:
+                    print(f'\nrecorder: {line}', flush=True)
+            record_log.close()
         monitor.destroy_node()
         rclpy.try_shutdown()
     print(f"\nstopped ({stopping.why or 'a node died'}): "
