@@ -1,6 +1,7 @@
 """The nominal Pendubot model against the spec's equations, Appendix A and physics."""
 
 import math
+import struct
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -11,11 +12,14 @@ from pendubot_model.model import (
     NOMINAL,
     PendubotParams,
     accelerations,
+    accelerations_of,
     dynamics_terms,
     energy,
     linearise,
     link2_pendulum,
     link2_tilt,
+    rk4_step,
+    rk4_stepper,
     upright_equilibrium,
     upright_error,
     wrap_angle,
@@ -336,3 +340,29 @@ def test_link2_pendulum_is_link_2s_small_swing_frequency_squared_with_link_1_hel
     q2 = 1e-6
     d11, d12, d22, h1, h2, g1, g12 = dynamics_terms(-math.pi / 2, 0.0, q2, 0.0)
     assert -(h2 + g12) / d22 / q2 == pytest.approx(-link2_pendulum(), rel=1e-9)
+
+
+# ------------------------------------------------------------- the per-sample kernels
+def bits(values: tuple[float, ...]) -> bytes:
+    """The IEEE doubles' bytes: equal only for the same bits (signed zeros, nan)."""
+    return struct.pack(f'<{len(values)}d', *values)
+
+
+RIGS = {'nominal': NOMINAL,
+        'scaled': NOMINAL.scaled((1.1, 0.9, 1.05, 0.95, 1.02)).with_changes(voltage_limit=5.0),
+        'viscous': NOMINAL.with_changes(viscous=(0.02, 0.001)),
+        'coulomb': NOMINAL.with_changes(coulomb=(0.1, 0.0), viscous=(0.0, 0.003))}
+
+
+@pytest.mark.parametrize('rig', sorted(RIGS))
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-50, 50), st.floats(-60, 60), st.floats(-50, 50), st.floats(-60, 60),
+       st.floats(-12, 12))
+def test_the_bound_kernels_give_the_bits_of_the_reference_functions(rig, q1, w1, q2, w2,
+                                                                    tau):
+    p = RIGS[rig]
+    assert bits(accelerations_of(p)(q1, w1, q2, w2, tau)) == bits(
+        accelerations(q1, w1, q2, w2, tau, p))
+    for dt, substeps in ((0.002, 2), (0.001, 1), (0.004, 4), (0.0005, 1), (0.003, 3)):
+        assert bits(rk4_stepper(p, dt, substeps)(q1, w1, q2, w2, tau)) == bits(rk4_step(
+            (q1, w1, q2, w2), tau, dt, p, substeps))

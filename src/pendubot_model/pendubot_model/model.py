@@ -13,11 +13,14 @@ input ``tau`` is the amplifier command in volts (unit gain), saturated at
 to zero, as in the thesis model.
 
 The hot path (`accelerations`, `rk4_step`) works on plain floats: for a 2x2 system that
-is several times faster than numpy and keeps the in-process loop fast.
+is several times faster than numpy and keeps the in-process loop fast. The per-sample
+loops take theirs from `accelerations_of` and `rk4_stepper`: the same arithmetic in the
+same order (the same bits), with the parameters' constants looked up once.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 import math
 
@@ -25,6 +28,14 @@ import numpy as np
 
 HANGING = (-math.pi / 2, 0.0)
 THESIS_TARGET_Q1 = math.radians(75.0)
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_HALF_PI = math.pi / 2
+#: f(q1, q1dot, q2, q2dot, tau) -> (q1ddot, q2ddot) [rad/s^2], see `accelerations_of`.
+AccelerationFunction = Callable[[float, float, float, float, float], tuple[float, float]]
+#: f(q1, q1dot, q2, q2dot, tau) -> the state one step later, see `rk4_stepper`.
+StepFunction = Callable[[float, float, float, float, float],
+                        tuple[float, float, float, float]]
 
 
 def _finite(name: str, value: float) -> float:
@@ -155,6 +166,37 @@ def accelerations(
     return (d22 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det
 
 
+def accelerations_of(p: PendubotParams = NOMINAL) -> AccelerationFunction:
+    """`accelerations` with ``p`` bound: f(q1, q1dot, q2, q2dot, tau) -> (q1ddot, q2ddot)
+    [rad/s^2] for angles [rad], rates [rad/s] and torque [V].
+
+    The same operations in the same order as `accelerations` (the same bits), with the
+    constants of ``p`` (th1 + th2, 2 th3, th4 g0, th5 g0: the products `dynamics_terms`
+    forms first) taken once; with friction it is `accelerations` itself.
+    """
+    if p.viscous != (0.0, 0.0) or p.coulomb != (0.0, 0.0):
+        def with_friction(q1: float, q1dot: float, q2: float, q2dot: float,
+                          tau: float) -> tuple[float, float]:
+            return accelerations(q1, q1dot, q2, q2dot, tau, p)
+        return with_friction
+    th12, th3x2, th2, th3 = p.th1 + p.th2, 2.0 * p.th3, p.th2, p.th3
+    g4, g5 = p.th4 * p.g0, p.th5 * p.g0
+    cos, sin = math.cos, math.sin
+
+    def acc(q1: float, q1dot: float, q2: float, q2dot: float,
+            tau: float) -> tuple[float, float]:
+        c2 = cos(q2)
+        s2 = th3 * sin(q2)
+        d11 = th12 + th3x2 * c2
+        d12 = th2 + th3 * c2
+        g12 = g5 * cos(q1 + q2)
+        r1 = tau - -s2 * q2dot * (2.0 * q1dot + q2dot) - g4 * cos(q1) - g12
+        r2 = -(s2 * q1dot * q1dot) - g12
+        det = d11 * th2 - d12 * d12
+        return (th2 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det
+    return acc
+
+
 def state_derivative(x: np.ndarray, tau: float, p: PendubotParams = NOMINAL) -> np.ndarray:
     """xdot: (4,) for state x: (4,) [q1, q1dot, q2, q2dot] and torque tau [V]."""
     a1, a2 = accelerations(x[0], x[1], x[2], x[3], tau, p)
@@ -191,6 +233,41 @@ def rk4_step(
         w1 += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         w2 += h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
     return q1, w1, q2, w2
+
+
+def rk4_stepper(p: PendubotParams = NOMINAL, dt: float = 0.002,
+                substeps: int = 1) -> StepFunction:
+    """`rk4_step` with ``p``, ``dt`` [s] and ``substeps`` bound: f(q1, q1dot, q2, q2dot,
+    tau) -> (q1, q1dot, q2, q2dot) after dt with tau [V] held.
+
+    The same operations in the same order as `rk4_step` (the same bits); h / 2 and h / 6
+    are formed once, as `rk4_step` forms them first in each product.
+    """
+    acc = accelerations_of(p)
+    h = dt / substeps
+    hh = 0.5 * h
+    h6 = h / 6.0
+    steps = range(substeps)
+
+    def step(q1: float, w1: float, q2: float, w2: float,
+             tau: float) -> tuple[float, float, float, float]:
+        for _ in steps:
+            a1, b1 = acc(q1, w1, q2, w2, tau)
+            w1b = w1 + hh * a1
+            w2b = w2 + hh * b1
+            a2, b2 = acc(q1 + hh * w1, w1b, q2 + hh * w2, w2b, tau)
+            w1c = w1 + hh * a2
+            w2c = w2 + hh * b2
+            a3, b3 = acc(q1 + hh * w1b, w1c, q2 + hh * w2b, w2c, tau)
+            w1d = w1 + h * a3
+            w2d = w2 + h * b3
+            a4, b4 = acc(q1 + h * w1c, w1d, q2 + h * w2c, w2d, tau)
+            q1 += h6 * (w1 + 2.0 * w1b + 2.0 * w1c + w1d)
+            q2 += h6 * (w2 + 2.0 * w2b + 2.0 * w2c + w2d)
+            w1 += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            w2 += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        return q1, w1, q2, w2
+    return step
 
 
 def energy(x: np.ndarray, p: PendubotParams = NOMINAL) -> float:
@@ -238,19 +315,19 @@ def linearise(
 
 def wrap_angle(angle: float) -> float:
     """Angle wrapped to [-pi, pi)."""
-    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
-    return -math.pi if wrapped >= math.pi else wrapped
+    wrapped = (angle + _PI) % _TWO_PI - _PI
+    return -_PI if wrapped >= _PI else wrapped
 
 
 def link2_tilt(q1: float, q2: float) -> float:
     """Link 2's absolute angle from upright, q1 + q2 - pi/2 wrapped to [-pi, pi) [rad]
     (q1, q2 [rad]); positive is counter-clockwise of upright."""
-    return wrap_angle(q1 + q2 - math.pi / 2)
+    return wrap_angle(q1 + q2 - _HALF_PI)
 
 
 def upright_error(q1: float, q2: float) -> float:
     """How far link 2 is from upright, |`link2_tilt`| in [0, pi] [rad]; nan for nan."""
-    return abs(link2_tilt(q1, q2))
+    return abs(wrap_angle(q1 + q2 - _HALF_PI))  # |link2_tilt|, one call less
 
 
 def link2_pendulum(p: PendubotParams = NOMINAL) -> float:

@@ -13,7 +13,13 @@ import math
 
 import numpy as np
 
-from pendubot_model.model import NOMINAL, PendubotParams, rk4_step, saturate_voltage
+from pendubot_model.model import (
+    NOMINAL,
+    PendubotParams,
+    StepFunction,
+    rk4_stepper,
+    saturate_voltage,
+)
 from pendubot_sim.effects import (
     NO_EFFECTS,
     DelayLine,
@@ -38,12 +44,15 @@ class Plant:
     and controller use); x0: (4,) initial state [q1, q1dot, q2, q2dot] in rad, rad/s;
     hidden_torque: a constant torque [V] added at the motor that no other component
     knows of (a plant-side disturbance); effects: rig effects (see pendubot_sim.effects),
-    fixed for the plant's life.
+    fixed for the plant's life. The integrator of each step length is made once
+    (`pendubot_model.model.rk4_stepper`), and again when ``params`` is replaced.
     """
 
     def __init__(self, params: PendubotParams = NOMINAL,
                  x0: tuple[float, float, float, float] = (-math.pi / 2, 0.0, 0.0, 0.0),
                  hidden_torque: float = 0.0, effects: PlantEffects = NO_EFFECTS) -> None:
+        self._steppers: dict[tuple[float, int], StepFunction] = {}
+        self._sample: tuple[float, StepFunction | None] = (math.nan, None)
         self.params = params
         self.hidden_torque = 0.0
         self.set_hidden_torque(hidden_torque)
@@ -55,6 +64,28 @@ class Plant:
         self.t = 0.0  # time [s] since the start, sum of the steps' dt
         self.stuck = (False, False)  # stick-slip: joints held by static friction
         self.reset(x0)
+
+    @property
+    def params(self) -> PendubotParams:
+        """The true physical parameters (replacing them remakes the integrators)."""
+        return self._params
+
+    @params.setter
+    def params(self, params: PendubotParams) -> None:
+        self._params = params
+        self._sticks = params.sticks
+        self._steppers.clear()
+        self._sample = (math.nan, None)
+
+    def _stepper(self, dt: float, substeps: int) -> StepFunction:
+        """RK4 of the true arm over dt [s] in ``substeps`` equal sub-steps."""
+        key = (dt, substeps)
+        step = self._steppers.get(key)
+        if step is None:
+            if len(self._steppers) >= 64:  # irregular steps: start afresh
+                self._steppers.clear()
+            step = self._steppers[key] = rk4_stepper(self._params, dt, substeps)
+        return step
 
     def reset(self, x0: tuple[float, float, float, float]) -> None:
         """Put the arm in state x0: (4,) [rad, rad/s]."""
@@ -81,12 +112,16 @@ class Plant:
 
         A non-finite command raises ValueError and leaves the state unchanged.
         """
-        applied = self.applied_voltage(command)
-        if not self._effects_on and not self.params.sticks:
-            self.x = rk4_step(self.x, applied + self.hidden_torque, dt, self.params,
-                              rk4_substeps(dt))
+        if not self._effects_on and not self._sticks:
+            applied = self.applied_voltage(command)
+            last_dt, step = self._sample
+            if dt != last_dt:
+                step = self._stepper(dt, rk4_substeps(dt))
+                self._sample = (dt, step)
+            self.x = step(*self.x, applied + self.hidden_torque)
             self.t += dt
             return applied
+        applied = self.applied_voltage(command)
         e = self.effects
         applied = saturate_voltage(dac_output(self._delay.push(command), e.dac_bits,
                                               self.params.voltage_limit), self.params)
@@ -94,12 +129,13 @@ class Plant:
         n = rk4_substeps(dt)
         h = dt / n
         x, stuck = self.x, self.stuck
+        step = None if self._sticks else self._stepper(h, 1)
         for _ in range(n):
             tau = self._lag.advance(applied, h) + extra
-            if self.params.sticks:
+            if step is None:
                 x, stuck = stick_slip_substep(x, stuck, tau, h, self.params)
             else:
-                x = rk4_step(x, tau, h, self.params)
+                x = step(*x, tau)
         self.x, self.stuck = x, stuck
         self.t += dt
         return applied
