@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from pendubot_model.model import NOMINAL, PendubotParams, accelerations
+from pendubot_model.model import NOMINAL, PendubotParams, accelerations_of
 from pendubot_model.portable_linalg import expm, scaled
 
 DEFAULT_EPSILON = 0.008
@@ -53,6 +53,8 @@ class HighGainObserver:
     params: nominal model used for phi0; epsilon: observer time scale [s] (> 0);
     alpha: (alpha1, alpha2) characteristic coefficients (double pole at -1/eps by default);
     max_gap: a sample gap longer than this [s] restarts the observer at the measurement.
+    `step` is the per-sample path (the estimate as a tuple of floats), `update` the same
+    as an array.
     """
 
     def __init__(self, params: PendubotParams = NOMINAL, epsilon: float = DEFAULT_EPSILON,
@@ -63,36 +65,65 @@ class HighGainObserver:
             raise ValueError(f'alpha must be two positive numbers, got {alpha!r}')
         self.max_gap = max_gap
         self._coefficients: dict[float, tuple[float, ...]] = {}
+        #: Each interval as it came [s] -> its map in _coefficients (whose key is the
+        #: interval rounded; stamps a regular clock gives differ in their last bits).
+        self._by_interval: dict[float, tuple[float, ...]] = {}
         self.epsilon = DEFAULT_EPSILON
         self.set_epsilon(epsilon)
         self.estimate: tuple[float, float, float, float] | None = None
         self._last_y = (0.0, 0.0)
         self._last_t: float | None = None
 
+    @property
+    def params(self) -> PendubotParams:
+        """The nominal model of phi0 (replacing it rebinds `accelerations_of`)."""
+        return self._params
+
+    @params.setter
+    def params(self, params: PendubotParams) -> None:
+        self._params = params
+        self._accelerations = accelerations_of(params)
+
     def set_epsilon(self, epsilon: float) -> None:
         """Change eps [s]; refuses a non-finite or non-positive value (state unchanged)."""
         if not (isinstance(epsilon, (int, float)) and math.isfinite(epsilon) and epsilon > 0):
             raise ValueError(f'epsilon must be a positive finite time in s, got {epsilon!r}')
         self.epsilon = float(epsilon)
+        self._forget_maps()
+
+    def _forget_maps(self) -> None:
         self._coefficients.clear()
+        self._by_interval.clear()
 
     def _map(self, dt: float) -> tuple[float, ...]:
+        coeffs = self._by_interval.get(dt)
+        if coeffs is not None:
+            return coeffs
         key = round(dt, 12)
         coeffs = self._coefficients.get(key)
         if coeffs is None:
             if len(self._coefficients) >= MAX_CACHED_INTERVALS:  # irregular stamps
-                self._coefficients.clear()
-            coeffs = tuple(observer_coefficients(dt, self.epsilon, self.alpha).ravel())
+                self._forget_maps()
+            # as Python floats: the same doubles, and arithmetic on them is several times
+            # cheaper than on numpy scalars (whose results would spread through the loop)
+            coeffs = tuple(observer_coefficients(dt, self.epsilon, self.alpha).ravel().tolist())
             self._coefficients[key] = coeffs
+        if len(self._by_interval) >= 16 * MAX_CACHED_INTERVALS:
+            self._by_interval.clear()
+        self._by_interval[dt] = coeffs
         return coeffs
 
     def reset(self, t: float, y: tuple[float, float],
               velocity: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
         """Start at measurement y (2,) [rad] at time t [s] with a velocity guess (2,)."""
+        return np.array(self._start(t, y, velocity))
+
+    def _start(self, t: float, y: tuple[float, float],
+               velocity: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float, float, float]:
         self.estimate = (float(y[0]), float(velocity[0]), float(y[1]), float(velocity[1]))
         self._last_y = (float(y[0]), float(y[1]))
         self._last_t = t
-        return np.array(self.estimate)
+        return self.estimate
 
     def update(self, t: float, y: tuple[float, float], voltage: float) -> np.ndarray:
         """Advance to the sample at time t [s] with angles y (2,) [rad].
@@ -102,36 +133,43 @@ class HighGainObserver:
         max_gap) starts the observer at the measurement with zero velocity. Non-finite
         inputs or a time going backwards raise ValueError and leave the state unchanged.
         """
-        if not (math.isfinite(t) and math.isfinite(y[0]) and math.isfinite(y[1])
-                and math.isfinite(voltage)):
+        return np.array(self.step(t, y, voltage))
+
+    def step(self, t: float, y: tuple[float, float],
+             voltage: float) -> tuple[float, float, float, float]:
+        """`update`, returning the estimate (q1, q1dot, q2, q2dot) [rad, rad/s] as a tuple."""
+        isfinite = math.isfinite
+        y1, y2 = y[0], y[1]
+        if not (isfinite(t) and isfinite(y1) and isfinite(y2) and isfinite(voltage)):
             raise ValueError(f'observer input must be finite: t={t!r}, y={y!r}, V={voltage!r}')
-        if self.estimate is None or self._last_t is None:
-            return self.reset(t, y)
-        dt = t - self._last_t
+        estimate, last_t = self.estimate, self._last_t
+        if estimate is None or last_t is None:
+            return self._start(t, y)
+        dt = t - last_t
         if dt < 0.0:
-            raise ValueError(f'sample time went backwards: {t!r} after {self._last_t!r}')
+            raise ValueError(f'sample time went backwards: {t!r} after {last_t!r}')
         if dt == 0.0 or dt > self.max_gap:
-            return self.reset(t, y) if dt > 0.0 else np.array(self.estimate)
-        c = self._map(dt)
-        p = self.params
-        q1, w1, q2, w2 = self.estimate
+            return self._start(t, y) if dt > 0.0 else estimate
+        c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = self._map(dt)
+        acc = self._accelerations
+        q1, w1, q2, w2 = estimate
         y1s, y2s = self._last_y
-        s1, s2 = (y[0] - y1s) / dt, (y[1] - y2s) / dt
+        s1, s2 = (y1 - y1s) / dt, (y2 - y2s) / dt
         # Predictor: phi0 at the start of the interval.
-        f1, f2 = accelerations(q1, w1, q2, w2, voltage, p)
-        pq1 = c[0] * q1 + c[1] * w1 + c[2] * y1s + c[3] * s1 + c[4] * f1
-        pw1 = c[5] * q1 + c[6] * w1 + c[7] * y1s + c[8] * s1 + c[9] * f1
-        pq2 = c[0] * q2 + c[1] * w2 + c[2] * y2s + c[3] * s2 + c[4] * f2
-        pw2 = c[5] * q2 + c[6] * w2 + c[7] * y2s + c[8] * s2 + c[9] * f2
+        f1, f2 = acc(q1, w1, q2, w2, voltage)
+        pq1 = c0 * q1 + c1 * w1 + c2 * y1s + c3 * s1 + c4 * f1
+        pw1 = c5 * q1 + c6 * w1 + c7 * y1s + c8 * s1 + c9 * f1
+        pq2 = c0 * q2 + c1 * w2 + c2 * y2s + c3 * s2 + c4 * f2
+        pw2 = c5 * q2 + c6 * w2 + c7 * y2s + c8 * s2 + c9 * f2
         # Corrector: phi0 averaged with its value at the predicted end.
-        g1, g2 = accelerations(pq1, pw1, pq2, pw2, voltage, p)
+        g1, g2 = acc(pq1, pw1, pq2, pw2, voltage)
         f1, f2 = 0.5 * (f1 + g1), 0.5 * (f2 + g2)
-        self.estimate = (
-            c[0] * q1 + c[1] * w1 + c[2] * y1s + c[3] * s1 + c[4] * f1,
-            c[5] * q1 + c[6] * w1 + c[7] * y1s + c[8] * s1 + c[9] * f1,
-            c[0] * q2 + c[1] * w2 + c[2] * y2s + c[3] * s2 + c[4] * f2,
-            c[5] * q2 + c[6] * w2 + c[7] * y2s + c[8] * s2 + c[9] * f2,
+        estimate = self.estimate = (
+            c0 * q1 + c1 * w1 + c2 * y1s + c3 * s1 + c4 * f1,
+            c5 * q1 + c6 * w1 + c7 * y1s + c8 * s1 + c9 * f1,
+            c0 * q2 + c1 * w2 + c2 * y2s + c3 * s2 + c4 * f2,
+            c5 * q2 + c6 * w2 + c7 * y2s + c8 * s2 + c9 * f2,
         )
-        self._last_y = (float(y[0]), float(y[1]))
+        self._last_y = (float(y1), float(y2))
         self._last_t = t
-        return np.array(self.estimate)
+        return estimate

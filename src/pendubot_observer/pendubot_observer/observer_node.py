@@ -87,7 +87,7 @@ class PendubotObserver(Node):
             if self.stamps.check(stamp_ns, ENCODERS_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('encoder clock restarted: restarting the observer')
                 self.observer.estimate = None
-            x = self.observer.update(stamp_ns * 1e-9, y, voltage)
+            x = self.observer.step(stamp_ns * 1e-9, y, voltage)
         except (MessageError, ValueError) as err:
             self.rejects.reject(ENCODERS_TOPIC, str(err))
             return
