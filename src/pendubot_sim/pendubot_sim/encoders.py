@@ -40,8 +40,8 @@ class Encoders:
 
     def read(self, q1: float, q2: float) -> tuple[float, float]:
         """Measured angles (2,) [rad]: power-up angle plus counts times the resolution."""
-        c1, c2 = self.counts(q1, q2)
-        return self.initial[0] + c1 * self.resolution, self.initial[1] + c2 * self.resolution
+        (i1, i2), r = self.initial, self.resolution  # `counts`, written out
+        return i1 + round((q1 - i1) / r) * r, i2 + round((q2 - i2) / r) * r
 
     def read_array(self, q: np.ndarray) -> np.ndarray:
         """Measured angles for q: (..., 2) [rad]; same rounding as `read`."""
