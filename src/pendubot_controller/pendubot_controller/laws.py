@@ -10,8 +10,9 @@ supervisor) and advances its own state by one sample of dt [s]:
                    y = h . e
 
 Sample order: ``output(e)`` gives u_k from the state at t_k, ``advance(e, dt)`` then moves
-the state to t_{k+1}. The conditional integrator's sigma update is a convex combination
-of sigma and mu phi(.), so |sigma| <= mu holds at every step (for gamma dt <= 1).
+the state to t_{k+1}; ``step(e, dt)`` does both (the per-sample path, the same bits). The
+conditional integrator's sigma update is a convex combination of sigma and mu phi(.), so
+|sigma| <= mu holds at every step (for gamma dt <= 1).
 
 ``match_output(u, e)`` sets a law's state so that its output equals u at error e (within
 what the law can produce): used to switch modes or parameters without a jump.
@@ -37,6 +38,8 @@ def _norm(z: np.ndarray) -> float:
 
 def unit_saturation(z: np.ndarray | float) -> np.ndarray | float:
     """phi(z) = z for |z| <= 1, z / |z| outside (the vector form of sat)."""
+    if type(z) is float:  # the scalar integrator's case, without asking numpy
+        return min(max(z, -1.0), 1.0)
     if np.ndim(z) == 0:
         return min(max(float(z), -1.0), 1.0)
     z = np.asarray(z, dtype=float)
@@ -83,6 +86,15 @@ class ConditionalIntegrator:
         a = min(self.gamma * dt, 1.0)
         self.sigma = (1.0 - a) * self.sigma + a * self.mu * self.saturation(y)
 
+    def step(self, y: np.ndarray | float, k: float, dt: float) -> np.ndarray | float:
+        """`output` (y, k), then `advance` (y, dt): u, with phi((y + sigma) / mu) formed
+        once (both use the sigma before the step)."""
+        phi = self.saturation(y)
+        u = -k * phi
+        a = min(self.gamma * dt, 1.0)
+        self.sigma = (1.0 - a) * self.sigma + a * self.mu * phi
+        return u
+
     def set_mu(self, mu: float) -> None:
         """Change mu keeping (y + sigma) / mu, and so the output, where |sigma| allows."""
         mu = check_mu(mu)
@@ -124,6 +136,10 @@ class BalanceLaw(Protocol):
 
     def advance(self, e: Error, dt: float) -> None: ...
 
+    def step(self, e: Error, dt: float) -> float:
+        """``output(e)``, then ``advance(e, dt)``: u_k [V]."""
+        ...
+
     def match_output(self, u: float, e: Error) -> None: ...
 
     def integrator_state(self) -> tuple[float, float]:
@@ -145,6 +161,9 @@ class LinearLaw:
 
     def advance(self, e: Error, dt: float) -> None:
         pass
+
+    def step(self, e: Error, dt: float) -> float:
+        return self.gains.u_e - dot4(self._K, e)
 
     def match_output(self, u: float, e: Error) -> None:
         pass
@@ -169,6 +188,11 @@ class IntegralLaw:
     def advance(self, e: Error, dt: float) -> None:
         self.zeta += dt * float(e[0])
 
+    def step(self, e: Error, dt: float) -> float:
+        u = self.gains.u_e - dot4(self._K_a, e) - self._K_a[4] * self.zeta
+        self.zeta += dt * float(e[0])
+        return u
+
     def match_output(self, u: float, e: Error) -> None:
         self.zeta = (self.gains.u_e - dot4(self._K_a, e) - u) / self._K_a[4]
 
@@ -191,6 +215,9 @@ class ConditionalLaw:
 
     def advance(self, e: Error, dt: float) -> None:
         self.integrator.advance(dot4(self._h, e), dt)
+
+    def step(self, e: Error, dt: float) -> float:
+        return self.integrator.step(dot4(self._h, e), self.gains.k, dt)
 
     def match_output(self, u: float, e: Error) -> None:
         mu = self.integrator.mu

@@ -53,19 +53,23 @@ PHASES = (SWING_UP, BALANCE, SETTLE)
 #: pfl: the thesis's PD swing-up (default, catch at 0.60 s on the ideal rig);
 #: energy: the swing-up for a rig that is not ideal (docs/swing-up.md).
 SWING_UP_METHODS = ('pfl', 'energy')
+_NO_INTEGRATOR = (math.nan, math.nan)  # (sigma, zeta) outside balance
 #: A state or balance error (4,) [q1, q1dot, q2, q2dot] in rad, rad/s, as plain floats.
 State = tuple[float, float, float, float]
 
 
 def finite_state(x: object) -> State:
     """x as a (4,) tuple of floats; ValueError unless it is four finite numbers."""
+    isfinite = math.isfinite
     try:
-        values = tuple(float(v) for v in x)  # type: ignore[union-attr]
+        q1, w1, q2, w2 = x  # type: ignore[misc]
+        values = (float(q1), float(w1), float(q2), float(w2))
     except (TypeError, ValueError):
-        values = ()
-    if len(values) != 4 or not all(math.isfinite(v) for v in values):
+        values = None
+    if values is None or not (isfinite(values[0]) and isfinite(values[1])
+                              and isfinite(values[2]) and isfinite(values[3])):
         raise ValueError(f'supervisor input must be a finite (4,) state, got {x!r}')
-    return values  # type: ignore[return-value]
+    return values
 
 
 @dataclass(frozen=True)
@@ -181,6 +185,7 @@ class Supervisor:
         self._energy = self._make_energy(0)
         self._capture: PflCapture | None = None
         self._capture_until = 0.0
+        self._swing_up_gains: SwingUpGains | None = None
 
     # ----------------------------------------------------------------------- settings
     def configure(self, **changes: object) -> None:
@@ -289,13 +294,21 @@ class Supervisor:
 
     def update(self, t: float, x: Sequence[float]) -> Command:
         """Command for the sample at time t [s] from the estimate x: (4,)."""
+        voltage, u, d, sigma, zeta = self.step(t, x)
+        return Command(voltage, u, d, self.phase, self.settings.integrator_mode, sigma, zeta)
+
+    def step(self, t: float, x: Sequence[float]) -> tuple[float, float, float, float, float]:
+        """`update` without the `Command`: (voltage, u_law, disturbance [V], sigma, zeta)
+        of the sample at time t [s] from the estimate x: (4,); the phase is `phase`."""
         x = finite_state(x)
         if not math.isfinite(t):
             raise ValueError(f'supervisor input must be a finite time, got {t!r}')
         s = self.settings
-        dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
+        energy = s.swing_up_method == 'energy'
+        last_t = self._last_t
+        dt = 0.0 if last_t is None else max(t - last_t, 0.0)
         self._last_t = t
-        if s.swing_up_method == 'energy':
+        if energy:
             self._dob.advance(x[1], dt)
         if self.phase is None:
             self.phase = (SWING_UP if self._hanging_still(x) or self._in_catch_window(x)
@@ -306,7 +319,7 @@ class Supervisor:
             self._enter_settle()
         if self.phase == SETTLE and self._settled(t, x):
             self._start_swing_up(t)
-        if (self.phase == SWING_UP and s.swing_up_method == 'energy'
+        if (self.phase == SWING_UP and energy
                 and t - self._swing_started > s.swing_up_timeout):
             self.timeouts += 1
             self.attempts += 1
@@ -316,39 +329,41 @@ class Supervisor:
             self.catches += 1
             self.law = make_law(s.integrator_mode, self.gains, s.mu)
             self._capture = None
-            if s.swing_up_method == 'energy' and s.capture_time > 0.0:
+            if energy and s.capture_time > 0.0:
                 link2 = ((self._estimate.a, self._estimate.b) if s.swing_up_estimate
                          else None)
                 self._capture = PflCapture(self.gains.q_ref[0], self.params, dob=self._dob,
                                            link2=link2)
                 self._capture_until = t + s.capture_time
-        if self.phase == BALANCE:
+        phase = self.phase
+        if phase == BALANCE:
             e = self.balance_error(x)
-            if self._capture is not None and t >= self._capture_until:
-                self._capture = None  # hand over without a jump in the voltage
+            capture = self._capture
+            if capture is not None and t >= self._capture_until:
+                capture = self._capture = None  # hand over without a jump in the voltage
                 self.law.match_output(self.last_u_law, e)
-            if self._capture is not None:
-                u = self._capture.voltage(x, dt)
-            else:
-                u = self.law.output(e)
-                self.law.advance(e, dt)
+            u = capture.voltage(x, dt) if capture is not None else self.law.step(e, dt)
             self._last_e = e
             d = s.disturbance_voltage
-        elif self.phase == SWING_UP and s.swing_up_method == 'energy':
-            self._estimate.advance(x, self._dob.v_last + self._dob.d_hat, dt)
-            u = self._energy.voltage(x)
-            d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
-        elif self.phase == SWING_UP:
-            u = pfl_voltage(x, self.gains.q_ref[0], SwingUpGains(s.swing_up_kp, s.swing_up_kd),
-                            self.params)
-            d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
-        elif s.swing_up_method == 'energy':
-            u = self._energy.settle_voltage(x, s.settle_kp, s.settle_kd)
-            d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
         else:
-            u = s.settle_kp * wrap_angle(-math.pi / 2 - x[0]) - s.settle_kd * x[1]
+            if phase == SWING_UP and energy:
+                self._estimate.advance(x, self._dob.v_last + self._dob.d_hat, dt)
+                u = self._energy.voltage(x)
+            elif phase == SWING_UP:
+                u = pfl_voltage(x, self.gains.q_ref[0], self._pfl_gains(), self.params)
+            elif energy:
+                u = self._energy.settle_voltage(x, s.settle_kp, s.settle_kd)
+            else:
+                u = s.settle_kp * wrap_angle(-math.pi / 2 - x[0]) - s.settle_kd * x[1]
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
         self.last_u_law = u
-        sigma, zeta = self.law.integrator_state() if self.phase == BALANCE else (math.nan,
-                                                                               math.nan)
-        return Command(u + d, u, d, self.phase, s.integrator_mode, sigma, zeta)
+        sigma, zeta = self.law.integrator_state() if phase == BALANCE else _NO_INTEGRATOR
+        return u + d, u, d, sigma, zeta
+
+    def _pfl_gains(self) -> SwingUpGains:
+        """The settings' swing_up_kp, kd as SwingUpGains (made again when they change)."""
+        s = self.settings
+        gains = self._swing_up_gains
+        if gains is None or gains.kp != s.swing_up_kp or gains.kd != s.swing_up_kd:
+            gains = self._swing_up_gains = SwingUpGains(s.swing_up_kp, s.swing_up_kd)
+        return gains
