@@ -122,24 +122,29 @@ def simulate(config: LoopConfig = LoopConfig(),
     plant = Plant(true_params, config.x0, config.hidden_torque, effects)
     zero = (config.x0[0] + config.encoder_zero_offset[0],
             config.x0[2] + config.encoder_zero_offset[1])
-    encoders = Encoders(config.counts_per_rev, zero) if config.counts_per_rev else None
-    observer = HighGainObserver(NOMINAL, config.epsilon) if config.epsilon else None
+    read = Encoders(config.counts_per_rev, zero).read if config.counts_per_rev else None
+    estimate = HighGainObserver(NOMINAL, config.epsilon).step if config.epsilon else None
     supervisor = Supervisor(config.supervisor, NOMINAL)
-    rows = np.empty((n, 17))
+    control = supervisor.step
+    phase_index = {phase: i for i, phase in enumerate(PHASES)}
+    rows: list[tuple[float, ...]] = []
+    append = rows.append
     applied_prev = 0.0
     for k in range(n):
         if on_sample is not None:
             on_sample(k, supervisor)
         t = k * dt_ns * 1e-9
         x = plant.x
-        y = encoders.read(x[0], x[2]) if encoders else (x[0], x[2])
-        xhat = observer.update(t, y, applied_prev) if observer else np.array(
-            (y[0], x[1], y[1], x[3]))
-        cmd = supervisor.update(t, xhat)
-        applied_prev = plant.step(cmd.voltage, dt)
-        rows[k] = (t, *x, *y, *xhat, cmd.voltage, applied_prev, cmd.u_law,
-                   PHASES.index(cmd.phase), cmd.sigma, cmd.zeta)
+        y = read(x[0], x[2]) if read is not None else (x[0], x[2])
+        xhat = (estimate(t, y, applied_prev) if estimate is not None
+                else (y[0], x[1], y[1], x[3]))
+        voltage, u_law, _, sigma, zeta = control(t, xhat)
+        applied_prev = plant.step(voltage, dt)
+        append((t, *x, *y, *xhat, voltage, applied_prev, u_law, phase_index[supervisor.phase],
+                sigma, zeta))
         if progress is not None and k % 5000 == 0:
             progress(k, n)
-    return Trajectory(rows[:, 0], rows[:, 1:5], rows[:, 5:7], rows[:, 7:11], rows[:, 11],
-                      rows[:, 12], rows[:, 13], rows[:, 14].astype(int), rows[:, 15], rows[:, 16])
+    table = np.array(rows, dtype=float).reshape(n, 17)
+    return Trajectory(table[:, 0], table[:, 1:5], table[:, 5:7], table[:, 7:11], table[:, 11],
+                      table[:, 12], table[:, 13], table[:, 14].astype(int), table[:, 15],
+                      table[:, 16])
