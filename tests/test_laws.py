@@ -1,6 +1,7 @@
 """Balance laws and the generic conditional integrator (thesis chapter 2)."""
 
 import math
+import struct
 
 from core_helpers import BALANCE, lab_run
 from hypothesis import given, settings
@@ -297,3 +298,35 @@ def test_bad_mu_is_refused(mu):
 def test_bad_gamma_is_refused(gamma):
     with pytest.raises(ValueError):
         ConditionalIntegrator(0.25, gamma)
+
+
+# ------------------------------------------------------------------- the per-sample step
+def bits(*values: float) -> bytes:
+    """The IEEE doubles' bytes: equal only for the same bits (signed zeros, nan)."""
+    return struct.pack(f'<{len(values)}d', *values)
+
+
+@pytest.mark.parametrize('mode', ['none', 'integral', 'conditional'])
+@pytest.mark.parametrize('source', ['thesis', 'model'])
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(st.floats(-0.5, 0.5), st.floats(-5.0, 5.0), st.floats(-0.5, 0.5),
+                          st.floats(-5.0, 5.0)), min_size=1, max_size=40),
+       st.floats(1e-4, 0.01))
+def test_step_is_output_then_advance_with_the_same_bits(mode, source, errors, dt):
+    gains = thesis_gains() if source == 'thesis' else design_gains()
+    stepped, reference = make_law(mode, gains, 0.1), make_law(mode, gains, 0.1)
+    for e in errors:
+        u = reference.output(e)
+        reference.advance(e, dt)
+        assert bits(stepped.step(e, dt)) == bits(u)
+        assert bits(*stepped.integrator_state()) == bits(*reference.integrator_state())
+
+
+def test_the_vector_integrators_step_is_output_then_advance():
+    stepped, reference = ConditionalIntegrator(0.3, 2.0), ConditionalIntegrator(0.3, 2.0)
+    stepped.sigma, reference.sigma = np.zeros(2), np.zeros(2)
+    for y in ([0.1, -0.2], [0.5, 0.4], [-0.05, 0.01], [2.0, -3.0]):
+        u = reference.output(np.array(y), 1.5)
+        reference.advance(np.array(y), 0.01)
+        np.testing.assert_array_equal(stepped.step(np.array(y), 1.5, 0.01), u)
+        np.testing.assert_array_equal(stepped.sigma, reference.sigma)

@@ -290,6 +290,22 @@ def test_plant_refuses_non_finite_state_and_hidden_torque():
     assert plant.hidden_torque == 0.0
 
 
+def test_plant_steps_as_rk4_step_and_new_params_act_from_the_next_step():
+    # The plant's bound integrator against the reference, with the step length changing
+    # and the parameters replaced mid-run (as the sim's voltage_limit parameter does).
+    plant, x = Plant(x0=SWINGING_STATES[1]), SWINGING_STATES[1]
+    p = NOMINAL
+    for k, (command, dt) in enumerate([(3.0, 0.002), (12.0, 0.002), (-4.0, 0.001),
+                                       (5.0, 0.004), (8.0, 0.002), (-9.0, 0.002)]):
+        if k == 4:
+            p = NOMINAL.with_changes(voltage_limit=6.0, th1=0.031)
+            plant.params = p
+        applied = plant.step(command, dt)
+        assert applied == min(max(command, -p.voltage_limit), p.voltage_limit)
+        x = rk4_step(x, applied, dt, p, rk4_substeps(dt))
+        assert bits(plant.x) == bits(x)
+
+
 # ------------------------------------------------------------------------- parameters
 POSITIVE_FIELDS = ('th1', 'th2', 'th3', 'th4', 'th5', 'g0', 'voltage_limit')
 

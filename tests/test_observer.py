@@ -9,7 +9,7 @@ import pytest
 
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_model.model import mass_matrix, upright_equilibrium
+from pendubot_model.model import NOMINAL, mass_matrix, upright_equilibrium
 from pendubot_observer.high_gain_observer import (
     DEFAULT_ALPHA,
     DEFAULT_EPSILON,
@@ -278,3 +278,44 @@ def test_bad_epsilon_is_refused_and_changes_nothing(eps):
     assert observer.epsilon == 0.01
     with pytest.raises(ValueError):
         HighGainObserver(epsilon=eps)
+
+
+# ----------------------------------------------------------------------- per-sample path
+def test_step_is_update_as_a_tuple(unquantised_runs):
+    trajectory = unquantised_runs[500.0]
+    stepped, updated = HighGainObserver(), HighGainObserver()
+    for k in range(1, len(trajectory.t)):
+        args = (float(trajectory.t[k]), tuple(trajectory.y[k].tolist()),
+                float(trajectory.applied[k - 1]))
+        estimate = stepped.step(*args)
+        assert type(estimate) is tuple and all(type(v) is float for v in estimate)
+        np.testing.assert_array_equal(updated.update(*args), estimate)
+
+
+def test_irregular_intervals_take_the_map_of_their_rounded_interval():
+    # Stamps a few ulps apart share one map (the one made for the first of them); more
+    # distinct rounded intervals than are kept start the cache afresh.
+    observer = HighGainObserver()
+    t = 0.0
+    observer.step(t, (0.1, 0.2), 0.0)
+    dts = [0.002, 0.002 + 2e-18, 0.002 - 4e-18] + [0.001 + k * 1e-6 for k in range(70)]
+    for dt in dts:
+        t += dt
+        observer.step(t, (0.1, 0.2), 0.0)
+        key = round(dt, 12)
+        assert observer._map(dt) == observer._coefficients[key]
+        want = tuple(observer_coefficients(dt, EPS).ravel().tolist())
+        assert max(abs(a - b) for a, b in zip(observer._map(dt), want, strict=True)) < 1e-12
+    assert len(observer._coefficients) <= 64
+
+
+def test_replacing_the_model_takes_effect_at_the_next_sample():
+    other = NOMINAL.scaled((1.1, 1.0, 0.9, 1.0, 1.05))
+    observer = HighGainObserver()
+    for k in range(5):
+        observer.step(k * 0.002, (0.1 + 0.01 * k, 0.2), 1.0)
+    fresh = HighGainObserver(other)
+    fresh.reset(observer._last_t, observer._last_y)
+    fresh.estimate = observer.estimate
+    observer.params = other
+    assert observer.step(0.01, (0.16, 0.21), 1.0) == fresh.step(0.01, (0.16, 0.21), 1.0)

@@ -391,3 +391,21 @@ def test_model_gain_target_of_60_degrees_from_a_swing_up():
     assert np.all(run.phase[run.t >= catch] == BALANCE)
     t, mean_abs = moving_mean(run.t, np.abs(run.x[:, 0] - TARGET_60))
     assert mean_abs[t > 20.0].max() < 0.01
+
+
+@pytest.mark.parametrize('method', ['pfl', 'energy'])
+def test_step_gives_the_numbers_of_update_and_the_phase_it_leaves(method):
+    # The estimates of a lab run (swing-up, catch, balance; a fall with the large
+    # disturbance), fed to two supervisors, one through each entry.
+    run = lab_run('conditional', duration=4.0)
+    settings = SupervisorSettings(disturbance_voltage=-1.6, swing_up_method=method,
+                                  gain_source='model' if method == 'energy' else 'thesis')
+    stepped, reference = Supervisor(settings), Supervisor(settings)
+    for t, x in zip(run.t, run.xhat, strict=True):
+        command = reference.update(t, x)
+        voltage, u_law, disturbance, sigma, zeta = stepped.step(t, tuple(x))
+        assert stepped.phase == command.phase
+        np.testing.assert_array_equal((voltage, u_law, disturbance, sigma, zeta),
+                                      (command.voltage, command.u_law, command.disturbance,
+                                       command.sigma, command.zeta))
+    assert stepped.catches == reference.catches >= 1
