@@ -158,8 +158,11 @@ class PendubotController(Node):
         """data: a serialized ``joint_states`` message."""
         try:
             stamp_ns, x = decode_joint_states(data)
-            check_within(x[0::2], MAX_ANGLE, 'joint_states position')
-            check_within(x[1::2], MAX_RATE, 'joint_states velocity')
+            # the bounds written out; check_within says what was refused
+            if not (abs(x[0]) <= MAX_ANGLE and abs(x[2]) <= MAX_ANGLE):
+                check_within(x[0::2], MAX_ANGLE, 'joint_states position')
+            if not (abs(x[1]) <= MAX_RATE and abs(x[3]) <= MAX_RATE):
+                check_within(x[1::2], MAX_RATE, 'joint_states velocity')
             received_ns = check_not_ahead(self, stamp_ns, JOINT_STATES_TOPIC)
             if self.stamps.check(stamp_ns, JOINT_STATES_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('estimate clock restarted: recovering from hanging')

@@ -37,7 +37,6 @@ from pendubot_msgs_py.validation import (
     MAX_VOLTAGE,
     MessageError,
     check_within,
-    within,
 )
 from pendubot_msgs_py.view_feed import ViewFeed
 from pendubot_msgs_py.wire import decode_encoders, encode_joint_states
@@ -81,8 +80,11 @@ class PendubotObserver(Node):
         """data: a serialized ``encoders`` message."""
         try:
             stamp_ns, y, voltage = decode_encoders(data)
-            check_within(y, MAX_ANGLE, 'encoders position')
-            check_within((voltage,), MAX_VOLTAGE, 'encoders effort[0] (applied voltage)')
+            # the bounds written out; check_within says what was refused
+            if not (abs(y[0]) <= MAX_ANGLE and abs(y[1]) <= MAX_ANGLE):
+                check_within(y, MAX_ANGLE, 'encoders position')
+            if not abs(voltage) <= MAX_VOLTAGE:
+                check_within((voltage,), MAX_VOLTAGE, 'encoders effort[0] (applied voltage)')
             check_not_ahead(self, stamp_ns, ENCODERS_TOPIC)
             if self.stamps.check(stamp_ns, ENCODERS_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('encoder clock restarted: restarting the observer')
@@ -91,7 +93,8 @@ class PendubotObserver(Node):
         except (MessageError, ValueError) as err:
             self.rejects.reject(ENCODERS_TOPIC, str(err))
             return
-        if not (within(x[0::2], MAX_ANGLE) and within(x[1::2], MAX_RATE)):
+        if not (abs(x[0]) <= MAX_ANGLE and abs(x[2]) <= MAX_ANGLE  # validation.within
+                and abs(x[1]) <= MAX_RATE and abs(x[3]) <= MAX_RATE):
             # A jump in the readings (or an absurd voltage) made the estimate run away:
             # start again at the measurement rather than pass it on or keep it.
             self.restarts += 1
