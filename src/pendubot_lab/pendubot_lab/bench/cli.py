@@ -8,6 +8,7 @@
     scripts/bench.py view ...        # lockstep with the live view, with and without a client
     scripts/bench.py all  [--quick] ...                             # every section
     scripts/bench.py all --baseline TREE   # and the nodes of an older checkout, interleaved
+    scripts/bench.py inprocess --baseline COMMIT  # a commit, checked out for the run
 
 Every section prints a table and stores its results under ``sections.<name>`` in one JSON
 file (default ``out/bench.json``; other sections already in the file are kept), together
@@ -21,7 +22,8 @@ on a domain of their own.
 """
 
 import argparse
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 import datetime
 import importlib.metadata
@@ -30,7 +32,10 @@ import math
 import os
 from pathlib import Path
 import platform
+import shutil
+import subprocess
 import sys
+import tempfile
 from typing import Any
 
 import rclpy.utilities
@@ -120,6 +125,31 @@ def write_json(path: Path, results: dict[str, SectionResult]) -> None:
     tmp.replace(path)
 
 
+@contextmanager
+def baseline_tree(baseline: Path | None) -> Iterator[Path | None]:
+    """The ``--baseline`` checkout: a directory as it is; anything else is taken for a commit
+    of the repository of the working directory, checked out for the run with
+    ``git worktree add --detach`` into a temporary directory and removed afterwards."""
+    if baseline is None or baseline.is_dir():
+        yield baseline
+        return
+    try:
+        commit = subprocess.run(['git', 'rev-parse', '--verify', f'{baseline}^{{commit}}'],
+                                capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        sys.exit(f'--baseline {baseline}: neither a directory nor a commit of this repository')
+    parent = Path(tempfile.mkdtemp(prefix='bench-baseline-'))
+    tree = parent / commit[:12]
+    subprocess.run(['git', 'worktree', 'add', '--detach', str(tree), commit],
+                   capture_output=True, check=True)
+    print(f'baseline: commit {commit[:12]} checked out in {tree}', flush=True)
+    try:
+        yield tree
+    finally:
+        subprocess.run(['git', 'worktree', 'remove', '--force', str(tree)], capture_output=True)
+        shutil.rmtree(parent, ignore_errors=True)
+
+
 def load_sections() -> dict[str, Section]:
     registered = [
         Section('ring', bench_ring.HELP, bench_ring.add_arguments, bench_ring.run),
@@ -144,9 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     common.add_argument('--json', type=Path, default=DEFAULT_JSON, help='results file')
     common.add_argument(
         '--baseline', type=Path, metavar='TREE',
-        help='lockstep, realtime: also run the nodes (view: the live view) of another checkout '
-             'of this repository '
-             '(e.g. `git worktree add TREE <commit>`), interleaved, for before/after numbers')
+        help='lockstep, realtime, breakdown: also run the nodes (view: the live view; '
+             'inprocess: the closed loop) of another checkout of this repository (e.g. `git '
+             'worktree add TREE <commit>`), or of a commit (checked out for the run), '
+             'interleaved, for before/after numbers')
     common.add_argument(
         '--baseline-executors', nargs='+', choices=EXECUTORS, default=['single'],
         help="the baseline's executors (default: single; a tree older than "
@@ -157,7 +188,14 @@ def main(argv: list[str] | None = None) -> int:
         section.add_arguments(sub.add_parser(section.name, help=section.help, parents=[common]))
     sub.add_parser('all', help='every section with its own defaults', parents=[common])
     args = parser.parse_args(argv)
+    with baseline_tree(args.baseline) as tree:
+        args.baseline = tree
+        return run_sections(parser, sections, args)
 
+
+def run_sections(parser: argparse.ArgumentParser, sections: dict[str, Section],
+                 args: argparse.Namespace) -> int:
+    """Run the section ``args.section`` (or all), print their tables, write the JSON."""
     results: dict[str, SectionResult] = {}
     for name, section in sections.items():
         if args.section == 'all':

@@ -9,6 +9,13 @@ seconds per wall-clock second (goal: at least 50), as the median of ``--repeats`
     scripts/bench.py inprocess                 # 60 s simulated, 3 repeats
     scripts/bench.py inprocess --quick         # a 5 s run, once
     scripts/bench.py inprocess --rate 1000 --json out/bench_1khz.json
+    scripts/bench.py inprocess --baseline COMMIT   # and a commit's loop, side by side
+
+The section (``scripts/bench.py inprocess``) also times ensembles of the thesis case on 1
+and 2 workers of the lab's process pool, each in a fresh interpreter and only once every
+worker has started and run once (a worker still importing the lab when the clock starts
+would count its start-up as the ensemble's time). With ``--baseline`` the per-run timing
+and the ensembles run with that checkout's packages too, interleaved with this tree's.
 """
 
 from __future__ import annotations
@@ -21,14 +28,12 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.ensemble import lab_executor, map_runs
-from pendubot_lab.experiment import THESIS_CASES
-from pendubot_lab.experiment_runs import members, run_member
 from pendubot_lab.launcher import checkout_pythonpath
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 
@@ -81,6 +86,7 @@ def measure_inprocess(duration: float = 60.0, rate_hz: float = SAMPLE_RATE_HZ, r
         'real_time_factor_best': simulated / min(walls),
         'samples_per_s': samples / wall,
         'us_per_sample': wall / samples * 1e6,
+        'cpu_us_per_sample': statistics.median(cpus) / samples * 1e6,
         'catch_time_s': trajectory.catch_time(),
         'goal_real_time_factor': GOAL_REAL_TIME_FACTOR,
         'meets_goal': factor >= GOAL_REAL_TIME_FACTOR,
@@ -139,10 +145,13 @@ SECTION_COLUMNS = [
     ('row', 'row'), ('rate_hz', 'rate Hz'), ('duration_s', 'simulated s'),
     ('repeats', 'runs'), ('real_time_factor', 'x real time (median)'),
     ('real_time_factor_best', 'best'), ('us_per_sample', 'us/sample'),
+    ('cpu_us_per_sample', 'CPU us/sample'),
     ('goal_real_time_factor', 'goal'), ('meets_goal', 'goal met'), ('workers', 'workers'),
     ('runs_per_s', 'runs/s'), ('speedup', 'speed-up'), ('ratio', 'ratio'),
+    ('cpu_ratio', 'CPU ratio'),
 ]
-#: Timing of one run in a fresh interpreter (this tree's packages or a baseline's).
+#: Timing of one run in a fresh interpreter (this tree's packages or a baseline's): prints
+#: its wall and CPU time [s] and its samples as JSON.
 TIMED_RUN = """
 import json, sys, time
 try:  # a tree from before the lab's tools had a package of their own
@@ -153,57 +162,141 @@ from pendubot_controller.supervisor import SupervisorSettings
 duration, rate = float(sys.argv[1]), float(sys.argv[2])
 settings = SupervisorSettings(integrator_mode='conditional', disturbance_voltage=-1.6)
 simulate(LoopConfig(duration=0.2, rate_hz=rate, supervisor=settings))
-t0 = time.perf_counter()
-simulate(LoopConfig(duration=duration, rate_hz=rate, supervisor=settings))
-print(json.dumps(time.perf_counter() - t0))
+t0, cpu0 = time.perf_counter(), time.process_time()
+traj = simulate(LoopConfig(duration=duration, rate_hz=rate, supervisor=settings))
+print(json.dumps({'wall_s': time.perf_counter() - t0, 'cpu_s': time.process_time() - cpu0,
+                  'samples': len(traj.t)}))
+"""
+#: An ensemble of the thesis case on the lab's executor, run as a script file of its own (so
+#: that its pool's workers, started with 'spawn', import it and with it the lab of whichever
+#: tree is on the path): argv workers, runs, duration [s]; prints the timed wall [s] and the
+#: warm-up's as JSON. The clock starts once every worker has answered a short run, so neither
+#: a worker's start nor its imports count.
+ENSEMBLE_RUN = """
+import json, os, sys, time
+
+from pendubot_lab.ensemble import lab_executor, map_runs
+from pendubot_lab.experiment import THESIS_CASES
+from pendubot_lab.experiment_runs import members, run_member
+
+
+def warm(job):
+    run_member(job)
+    return os.getpid()
+
+
+if __name__ == '__main__':
+    workers, runs, duration = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
+    case = THESIS_CASES[3]  # conditional mu = 0.25, d = -1.6 V
+    jobs = [(m, duration) for m in members(case, runs)]
+    start = time.perf_counter()
+    with lab_executor(workers=workers) as pool:
+        seen = set()
+        while len(seen) < workers:  # a worker still starting leaves its share to the others
+            if time.perf_counter() - start > 300.0:
+                sys.exit(f'only {len(seen)} of {workers} workers started in 300 s')
+            seen.update(map_runs(warm, [(m, 0.2) for m in members(case, workers)], pool))
+        t0 = time.perf_counter()
+        map_runs(run_member, jobs, pool)
+        wall = time.perf_counter() - t0
+    print(json.dumps({'wall_s': wall, 'warmup_s': t0 - start}))
 """
 ENSEMBLE_GOAL_SPEEDUP = 1.8
+THIS_TREE, BASELINE = 'this tree', 'baseline'
 
 
-def timed_run(tree: Path | None, duration: float, rate_hz: float) -> float:
-    """Wall time [s] of one thesis run of ``duration`` with the installed packages, or with
-    those of another checkout ``tree`` (its ``src/*`` put first on the path)."""
+def tree_env(tree: Path | None) -> dict[str, str]:
+    """The environment that runs this tree's packages (None) or those of checkout ``tree``
+    (its ``src/*`` put first on the path)."""
     env = dict(os.environ)
     if tree is not None:
-        env['PYTHONPATH'] = checkout_pythonpath(tree)
+        env['PYTHONPATH'] = checkout_pythonpath(tree.resolve())
+    return env
+
+
+def timed_run(tree: Path | None, duration: float, rate_hz: float) -> dict:
+    """Wall and CPU time [s] and samples of one thesis run of ``duration``, in a fresh
+    interpreter with the installed packages (None) or those of another checkout ``tree``."""
     out = subprocess.run([sys.executable, '-c', TIMED_RUN, str(duration), str(rate_hz)],
-                         env=env, capture_output=True, text=True, check=True, timeout=600)
-    return float(out.stdout.strip().splitlines()[-1])
+                         env=tree_env(tree), capture_output=True, text=True, check=True,
+                         timeout=600)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def compare_with_baseline(baseline: Path, duration: float, rate_hz: float,
                           repeats: int) -> list[dict]:
     """This tree and ``baseline``, each run in a fresh interpreter, interleaved."""
-    walls: dict[str, list[float]] = {'this tree': [], 'baseline': []}
+    runs: dict[str, list[dict]] = {THIS_TREE: [], BASELINE: []}
     for _ in range(repeats):
-        walls['this tree'].append(timed_run(None, duration, rate_hz))
-        walls['baseline'].append(timed_run(baseline.resolve(), duration, rate_hz))
-    factors = {k: duration / statistics.median(v) for k, v in walls.items()}
-    return [{'row': f'per run, {name}', 'rate_hz': rate_hz, 'duration_s': duration,
-             'repeats': repeats, 'real_time_factor': factors[name],
-             'real_time_factor_best': duration / min(walls[name]), 'wall_s': walls[name],
-             'ratio': factors[name] / factors['baseline'],
-             'tree': 'installed' if name == 'this tree' else str(baseline)}
-            for name in walls]
+        runs[THIS_TREE].append(timed_run(None, duration, rate_hz))
+        runs[BASELINE].append(timed_run(baseline, duration, rate_hz))
+    rows = []
+    for name, timed in runs.items():
+        walls = [r['wall_s'] for r in timed]
+        samples = timed[0]['samples']
+        rows.append({
+            'row': f'per run, {name}', 'rate_hz': rate_hz, 'duration_s': duration,
+            'repeats': repeats, 'real_time_factor': duration / statistics.median(walls),
+            'real_time_factor_best': duration / min(walls), 'wall_s': walls,
+            'cpu_s': [r['cpu_s'] for r in timed], 'samples': samples,
+            'us_per_sample': statistics.median(walls) / samples * 1e6,
+            'cpu_us_per_sample': statistics.median(r['cpu_s'] for r in timed) / samples * 1e6,
+            'tree': 'installed' if name == THIS_TREE else str(baseline)})
+    for row in rows:
+        row['ratio'] = row['real_time_factor'] / rows[1]['real_time_factor']
+        row['cpu_ratio'] = rows[1]['cpu_us_per_sample'] / row['cpu_us_per_sample']
+    return rows
 
 
-def measure_ensemble(workers: int, runs: int, duration: float) -> dict:
-    """Runs per second of an ensemble of the thesis case on a pool of ``workers``.
+def measure_ensemble(workers: int, runs: int, duration: float,
+                     tree: Path | None = None) -> dict:
+    """Runs per second of an ensemble of the thesis case on a pool of ``workers`` (the lab's
+    `lab_executor`), in a fresh interpreter with this tree's packages or ``tree``'s.
 
     The pool is started and warmed (every worker imports the lab and runs once) before
     the clock starts, so the figure is the steady rate a long sweep sees.
     """
-    case = THESIS_CASES[3]  # conditional mu = 0.25, d = -1.6 V
-    warm = [(m, 0.2) for m in members(case, workers)]
-    jobs = [(m, duration) for m in members(case, runs)]
-    with lab_executor(workers=workers) as pool:
-        map_runs(run_member, warm, pool)
-        t0 = time.perf_counter()
-        map_runs(run_member, jobs, pool)
-        wall = time.perf_counter() - t0
-    return {'row': f'ensemble, {workers} worker(s)', 'workers': workers, 'repeats': runs,
-            'duration_s': duration, 'rate_hz': case.rate, 'wall_s': wall,
+    with tempfile.TemporaryDirectory(prefix='bench-ensemble-') as folder:
+        script = Path(folder) / 'ensemble_run.py'
+        script.write_text(ENSEMBLE_RUN)
+        out = subprocess.run([sys.executable, str(script), str(workers), str(runs),
+                              str(duration)], env=tree_env(tree), capture_output=True,
+                             text=True, check=True, timeout=1200)
+    timed = json.loads(out.stdout.strip().splitlines()[-1])
+    wall = timed['wall_s']
+    name = THIS_TREE if tree is None else BASELINE
+    return {'row': f'ensemble, {workers} worker(s)' + ('' if tree is None else f', {name}'),
+            'workers': workers, 'repeats': runs, 'duration_s': duration,
+            'rate_hz': SAMPLE_RATE_HZ, 'wall_s': wall, 'warmup_s': timed['warmup_s'],
             'runs_per_s': runs / wall, 'real_time_factor': runs * duration / wall / workers}
+
+
+def ensemble_rows(trees: dict[str, Path | None], runs: int, duration: float,
+                  repeats: int) -> list[dict]:
+    """1 and 2 workers for each tree, ``repeats`` times interleaved; per row the median
+    runs/s (its runs in ``runs``) and for 2 workers the speed-up over 1 (the medians' ratio;
+    ``speedup_runs``: each repeat's)."""
+    timed: dict[tuple[str, int], list[dict]] = {(n, w): [] for n in trees for w in (1, 2)}
+    for _ in range(repeats):
+        for name, tree in trees.items():
+            for workers in (1, 2):
+                timed[name, workers].append(measure_ensemble(workers, runs, duration, tree))
+    rows = []
+    for name in trees:
+        pair = []
+        for workers in (1, 2):
+            measured = timed[name, workers]
+            rate = statistics.median(m['runs_per_s'] for m in measured)
+            row = {**measured[0], 'runs_per_s': rate, 'wall_s': [m['wall_s'] for m in measured],
+                   'warmup_s': [m['warmup_s'] for m in measured], 'runs': measured,
+                   'real_time_factor': rate * duration / workers}
+            pair.append(row)
+        single, double = pair
+        double['speedup'] = double['runs_per_s'] / single['runs_per_s']
+        double['speedup_runs'] = [d['runs_per_s'] / s['runs_per_s'] for s, d in
+                                  zip(timed[name, 1], timed[name, 2], strict=True)]
+        rows += pair
+    return rows
 
 
 def add_section_arguments(parser: argparse.ArgumentParser) -> None:
@@ -212,35 +305,53 @@ def add_section_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ, help='sample rate [Hz]')
     parser.add_argument('--ensemble-runs', type=int,
                         help='runs of the ensemble rows (default 16, quick 4)')
+    parser.add_argument('--ensemble-repeats', type=int,
+                        help='times each ensemble row is measured (default 5, quick 1)')
 
 
 def run_section(args: argparse.Namespace) -> dict:
     """The ``inprocess`` section: `measure_inprocess` of the thesis run, the same against
-    a baseline tree (``--baseline``), and ensembles on 1 and 2 workers."""
+    a baseline tree (``--baseline``), and ensembles on 1 and 2 workers (also the
+    baseline's)."""
     duration = args.duration or (QUICK_DURATION if args.quick else 60.0)
     repeats = args.repeats or (1 if args.quick else 3)
+    baseline = getattr(args, 'baseline', None)
     load = os.getloadavg()[0]
     result = measure_inprocess(duration, args.rate, repeats)
     result.update(row='thesis run', load_1min=load)
     rows = [result]
-    if getattr(args, 'baseline', None) is not None:
-        rows += compare_with_baseline(args.baseline, duration, args.rate, max(repeats, 3))
+    per_run = []
+    if baseline is not None:
+        per_run = compare_with_baseline(baseline, duration, args.rate, max(repeats, 3))
+        rows += per_run
     ensemble_runs = args.ensemble_runs or (4 if args.quick else 16)
+    ensemble_repeats = args.ensemble_repeats or (1 if args.quick else 5)
     ensemble_duration = min(duration, 10.0)
-    single, double = (measure_ensemble(w, ensemble_runs, ensemble_duration) for w in (1, 2))
-    double['speedup'] = double['runs_per_s'] / single['runs_per_s']
-    rows += [single, double]
+    trees = {THIS_TREE: None, **({} if baseline is None else {BASELINE: baseline})}
+    ensembles = ensemble_rows(trees, ensemble_runs, ensemble_duration, ensemble_repeats)
+    rows += ensembles
+    loads = [load, os.getloadavg()[0]]
     notes = [f"thesis run: {result['mode']} (mu {result['mu']}), d = "
              f"{result['disturbance_v']} V, catch at {result['catch_time_s']} s; "
-             f'load average (1 min) at the start: {load:.2f}',
-             f"ensemble: {ensemble_runs} runs of {ensemble_duration:g} s; 2 workers "
-             f"{double['speedup']:.2f}x the runs/s of 1 (goal >= {ENSEMBLE_GOAL_SPEEDUP} on "
-             f'{os.cpu_count()} cores); x real time of an ensemble row is per worker']
-    if len(rows) > 3:
-        notes.append(f"per run against the baseline: {rows[1]['ratio']:.2f}x its speed "
-                     '(both in fresh interpreters, interleaved)')
+             f'load average (1 min) at the start and the end: {loads[0]:.2f}, {loads[1]:.2f}']
+    for name, double in zip(trees, ensembles[1::2], strict=True):
+        notes.append(
+            f"ensemble ({name}): {ensemble_runs} runs of {ensemble_duration:g} s, median of "
+            f"{ensemble_repeats}; 2 workers {double['speedup']:.2f}x the runs/s of 1 (each "
+            f"repeat: {', '.join(f'{r:.2f}' for r in double['speedup_runs'])}; goal >= "
+            f'{ENSEMBLE_GOAL_SPEEDUP} on {os.cpu_count()} cores); x real time of an '
+            'ensemble row is per worker')
+    if per_run:
+        notes.append(f"per run against the baseline: {per_run[0]['ratio']:.2f}x its speed in "
+                     f"wall time, {per_run[0]['cpu_ratio']:.2f}x in CPU time per sample (both "
+                     'in fresh interpreters, interleaved)')
+        notes.append(f"ensemble against the baseline: 2 workers {ensembles[1]['runs_per_s']:.2f}"
+                     f" runs/s against {ensembles[3]['runs_per_s']:.2f} "
+                     f"({ensembles[1]['runs_per_s'] / ensembles[3]['runs_per_s']:.2f}x)")
     config = {'duration_s': duration, 'repeats': repeats, 'quick': args.quick,
-              'ensemble_runs': ensemble_runs, 'ensemble_duration_s': ensemble_duration}
+              'ensemble_runs': ensemble_runs, 'ensemble_duration_s': ensemble_duration,
+              'ensemble_repeats': ensemble_repeats, 'load_1min': loads,
+              'baseline': None if baseline is None else str(baseline)}
     return {'columns': SECTION_COLUMNS, 'rows': rows, 'config': config, 'notes': notes}
 
 
