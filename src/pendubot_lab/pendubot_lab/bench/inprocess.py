@@ -148,7 +148,7 @@ SECTION_COLUMNS = [
     ('cpu_us_per_sample', 'CPU us/sample'),
     ('goal_real_time_factor', 'goal'), ('meets_goal', 'goal met'), ('workers', 'workers'),
     ('runs_per_s', 'runs/s'), ('speedup', 'speed-up'), ('ratio', 'ratio'),
-    ('cpu_ratio', 'CPU ratio'),
+    ('cpu_ratio', 'CPU ratio'), ('cores_used', 'cores used'),
 ]
 #: Timing of one run in a fresh interpreter (this tree's packages or a baseline's): prints
 #: its wall and CPU time [s] and its samples as JSON.
@@ -169,9 +169,9 @@ print(json.dumps({'wall_s': time.perf_counter() - t0, 'cpu_s': time.process_time
 """
 #: An ensemble of the thesis case on the lab's executor, run as a script file of its own (so
 #: that its pool's workers, started with 'spawn', import it and with it the lab of whichever
-#: tree is on the path): argv workers, runs, duration [s]; prints the timed wall [s] and the
-#: warm-up's as JSON. The clock starts once every worker has answered a short run, so neither
-#: a worker's start nor its imports count.
+#: tree is on the path): argv workers, runs, duration [s]; prints the timed wall [s], the
+#: warm-up's and the runs' CPU time [s] as JSON. The clock starts once every worker has
+#: answered a short run, so neither a worker's start nor its imports count.
 ENSEMBLE_RUN = """
 import json, os, sys, time
 
@@ -183,6 +183,12 @@ from pendubot_lab.experiment_runs import members, run_member
 def warm(job):
     run_member(job)
     return os.getpid()
+
+
+def timed(job):
+    cpu = time.process_time()
+    outcome = run_member(job)
+    return outcome, time.process_time() - cpu
 
 
 if __name__ == '__main__':
@@ -197,9 +203,9 @@ if __name__ == '__main__':
                 sys.exit(f'only {len(seen)} of {workers} workers started in 300 s')
             seen.update(map_runs(warm, [(m, 0.2) for m in members(case, workers)], pool))
         t0 = time.perf_counter()
-        map_runs(run_member, jobs, pool)
+        cpu = sum(c for _, c in map_runs(timed, jobs, pool))
         wall = time.perf_counter() - t0
-    print(json.dumps({'wall_s': wall, 'warmup_s': t0 - start}))
+    print(json.dumps({'wall_s': wall, 'warmup_s': t0 - start, 'cpu_s': cpu}))
 """
 ENSEMBLE_GOAL_SPEEDUP = 1.8
 THIS_TREE, BASELINE = 'this tree', 'baseline'
@@ -268,7 +274,8 @@ def measure_ensemble(workers: int, runs: int, duration: float,
     return {'row': f'ensemble, {workers} worker(s)' + ('' if tree is None else f', {name}'),
             'workers': workers, 'repeats': runs, 'duration_s': duration,
             'rate_hz': SAMPLE_RATE_HZ, 'wall_s': wall, 'warmup_s': timed['warmup_s'],
-            'runs_per_s': runs / wall, 'real_time_factor': runs * duration / wall / workers}
+            'runs_per_s': runs / wall, 'real_time_factor': runs * duration / wall / workers,
+            'cores_used': timed['cpu_s'] / wall}
 
 
 def ensemble_rows(trees: dict[str, Path | None], runs: int, duration: float,
@@ -289,7 +296,8 @@ def ensemble_rows(trees: dict[str, Path | None], runs: int, duration: float,
             rate = statistics.median(m['runs_per_s'] for m in measured)
             row = {**measured[0], 'runs_per_s': rate, 'wall_s': [m['wall_s'] for m in measured],
                    'warmup_s': [m['warmup_s'] for m in measured], 'runs': measured,
-                   'real_time_factor': rate * duration / workers}
+                   'real_time_factor': rate * duration / workers,
+                   'cores_used': statistics.median(m['cores_used'] for m in measured)}
             pair.append(row)
         single, double = pair
         double['speedup'] = double['runs_per_s'] / single['runs_per_s']
@@ -340,7 +348,8 @@ def run_section(args: argparse.Namespace) -> dict:
             f"{ensemble_repeats}; 2 workers {double['speedup']:.2f}x the runs/s of 1 (each "
             f"repeat: {', '.join(f'{r:.2f}' for r in double['speedup_runs'])}; goal >= "
             f'{ENSEMBLE_GOAL_SPEEDUP} on {os.cpu_count()} cores); x real time of an '
-            'ensemble row is per worker')
+            "ensemble row is per worker; cores used: the runs' CPU time over the wall time "
+            '(less than the workers where other jobs took the cores)')
     if per_run:
         notes.append(f"per run against the baseline: {per_run[0]['ratio']:.2f}x its speed in "
                      f"wall time, {per_run[0]['cpu_ratio']:.2f}x in CPU time per sample (both "
