@@ -235,8 +235,7 @@ def rk4_step(
     return q1, w1, q2, w2
 
 
-def rk4_stepper(p: PendubotParams = NOMINAL, dt: float = 0.002,
-                substeps: int = 1) -> StepFunction:
+def rk4_stepper(p: PendubotParams, dt: float, substeps: int = 1) -> StepFunction:
     """`rk4_step` with ``p``, ``dt`` [s] and ``substeps`` bound: f(q1, q1dot, q2, q2dot,
     tau) -> (q1, q1dot, q2, q2dot) after dt with tau [V] held.
 
