@@ -148,7 +148,7 @@ SECTION_COLUMNS = [
     ('cpu_us_per_sample', 'CPU us/sample'),
     ('goal_real_time_factor', 'goal'), ('meets_goal', 'goal met'), ('workers', 'workers'),
     ('runs_per_s', 'runs/s'), ('speedup', 'speed-up'), ('ratio', 'ratio'),
-    ('cpu_ratio', 'CPU ratio'), ('cores_used', 'cores used'),
+    ('cpu_ratio', 'CPU ratio'), ('cores_used', 'cores used'), ('cpu_ms_per_run', 'CPU ms/run'),
 ]
 #: Timing of one run in a fresh interpreter (this tree's packages or a baseline's): prints
 #: its wall and CPU time [s] and its samples as JSON.
@@ -275,7 +275,7 @@ def measure_ensemble(workers: int, runs: int, duration: float,
             'workers': workers, 'repeats': runs, 'duration_s': duration,
             'rate_hz': SAMPLE_RATE_HZ, 'wall_s': wall, 'warmup_s': timed['warmup_s'],
             'runs_per_s': runs / wall, 'real_time_factor': runs * duration / wall / workers,
-            'cores_used': timed['cpu_s'] / wall}
+            'cores_used': timed['cpu_s'] / wall, 'cpu_ms_per_run': timed['cpu_s'] / runs * 1e3}
 
 
 def ensemble_rows(trees: dict[str, Path | None], runs: int, duration: float,
@@ -297,7 +297,8 @@ def ensemble_rows(trees: dict[str, Path | None], runs: int, duration: float,
             row = {**measured[0], 'runs_per_s': rate, 'wall_s': [m['wall_s'] for m in measured],
                    'warmup_s': [m['warmup_s'] for m in measured], 'runs': measured,
                    'real_time_factor': rate * duration / workers,
-                   'cores_used': statistics.median(m['cores_used'] for m in measured)}
+                   'cores_used': statistics.median(m['cores_used'] for m in measured),
+                   'cpu_ms_per_run': statistics.median(m['cpu_ms_per_run'] for m in measured)}
             pair.append(row)
         single, double = pair
         double['speedup'] = double['runs_per_s'] / single['runs_per_s']
@@ -342,14 +343,15 @@ def run_section(args: argparse.Namespace) -> dict:
     notes = [f"thesis run: {result['mode']} (mu {result['mu']}), d = "
              f"{result['disturbance_v']} V, catch at {result['catch_time_s']} s; "
              f'load average (1 min) at the start and the end: {loads[0]:.2f}, {loads[1]:.2f}']
-    for name, double in zip(trees, ensembles[1::2], strict=True):
+    for name, single, double in zip(trees, ensembles[::2], ensembles[1::2], strict=True):
         notes.append(
             f"ensemble ({name}): {ensemble_runs} runs of {ensemble_duration:g} s, median of "
             f"{ensemble_repeats}; 2 workers {double['speedup']:.2f}x the runs/s of 1 (each "
             f"repeat: {', '.join(f'{r:.2f}' for r in double['speedup_runs'])}; goal >= "
             f'{ENSEMBLE_GOAL_SPEEDUP} on {os.cpu_count()} cores); x real time of an '
             "ensemble row is per worker; cores used: the runs' CPU time over the wall time "
-            '(less than the workers where other jobs took the cores)')
+            '(less than the workers where other jobs took the cores); CPU per run: 1 worker '
+            f"{single['cpu_ms_per_run']:.0f} ms, 2 workers {double['cpu_ms_per_run']:.0f} ms")
     if per_run:
         notes.append(f"per run against the baseline: {per_run[0]['ratio']:.2f}x its speed in "
                      f"wall time, {per_run[0]['cpu_ratio']:.2f}x in CPU time per sample (both "
