@@ -221,6 +221,11 @@ def stop_recorder(recorder: subprocess.Popen) -> None:
         recorder.wait()
 
 
+#: [s] after the first step, a graph run with the recorder attached is measured from this
+#: on at the earliest: by then the recorder has joined (`pendubot_lab.recorder.Recorder`).
+RECORDER_JOIN_S = 5.0
+
+
 def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: float,
               domain_id: int, record: bool = False) -> dict[str, Any]:
     """One graph run; on failure ``completed`` is False and ``error`` says why.
@@ -233,6 +238,8 @@ def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: f
         opts.node_params = {SIM_NODE: {'wait_for_recorders': 1}} if clock == 'lockstep' else {}
     probe = GraphProbe(opts, nodes)
     recorder = None
+    if record:  # measured once the recorder has joined the rig (its gate takes about 3.5 s)
+        warmup = max(warmup, RECORDER_JOIN_S)
     try:
         with probe, tempfile.TemporaryDirectory() as tmp:
             if record:
