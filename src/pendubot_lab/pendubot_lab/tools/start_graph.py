@@ -293,13 +293,12 @@ def main(argv: list[str] | None = None) -> int:
             monitor.join()
             while monitor.warnings:
                 print('\n' + monitor.warnings.pop(0), file=sys.stderr, flush=True)
-            if args.restart:
+            if args.restart:  # a node that dies after this look is restarted at the next
                 for node, code in graph.restart_dead().items():
                     print(f'\n{node} died (exit code {code}); restarted it '
                           f'(pid {graph.pids()[node]}, restart {graph.restarts[node]})',
                           file=sys.stderr, flush=True)
-            dead = graph.dead()
-            if dead:
+            elif dead := graph.dead():
                 print(f'\nnode(s) died: {dead}', file=sys.stderr, flush=True)
                 exit_code = 1
                 break
