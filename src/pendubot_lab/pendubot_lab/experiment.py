@@ -284,15 +284,13 @@ class ProgressBar:
         self._last = 0.0
         self._sim_time = 0.0
         self._started = time.monotonic()
-        self._in_process_s: float | None = None  # wall time of the in-process runs
         self._graph_started: float | None = None
         self.tty = sys.stdout.isatty()
 
     def start(self, name: str) -> None:
         self.name = name
         self._sim_time = 0.0
-        if self.done == self.total and self._in_process_s is None:
-            self._in_process_s = time.monotonic() - self._started
+        if self.done == self.total and self._graph_started is None:
             self._graph_started = time.monotonic()
         self.show(0.0, force=True)
 
