@@ -143,7 +143,7 @@ def controller_state(node: PendubotController) -> tuple:
     s = node.supervisor
     law = s.law
     return (s.phase, s.last_u_law, s._settled_since, s._last_t, s.catches, s.falls,
-            law.mode, law.integrator_state(), node.stamps.last_ns, node.samples,
+            type(law), law.state(), node.stamps.last_ns, node.samples,
             node.last_command, node._last_receive_ns)
 
 

@@ -47,7 +47,7 @@ def node_state(node: Node) -> tuple:
                 node._dt_ns())
     if isinstance(node, PendubotObserver):
         return (node.observer.epsilon, node.observer.max_gap)
-    return (node.supervisor.settings, node.supervisor.law.mode, node.supervisor.gains)
+    return (node.supervisor.settings, type(node.supervisor.law), node.supervisor.gains)
 
 
 def values_for(spec: ParamSpec) -> st.SearchStrategy:

@@ -49,11 +49,20 @@ def test_every_field_of_a_run_reaches_a_node_parameter_of_the_right_type() -> No
         for name, value in params[node].items():
             SPECS[node][name].check(value)  # accepted by the node as it is
     changed = {(n, k) for n in params for k in params[n] if params[n][k] != defaults[n][k]}
-    # every LoopConfig field but the duration, and every supervisor setting changed above
+    # every LoopConfig field but the duration, and every supervisor setting changed above;
+    # the rate reaches the sim and the controller
     assert len(changed) == len([f for f in fields(LoopConfig)
                                 if f.name not in ('duration', 'supervisor', 'plant', 'x0',
-                                                  'encoder_zero_offset')]) + 1 + 2 + 2 + 6
-    assert {f.name for f in fields(SupervisorSettings)} == set(params[CONTROLLER_NODE])
+                                                  'encoder_zero_offset')]) + 1 + 2 + 2 + 6 + 1
+    assert {f.name for f in fields(SupervisorSettings)} - {'law_params'} | {'rate_hz'} == \
+        set(params[CONTROLLER_NODE])
+
+
+def test_a_laws_own_parameters_reach_the_controller_as_law_parameters() -> None:
+    config = LoopConfig(supervisor=SupervisorSettings(law_params=(('gamma', 2.5),)))
+    params = node_parameters(config)[CONTROLLER_NODE]
+    assert params['law.gamma'] == 2.5 and 'law_params' not in params
+    assert controller_node.settings_from(params) == config.supervisor
 
 
 @pytest.mark.parametrize('change, match', [

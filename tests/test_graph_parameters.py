@@ -35,7 +35,8 @@ def test_mode_change_through_the_parameter_service_keeps_balance() -> None:
 
 
 REFUSED = [
-    ('pendubot_controller', 'integrator_mode', 'pid', 'not one of'),
+    ('pendubot_controller', 'integrator_mode', 'pid', "unknown name 'pid'"),
+    ('pendubot_controller', 'law.gamma', 0.0, 'range'),
     ('pendubot_controller', 'mu', 0.0, 'range'),
     ('pendubot_controller', 'mu', -0.5, 'range'),
     ('pendubot_controller', 'mu', math.nan, ''),

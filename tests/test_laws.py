@@ -9,16 +9,17 @@ from hypothesis import strategies as st
 import numpy as np
 import pytest
 
-from pendubot_controller.gains import design_gains, thesis_gains
+from pendubot_controller.gains import BalanceGains, design_gains, thesis_gains
+from pendubot_controller.law_api import LawSpecError, build_law, law_values, make_context
 from pendubot_controller.laws import (
     ConditionalIntegrator,
     ConditionalLaw,
     IntegralLaw,
     LinearLaw,
     check_mu,
-    make_law,
     unit_saturation,
 )
+from pendubot_model.model import NOMINAL
 
 finite = st.floats(-100.0, 100.0, allow_nan=False)
 
@@ -195,16 +196,22 @@ def test_sigma_within_mu_at_every_step_of_the_closed_loop(mu):
 GAINS = thesis_gains()
 
 
+def make_law(name: str, gains: BalanceGains = GAINS, mu: float = 0.25):
+    """The registered law ``name`` built for ``gains`` as the supervisor builds it."""
+    given = {'mu': mu} if name == 'conditional' else {}
+    return build_law(name, make_context(gains, NOMINAL, 0.002), law_values(name, given))
+
+
 def test_linear_law_is_minus_k_e_plus_u_e():
     e = np.array([0.01, -0.2, -0.03, 0.5])
-    law = LinearLaw(GAINS)
+    law = make_law('none')
     assert law.output(e) == pytest.approx(0.5296 + np.dot([16.4615, 3.1287, 16.242, 2.0658],
                                                            e))
     assert law.output(np.zeros(4)) == 0.5296
 
 
 def test_integral_law_integrates_the_q1_error():
-    law = IntegralLaw(GAINS)
+    law = make_law('integral')
     e = np.array([0.02, 0.0, -0.02, 0.0])
     for _ in range(500):
         law.advance(e, 0.002)
@@ -213,7 +220,7 @@ def test_integral_law_integrates_the_q1_error():
 
 
 def test_conditional_law_is_minus_k_sat_of_y_plus_sigma_over_mu():
-    law = ConditionalLaw(GAINS, 0.25)
+    law = make_law('conditional', mu=0.25)
     e = np.array([0.01, -0.05, -0.02, 0.1])
     y = float(GAINS.h @ e)
     assert law.output(e) == pytest.approx(-3.0 * min(max(y / 0.25, -1), 1))
@@ -248,7 +255,7 @@ def test_match_output_makes_a_switched_law_continue_with_the_same_output(source,
 
 
 def test_conditional_match_output_saturates_beyond_k():
-    law = ConditionalLaw(GAINS, 0.25)
+    law = make_law('conditional', mu=0.25)
     e = np.zeros(4)
     law.match_output(5.0, e)
     assert law.output(e) == pytest.approx(3.0)
@@ -257,29 +264,28 @@ def test_conditional_match_output_saturates_beyond_k():
 
 def test_changing_mu_keeps_the_conditional_output_at_zero_output_error():
     # set_mu keeps sigma / mu, which keeps the output where y = h . e = 0.
-    law = ConditionalLaw(GAINS, 0.25)
+    law = make_law('conditional', mu=0.25)
     e = np.array([0.005, 0.0, -0.004, 0.0])
     for _ in range(300):
         law.advance(e, 0.002)
     e0 = np.zeros(4)
     before = law.output(e0)
     assert before != 0.0
-    law.set_mu(0.15)
+    law.set_parameters(mu=0.15)
     assert law.integrator.mu == 0.15
     assert law.output(e0) == pytest.approx(before, abs=1e-12)
 
 
-def test_make_law_builds_each_mode():
+def test_the_registry_builds_each_built_in_law():
     for mode, cls in (('none', LinearLaw), ('integral', IntegralLaw),
                       ('conditional', ConditionalLaw)):
-        law = make_law(mode, GAINS, 0.25)
-        assert isinstance(law, cls) and law.mode == mode
+        assert isinstance(make_law(mode), cls)
 
 
-@pytest.mark.parametrize('mode', ['None', '', 'pid', 'Conditional', 'linear'])
-def test_make_law_refuses_unknown_modes(mode):
-    with pytest.raises(ValueError, match='unknown integrator mode'):
-        make_law(mode, GAINS, 0.25)
+@pytest.mark.parametrize('mode', ['None', 'pid', 'Conditional', 'linear'])
+def test_unknown_law_names_are_refused_with_the_registered_ones(mode):
+    with pytest.raises(LawSpecError, match='unknown name.*registered: .*conditional'):
+        make_law(mode)
 
 
 @pytest.mark.parametrize('mu', [0.0, -0.25, math.nan, math.inf, True, '0.25', None])
@@ -288,9 +294,9 @@ def test_bad_mu_is_refused(mu):
         check_mu(mu)
     with pytest.raises(ValueError):
         ConditionalIntegrator(mu)
-    law = ConditionalLaw(GAINS, 0.25)
+    law = make_law('conditional', mu=0.25)
     with pytest.raises(ValueError):
-        law.set_mu(mu)
+        law.set_parameters(mu=mu)
     assert law.integrator.mu == 0.25
 
 
@@ -319,7 +325,8 @@ def test_step_is_output_then_advance_with_the_same_bits(mode, source, errors, dt
         u = reference.output(e)
         reference.advance(e, dt)
         assert bits(stepped.step(e, dt)) == bits(u)
-        assert bits(*stepped.integrator_state()) == bits(*reference.integrator_state())
+        assert stepped.state().keys() == reference.state().keys()
+        assert bits(*stepped.state().values()) == bits(*reference.state().values())
 
 
 def test_the_vector_integrators_step_is_output_then_advance():

@@ -129,8 +129,6 @@ def test_refusals_say_the_nodes_own_range_and_unit() -> None:
     assert spec_unit(rate) == 'Hz' and spec_unit(SPECS['viscous']) == 'V s/rad'
     assert spec_refusal(rate, 0.0) == range_text(*rate.float_range, unit='Hz')
     assert spec_refusal(rate, 500.0) is None
-    assert spec_refusal(SPECS['integrator_mode'], 'pid') == \
-        'must be one of none, integral, conditional'
     assert spec_refusal(SPECS['viscous'], (0.1, 20.0)) == 'must be 2 numbers, each in 0..10 V ' \
         's/rad'
     assert range_text(1) == 'must be at least 1'

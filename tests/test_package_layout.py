@@ -21,7 +21,7 @@ PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
 
 #: What each package may import of the others.
 ALLOWED = {
-    'pendubot_msgs_py': set(),
+    'pendubot_msgs_py': {'pendubot_model'},
     'pendubot_model': set(),
     'pendubot_sim': {'pendubot_msgs_py', 'pendubot_model'},
     'pendubot_observer': {'pendubot_msgs_py', 'pendubot_model'},

@@ -403,9 +403,9 @@ def test_step_gives_the_numbers_of_update_and_the_phase_it_leaves(method):
     stepped, reference = Supervisor(settings), Supervisor(settings)
     for t, x in zip(run.t, run.xhat, strict=True):
         command = reference.update(t, x)
-        voltage, u_law, disturbance, sigma, zeta = stepped.step(t, tuple(x))
+        voltage, u_law, disturbance, state = stepped.step(t, tuple(x))
         assert stepped.phase == command.phase
-        np.testing.assert_array_equal((voltage, u_law, disturbance, sigma, zeta),
-                                      (command.voltage, command.u_law, command.disturbance,
-                                       command.sigma, command.zeta))
+        assert state == command.state
+        np.testing.assert_array_equal((voltage, u_law, disturbance),
+                                      (command.voltage, command.u_law, command.disturbance))
     assert stepped.catches == reference.catches >= 1

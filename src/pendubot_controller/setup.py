@@ -23,5 +23,12 @@ setup(
         'console_scripts': [
             'pendubot_controller = pendubot_controller.controller_node:main',
         ],
+        # The balance laws, found by name (docs/controllers.md); a user's package
+        # registers its own in the same group.
+        'pendubot_controller.laws': [
+            'none = pendubot_controller.laws:LinearLaw',
+            'integral = pendubot_controller.laws:IntegralLaw',
+            'conditional = pendubot_controller.laws:ConditionalLaw',
+        ],
     },
 )

@@ -7,6 +7,7 @@
   <maintainer email="pendubot-lab@example.org">Pendubot lab emulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>pendubot_model</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

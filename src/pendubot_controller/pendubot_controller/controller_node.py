@@ -15,9 +15,8 @@ ahead of the node's clock are dropped and counted; they never reach the supervis
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import fields
-import math
+from collections.abc import Iterable, Mapping
+from dataclasses import fields, replace
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -25,10 +24,18 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from pendubot_controller.gains import GAIN_SOURCES, gains_for
+from pendubot_controller.law_api import law_parameters
 from pendubot_controller.laws import MODES
-from pendubot_controller.supervisor import SWING_UP_METHODS, Supervisor, SupervisorSettings
+from pendubot_controller.settings import (
+    LAW_PREFIX,
+    SETTING_NAMES,
+    SETTING_SPECS,
+    SHARED_LAW_PARAMETERS,
+    SupervisorSettings,
+)
+from pendubot_controller.supervisor import Supervisor
 from pendubot_model.model import NOMINAL
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ, SAMPLE_RATE_RANGE_HZ, sample_period_ns
 from pendubot_msgs_py.controller_state import make_controller_state
 from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import (
@@ -46,80 +53,52 @@ from pendubot_msgs_py.validation import MAX_ANGLE, MAX_RATE, MessageError, check
 from pendubot_msgs_py.view_feed import ViewFeed
 from pendubot_msgs_py.wire import decode_joint_states, encode_voltage
 
-_D = SupervisorSettings()
-SUPERVISOR_PARAMETERS = [
-    ParamSpec('integrator_mode', _D.integrator_mode, 'balance law: linear state feedback, '
-              'traditional integral action or the conditional integrator', choices=MODES),
-    ParamSpec('mu', _D.mu, 'conditional integrator boundary layer width (> 0)',
-              float_range=(1e-4, 100.0)),
-    ParamSpec('disturbance_voltage', _D.disturbance_voltage, 'constant disturbance d added '
-              'to the balance law output, V = u_law + d [V] (thesis experiment: -1.6)',
-              float_range=(-10.0, 10.0)),
-    ParamSpec('disturbance_in_swing_up', _D.disturbance_in_swing_up,
-              'also add the disturbance during swing-up and settling'),
-    ParamSpec('target_q1', _D.target_q1, 'balance target: link 1 angle [rad]; link 2 is '
-              'upright (q2 = pi/2 - q1)', float_range=(-math.pi, math.pi)),
-    ParamSpec('gain_source', _D.gain_source, 'balance gains: the thesis Appendix A values '
-              '(75 deg only) or designed from the model for the target', choices=GAIN_SOURCES),
-    ParamSpec('swing_up_kp', _D.swing_up_kp, 'swing-up link-1 stiffness kp [1/s^2]',
-              float_range=(1e-3, 1e4)),
-    ParamSpec('swing_up_kd', _D.swing_up_kd, 'swing-up link-1 damping kd [1/s]',
-              float_range=(1e-3, 1e3)),
-    ParamSpec('catch_window', _D.catch_window, 'switch to balance when |q1 - q1_ref| and '
-              '|q1 + q2 - pi/2| are both below this [rad]', float_range=(1e-3, math.pi)),
-    ParamSpec('fall_angle', _D.fall_angle, 'a fall: link 2 further than this from upright '
-              'while balancing [rad]', float_range=(1e-3, math.pi)),
-    ParamSpec('settle_kp', _D.settle_kp, 'settling PD on link 1 (hanging) [V/rad]',
-              float_range=(1e-3, 1e3)),
-    ParamSpec('settle_kd', _D.settle_kd, 'settling PD on link 1 [V s/rad]',
-              float_range=(1e-3, 1e3)),
-    ParamSpec('settle_time', _D.settle_time, 'the arm must be still and hanging this long '
-              'before a new swing-up [s]', float_range=(1e-3, 600.0)),
-    ParamSpec('swing_up_method', _D.swing_up_method, 'pfl: the thesis PD swing-up; energy: '
-              'energy pumping with an input-error observer, for a rig that is not ideal',
-              choices=SWING_UP_METHODS),
-    ParamSpec('swing_up_ke', _D.swing_up_ke, 'energy swing-up: pumping gain '
-              '[1/(V rad s^2)]', float_range=(1e-3, 1e5)),
-    ParamSpec('swing_up_a_max', _D.swing_up_a_max, 'energy swing-up: largest pumping '
-              'acceleration of link 1 [rad/s^2]', float_range=(1e-3, 1e4)),
-    ParamSpec('swing_up_energy', _D.swing_up_energy, 'energy swing-up: target link-2 energy '
-              'as a multiple of its upright energy th5 g0', float_range=(0.1, 3.0)),
-    ParamSpec('swing_up_coast', _D.swing_up_coast, 'energy swing-up: no pumping within this '
-              'angle of upright [rad]', float_range=(1e-3, math.pi)),
-    ParamSpec('swing_up_dob', _D.swing_up_dob, 'energy swing-up: bandwidth of the link-1 '
-              'input-error observer [1/s]', float_range=(1e-3, 1e3)),
-    ParamSpec('swing_up_timeout', _D.swing_up_timeout, 'energy swing-up: not caught within '
-              'this long, settle and try again [s]', float_range=(1e-3, 600.0)),
-    ParamSpec('retry_energy_step', _D.retry_energy_step, 'energy swing-up: change of the '
-              'energy target per retry (+, -, +2x, -2x, ...)', float_range=(0.0, 1.0)),
-    ParamSpec('catch_rate', _D.catch_rate, "energy swing-up: catch only with link 2's "
-              'unstable mode (q1dot + q2dot) + sqrt(th5 g0 / th2) tilt below this, a third '
-              'of it on the adverse side [rad/s]',
-              float_range=(1e-3, 100.0)),
-    ParamSpec('catch_rate_link1', _D.catch_rate_link1, 'energy swing-up: catch only with '
-              '|q1dot| below this [rad/s]', float_range=(1e-3, 100.0)),
-    ParamSpec('swing_up_estimate', _D.swing_up_estimate, 'energy swing-up: estimate link '
-              "2's th5 g0 / th2 and th3 / th2 from its swings and pump and capture with them"),
-    ParamSpec('swing_up_apex_gain', _D.swing_up_apex_gain, 'energy swing-up: gain of the '
-              'energy-target correction from link 2 turning back short of upright or passing '
-              'over it (0: off)', float_range=(0.0, 10.0)),
-    ParamSpec('capture_time', _D.capture_time, 'energy swing-up: the capture law holds the '
-              'arm this long before the balance law takes over [s]', float_range=(0.0, 60.0)),
-]
+#: The supervisor's settings as ROS parameters of the same names (declared once, in
+#: pendubot_controller.settings).
+SUPERVISOR_PARAMETERS = list(SETTING_SPECS)
 PARAMETERS = SUPERVISOR_PARAMETERS + [
     # 0.2 s, not less: on a busy machine a node is sometimes held up for 50-70 ms, and a
     # hiccup taken for lost estimates drops a balanced arm. The amplifier's own watchdog
     # (the sim's command_timeout) has applied 0 V long before.
     ParamSpec('estimate_timeout', 0.2, 'no joint_states for this long [s, node clock]: '
               'command 0 V and recover when estimates return', float_range=(1e-3, 60.0)),
+    ParamSpec('rate_hz', SAMPLE_RATE_HZ, 'the sample rate the balance law is built for (its '
+              "dt = 1 / rate_hz); the sim's rate_hz (the starter sets both) [Hz]",
+              float_range=SAMPLE_RATE_RANGE_HZ, read_only=True),
 ]
-SETTING_NAMES = {f.name for f in fields(SupervisorSettings)}
+
+
+def law_parameter_specs(laws: Iterable[str]) -> list[ParamSpec]:
+    """The ``law.<name>`` parameters of the laws ``laws`` (specs; a law that does not load
+    is skipped). A name declared by several laws is one parameter, described and ranged
+    by the first; a law parameter that is a supervisor setting (mu) is that setting."""
+    specs: dict[str, ParamSpec] = {}
+    for law in laws:
+        try:
+            declared = law_parameters(law)
+        except ValueError:
+            continue
+        for p in declared:
+            if p.name not in SHARED_LAW_PARAMETERS:
+                specs.setdefault(p.name, replace(p, name=LAW_PREFIX + p.name))
+    return list(specs.values())
+
+
+def settings_from(values: Mapping[str, ParamValue]) -> SupervisorSettings:
+    """The supervisor settings that the node's parameter ``values`` give (ValueError as
+    SupervisorSettings): every setting of the same name, the law's ``law.*`` values."""
+    mode = values.get('integrator_mode', SupervisorSettings.integrator_mode)
+    names = [p.name for p in law_parameters(mode) if p.name not in SHARED_LAW_PARAMETERS]
+    law_params = tuple((n, values[LAW_PREFIX + n]) for n in names if LAW_PREFIX + n in values)
+    return SupervisorSettings(law_params=law_params, **{
+        k: v for k, v in values.items() if k in SETTING_NAMES and k != 'law_params'})
 
 
 def validate_settings(values: Mapping[str, ParamValue]) -> None:
-    """Raise ValueError if the candidate parameter values are not a valid supervisor."""
-    settings = SupervisorSettings(**{k: v for k, v in values.items() if k in SETTING_NAMES})
-    gains_for(settings.gain_source, settings.target_q1, NOMINAL)
+    """Raise ValueError if the candidate parameter values are not a valid supervisor: a
+    setting out of range, a law that does not load or construct, gains that do not exist."""
+    Supervisor(settings_from(values), NOMINAL,
+               sample_period=sample_period_ns(values.get('rate_hz', SAMPLE_RATE_HZ)) * 1e-9)
 
 
 class PendubotController(Node):
@@ -129,8 +108,10 @@ class PendubotController(Node):
         """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
         super().__init__(CONTROLLER_NODE, **node_kw)
         self.ros_params = ParameterBank(self, PARAMETERS, validate_settings, self._apply)
-        self.supervisor = Supervisor(SupervisorSettings(
-            **{k: v for k, v in self.ros_params.values.items() if k in SETTING_NAMES}), NOMINAL)
+        self._declare_law_parameters()
+        values = self.ros_params.values
+        self.supervisor = Supervisor(settings_from(values), NOMINAL,
+                                     sample_period=sample_period_ns(values['rate_hz']) * 1e-9)
         self.rejects = RejectCounter(self)
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
@@ -141,6 +122,7 @@ class PendubotController(Node):
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_estimate, LOOP_QOS,
                                  raw=True)
         self.last_command = None
+        self._law_faults_logged = 0
         self.samples = 0
         self.stale = False
         self._last_receive_ns = None
@@ -148,8 +130,20 @@ class PendubotController(Node):
         self.create_timer(0.01, self._check_estimates)
         self.create_timer(1.0, self._publish_diagnostics)
 
+    def _declare_law_parameters(self) -> None:
+        """law.<p> for every registered law's parameters and the selected law's."""
+        laws = [*MODES, self.ros_params['integrator_mode']]
+        self.ros_params.declare_more(law_parameter_specs(laws))
+
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
-        settings = {k: v for k, v in changes.items() if k in SETTING_NAMES}
+        if 'integrator_mode' in changes:
+            self._declare_law_parameters()
+        if not any(k in SETTING_NAMES or k.startswith(LAW_PREFIX) for k in changes):
+            return
+        new = settings_from(self.ros_params.values)
+        old = self.supervisor.settings
+        settings = {f.name: getattr(new, f.name) for f in fields(new)
+                    if getattr(new, f.name) != getattr(old, f.name)}
         if settings:
             self.supervisor.configure(**settings)
             self.get_logger().info(f'settings changed: {settings}')
@@ -179,8 +173,13 @@ class PendubotController(Node):
         listened = self.state_pub.get_subscription_count() > 0
         viewed = self.view_feed.due()
         if listened or viewed:  # nobody listening: not built
-            state = make_controller_state(stamp_ns, cmd.phase, cmd.mode, cmd.u_law,
-                                          cmd.voltage, cmd.disturbance, cmd.sigma, cmd.zeta)
+            try:
+                state = make_controller_state(stamp_ns, cmd.phase, cmd.mode, cmd.u_law,
+                                              cmd.voltage, cmd.disturbance, cmd.sigma,
+                                              cmd.zeta, states=cmd.state)
+            except (TypeError, ValueError) as err:  # a law's state() that is no number
+                self.rejects.reject(CONTROLLER_STATE_TOPIC, f'law state: {err}')
+                return
             if listened:
                 self.state_pub.publish(state)
             if viewed:
@@ -207,11 +206,18 @@ class PendubotController(Node):
 
     def _publish_diagnostics(self) -> None:
         cmd = self.last_command
+        sup = self.supervisor
+        if sup.law_faults > self._law_faults_logged:
+            self.get_logger().error(
+                f'the balance law failed {sup.law_faults - self._law_faults_logged} time(s) '
+                f'(0 V, then recovery from hanging); last: {sup.last_law_fault}')
+            self._law_faults_logged = sup.law_faults
         self.diagnostics.publish(
             cmd.phase if cmd else 'waiting for joint_states',
-            {'mode': self.supervisor.settings.integrator_mode, 'samples': self.samples,
-             'catches': self.supervisor.catches, 'falls': self.supervisor.falls,
-             'estimates_stale': self.stale, **self.rejects.as_values()},
+            {'mode': sup.settings.integrator_mode, 'samples': self.samples,
+             'catches': sup.catches, 'falls': sup.falls, 'law_faults': sup.law_faults,
+             'last_law_fault': sup.last_law_fault, 'estimates_stale': self.stale,
+             **self.rejects.as_values()},
             errors={'estimates stale': self.stale})
 
 

@@ -1,13 +1,15 @@
-"""Balance laws (docs/design.md) and the generic conditional integrator (chapter 2).
+"""The lab's built-in balance laws (docs/design.md) and the conditional integrator (ch. 2).
 
-Each balance law maps the error ``e = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot)`` [rad,
-rad/s] to the law's output ``u_law`` [V] (the disturbance is added later, by the
-supervisor) and advances its own state by one sample of dt [s]:
+Each is a `BalanceLaw` (pendubot_controller.law_api, docs/controllers.md), registered by
+name in the entry-point group ``pendubot_controller.laws`` like any user's law. Each maps
+the error ``e = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot)`` [rad, rad/s] to the law's output
+``u_law`` [V] (the disturbance is added later, by the supervisor) and advances its own
+state by one sample of dt [s]:
 
 - ``none``:        u = -K e + u_e
-- ``integral``:    u = -K_a [e, zeta] + u_e,   zeta' = e1
+- ``integral``:    u = -K_a [e, zeta] + u_e,   zeta' = e1                    state: zeta
 - ``conditional``: u = -k phi((y + sigma) / mu),   sigma' = gamma (-sigma + mu phi(...)),
-                   y = h . e
+                   y = h . e; parameters mu and gamma                       state: sigma
 
 Sample order: ``output(e)`` gives u_k from the state at t_k, ``advance(e, dt)`` then moves
 the state to t_{k+1}; ``step(e, dt)`` does both (the per-sample path, the same bits). The
@@ -15,20 +17,21 @@ conditional integrator's sigma update is a convex combination of sigma and mu ph
 |sigma| <= mu holds at every step (for gamma dt <= 1).
 
 ``match_output(u, e)`` sets a law's state so that its output equals u at error e (within
-what the law can produce): used to switch modes or parameters without a jump.
+what the law can produce): used to switch laws or parameters without a jump.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 import math
-from typing import Protocol
 
 import numpy as np
 
-from pendubot_controller.gains import BalanceGains
+from pendubot_controller.law_api import BalanceLaw, Error, LawContext
+from pendubot_controller.law_registry import registered_names
+from pendubot_model.param_spec import ParamSpec
 
-MODES = ('none', 'integral', 'conditional')
+#: The registered balance laws' names (the lab's three and any installed package's).
+MODES = registered_names()
 
 
 def _norm(z: np.ndarray) -> float:
@@ -111,10 +114,6 @@ def check_mu(mu: float) -> float:
     return float(mu)
 
 
-#: The balance error e = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot) [rad, rad/s].
-Error = Sequence[float]
-
-
 def dot4(gains: tuple[float, float, float, float], e: Error) -> float:
     """gains . e for (4,) vectors, summed in index order with plain floats.
 
@@ -127,116 +126,96 @@ def _floats(values: np.ndarray) -> tuple[float, ...]:
     return tuple(float(v) for v in values)
 
 
-class BalanceLaw(Protocol):
-    """What the supervisor needs from a balance law."""
-
-    mode: str
-
-    def output(self, e: Error) -> float: ...
-
-    def advance(self, e: Error, dt: float) -> None: ...
-
-    def step(self, e: Error, dt: float) -> float:
-        """``output(e)``, then ``advance(e, dt)``: u_k [V]."""
-        ...
-
-    def match_output(self, u: float, e: Error) -> None: ...
-
-    def integrator_state(self) -> tuple[float, float]:
-        """(sigma, zeta), nan where the law has no such state."""
-        ...
-
-
-class LinearLaw:
+class LinearLaw(BalanceLaw):
     """u = -K e + u_e: linear state feedback, no integrator."""
 
-    mode = 'none'
-
-    def __init__(self, gains: BalanceGains) -> None:
-        self.gains = gains
+    def __init__(self, context: LawContext) -> None:
+        super().__init__(context)
+        self.gains = gains = context.gains
         self._K = _floats(gains.K)
+        self._u_e = float(gains.u_e)
 
     def output(self, e: Error) -> float:
-        return self.gains.u_e - dot4(self._K, e)
-
-    def advance(self, e: Error, dt: float) -> None:
-        pass
+        return self._u_e - dot4(self._K, e)
 
     def step(self, e: Error, dt: float) -> float:
-        return self.gains.u_e - dot4(self._K, e)
-
-    def match_output(self, u: float, e: Error) -> None:
-        pass
-
-    def integrator_state(self) -> tuple[float, float]:
-        return math.nan, math.nan
+        return self._u_e - dot4(self._K, e)
 
 
-class IntegralLaw:
+class IntegralLaw(BalanceLaw):
     """u = -K_a [e, zeta] + u_e with zeta' = e1 (traditional integral action)."""
 
-    mode = 'integral'
-
-    def __init__(self, gains: BalanceGains) -> None:
-        self.gains = gains
+    def __init__(self, context: LawContext) -> None:
+        super().__init__(context)
+        self.gains = gains = context.gains
         self._K_a = _floats(gains.K_a)
+        self._u_e = float(gains.u_e)
         self.zeta = 0.0
 
     def output(self, e: Error) -> float:
-        return self.gains.u_e - dot4(self._K_a, e) - self._K_a[4] * self.zeta
+        return self._u_e - dot4(self._K_a, e) - self._K_a[4] * self.zeta
 
     def advance(self, e: Error, dt: float) -> None:
         self.zeta += dt * float(e[0])
 
     def step(self, e: Error, dt: float) -> float:
-        u = self.gains.u_e - dot4(self._K_a, e) - self._K_a[4] * self.zeta
+        u = self._u_e - dot4(self._K_a, e) - self._K_a[4] * self.zeta
         self.zeta += dt * float(e[0])
         return u
 
     def match_output(self, u: float, e: Error) -> None:
-        self.zeta = (self.gains.u_e - dot4(self._K_a, e) - u) / self._K_a[4]
+        self.zeta = (self._u_e - dot4(self._K_a, e) - u) / self._K_a[4]
 
-    def integrator_state(self) -> tuple[float, float]:
-        return math.nan, self.zeta
+    def state(self) -> dict[str, float]:
+        return {'zeta': self.zeta}
 
 
-class ConditionalLaw:
+class ConditionalLaw(BalanceLaw):
     """u = -k sat((y + sigma) / mu), y = h . e: the conditional integrator at the arm."""
 
-    mode = 'conditional'
+    parameters = (
+        ParamSpec('mu', 0.25, 'conditional integrator boundary layer width',
+                  float_range=(1e-4, 100.0)),
+        ParamSpec('gamma', 1.0, "conditional integrator rate in sigma' = gamma (-sigma + "
+                  'mu sat((y + sigma) / mu)) [1/s] (thesis: 1)', float_range=(1e-3, 1e3)),
+    )
 
-    def __init__(self, gains: BalanceGains, mu: float) -> None:
-        self.gains = gains
+    def __init__(self, context: LawContext, mu: float = 0.25, gamma: float = 1.0) -> None:
+        super().__init__(context, mu=mu, gamma=gamma)
+        self.gains = gains = context.gains
         self._h = _floats(gains.h)
-        self.integrator = ConditionalIntegrator(mu)
+        self._k = float(gains.k)
+        self.integrator = ConditionalIntegrator(mu, gamma)
 
     def output(self, e: Error) -> float:
-        return self.integrator.output(dot4(self._h, e), self.gains.k)
+        return self.integrator.output(dot4(self._h, e), self._k)
 
     def advance(self, e: Error, dt: float) -> None:
         self.integrator.advance(dot4(self._h, e), dt)
 
     def step(self, e: Error, dt: float) -> float:
-        return self.integrator.step(dot4(self._h, e), self.gains.k, dt)
+        return self.integrator.step(dot4(self._h, e), self._k, dt)
 
     def match_output(self, u: float, e: Error) -> None:
         mu = self.integrator.mu
-        z = min(max(-u / self.gains.k, -1.0), 1.0)
+        z = min(max(-u / self._k, -1.0), 1.0)
         self.integrator.sigma = min(max(mu * z - dot4(self._h, e), -mu), mu)
 
-    def set_mu(self, mu: float) -> None:
-        self.integrator.set_mu(mu)
+    def set_parameters(self, **values: float) -> bool:
+        """mu keeps (y + sigma) / mu, and so the output, where |sigma| allows; gamma
+        changes the rate from the next sample. ValueError (nothing changed) on a bad value
+        or name."""
+        unknown = set(values) - {'mu', 'gamma'}
+        if unknown:
+            raise ValueError(f'the conditional law has no parameter(s) {sorted(unknown)}')
+        check = ConditionalIntegrator(values.get('mu', self.integrator.mu),
+                                      values.get('gamma', self.integrator.gamma))
+        if 'gamma' in values:
+            self.integrator.gamma = check.gamma
+        if 'mu' in values:
+            self.integrator.set_mu(check.mu)
+        self.params.update(values)
+        return True
 
-    def integrator_state(self) -> tuple[float, float]:
-        return self.integrator.sigma, math.nan
-
-
-def make_law(mode: str, gains: BalanceGains, mu: float) -> BalanceLaw:
-    """The balance law for ``mode`` ('none', 'integral' or 'conditional')."""
-    if mode == 'none':
-        return LinearLaw(gains)
-    if mode == 'integral':
-        return IntegralLaw(gains)
-    if mode == 'conditional':
-        return ConditionalLaw(gains, mu)
-    raise ValueError(f'unknown integrator mode {mode!r}; expected one of {MODES}')
+    def state(self) -> dict[str, float]:
+        return {'sigma': self.integrator.sigma}

@@ -23,12 +23,14 @@ voltage continuous (the new law's state is matched to the last output).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 import math
+from typing import Any
 
 from pendubot_controller.capture import in_capture_basin
-from pendubot_controller.gains import GAIN_SOURCES, BalanceGains, gains_for
-from pendubot_controller.laws import MODES, BalanceLaw, ConditionalLaw, check_mu, make_law
+from pendubot_controller.gains import BalanceGains, gains_for
+from pendubot_controller.law_api import build_law, finite_output, make_context
+from pendubot_controller.settings import SWING_UP_METHODS, SupervisorSettings
 from pendubot_controller.swing_up import (
     EnergyGains,
     EnergySwingUp,
@@ -41,19 +43,19 @@ from pendubot_controller.swing_up import (
 )
 from pendubot_model.model import (
     NOMINAL,
-    THESIS_TARGET_Q1,
     PendubotParams,
     link2_pendulum,
     upright_error,
     wrap_angle,
 )
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
+
+__all__ = ['BALANCE', 'PHASES', 'SETTLE', 'SWING_UP', 'SWING_UP_METHODS', 'Command',
+           'Supervisor', 'SupervisorSettings', 'finite_state']
 
 SWING_UP, BALANCE, SETTLE = 'swing_up', 'balance', 'settle'
 PHASES = (SWING_UP, BALANCE, SETTLE)
-#: pfl: the thesis's PD swing-up (default, catch at 0.60 s on the ideal rig);
-#: energy: the swing-up for a rig that is not ideal (docs/swing-up.md).
-SWING_UP_METHODS = ('pfl', 'energy')
-_NO_INTEGRATOR = (math.nan, math.nan)  # (sigma, zeta) outside balance
+_NO_STATE: dict[str, float] = {}  # the law's states outside balance (read-only)
 #: A state or balance error (4,) [q1, q1dot, q2, q2dot] in rad, rad/s, as plain floats.
 State = tuple[float, float, float, float]
 
@@ -73,102 +75,45 @@ def finite_state(x: object) -> State:
 
 
 @dataclass(frozen=True)
-class SupervisorSettings:
-    """Run-time settings of the supervisor (angles rad, voltages V, times s).
-
-    swing_up_method 'pfl' (default) is the thesis's PD swing-up with swing_up_kp/kd and
-    the angle catch window. 'energy' (docs/swing-up.md) also uses swing_up_kp/kd for link
-    1, pumps link 2 towards swing_up_energy times its upright energy with gain swing_up_ke
-    [1/(V rad s^2)] and at most swing_up_a_max [rad/s^2], not within swing_up_coast [rad]
-    of upright; swing_up_dob [1/s] is the bandwidth of the link-1 input-error observer;
-    the catch needs |q1 - q1_ref| < catch_window, |q1dot| < catch_rate_link1 [rad/s], link
-    2 within capture.CATCH_TILT of upright and its unstable mode (capture.py) below
-    catch_rate [rad/s] (a third of it on the adverse side); the capture law
-    holds the arm for capture_time before the balance law takes
-    over (0: at once); a swing-up not caught within swing_up_timeout settles and retries
-    with the energy target moved by +-retry_energy_step, +-2 retry_energy_step, ...;
-    swing_up_estimate: pump and capture with link 2's th5 g0 / th2 and th3 / th2 estimated
-    from its swings (LinkTwoEstimate); swing_up_apex_gain: the energy target is corrected
-    by this times the energy error seen at the top (0: off).
-    """
-
-    integrator_mode: str = 'conditional'
-    mu: float = 0.25
-    disturbance_voltage: float = 0.0
-    disturbance_in_swing_up: bool = False
-    target_q1: float = THESIS_TARGET_Q1
-    gain_source: str = 'thesis'
-    swing_up_kp: float = 60.0
-    swing_up_kd: float = 9.0
-    catch_window: float = 0.3
-    fall_angle: float = 0.8
-    settle_kp: float = 0.2
-    settle_kd: float = 0.2
-    settle_time: float = 1.0
-    swing_up_method: str = 'pfl'
-    swing_up_ke: float = 400.0
-    swing_up_a_max: float = 150.0
-    swing_up_timeout: float = 3.0
-    catch_rate: float = 1.2
-    catch_rate_link1: float = 1.5
-    capture_time: float = 1.5
-    swing_up_coast: float = 0.6
-    swing_up_energy: float = 1.0
-    swing_up_dob: float = 50.0
-    retry_energy_step: float = 0.05
-    swing_up_estimate: bool = True
-    swing_up_apex_gain: float = 0.5
-
-    def __post_init__(self) -> None:
-        if self.integrator_mode not in MODES:
-            raise ValueError(
-                f'unknown integrator mode {self.integrator_mode!r}; expected one of {MODES}')
-        if self.gain_source not in GAIN_SOURCES:
-            raise ValueError(
-                f'unknown gain source {self.gain_source!r}; expected one of {GAIN_SOURCES}')
-        check_mu(self.mu)
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ValueError(f'{f.name} must be finite, got {value!r}')
-        SwingUpGains(self.swing_up_kp, self.swing_up_kd)
-        if self.swing_up_method not in SWING_UP_METHODS:
-            raise ValueError(f'unknown swing-up method {self.swing_up_method!r}; expected '
-                             f'one of {SWING_UP_METHODS}')
-        for name in ('retry_energy_step', 'capture_time', 'swing_up_apex_gain'):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
-        for name in ('catch_window', 'fall_angle', 'settle_kp', 'settle_kd', 'settle_time',
-                     'swing_up_ke', 'swing_up_a_max', 'swing_up_timeout', 'catch_rate',
-                     'catch_rate_link1', 'swing_up_coast', 'swing_up_energy', 'swing_up_dob'):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}')
-
-
-@dataclass(frozen=True)
 class Command:
-    """One sample's output: voltage = u_law + disturbance (when it applies) [V]."""
+    """One sample's output: voltage = u_law + disturbance (when it applies) [V]; state:
+    the balance law's states by name while balancing (empty otherwise)."""
 
     voltage: float
     u_law: float
     disturbance: float
     phase: str
     mode: str
-    sigma: float
-    zeta: float
+    state: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def sigma(self) -> float:
+        """The conditional integrator's state, nan when it is not running."""
+        return self.state.get('sigma', math.nan)
+
+    @property
+    def zeta(self) -> float:
+        """The integral law's state, nan when it is not running."""
+        return self.state.get('zeta', math.nan)
 
 
 class Supervisor:
     """Swing-up, catch, balance, fall detection and recovery for the nominal model."""
 
     def __init__(self, settings: SupervisorSettings | None = None,
-                 params: PendubotParams = NOMINAL) -> None:
+                 params: PendubotParams = NOMINAL,
+                 sample_period: float = sample_period_ns(SAMPLE_RATE_HZ) * 1e-9) -> None:
+        """sample_period [s]: what the balance law is designed for (its context's dt)."""
         self.params = params
+        self.sample_period = float(sample_period)
         self.settings = settings or SupervisorSettings()
         self.gains: BalanceGains = gains_for(self.settings.gain_source, self.settings.target_q1,
                                              params)
-        self.law: BalanceLaw = make_law(self.settings.integrator_mode, self.gains,
-                                        self.settings.mu)
+        self._context = make_context(self.gains, params, self.sample_period)
+        self._law_values = self.settings.law_values()
+        self._set_law(self._new_law())
+        self.law_faults = 0
+        self.last_law_fault = ''
         self.phase: str | None = None
         self.last_u_law = 0.0
         self._last_e: State | None = None
@@ -189,24 +134,30 @@ class Supervisor:
 
     # ----------------------------------------------------------------------- settings
     def configure(self, **changes: object) -> None:
-        """Change settings by name; raises ValueError (changing nothing) on a bad value."""
+        """Change settings by name; raises ValueError (changing nothing) on a bad value,
+        a balance law that does not build included."""
         unknown = set(changes) - {f.name for f in fields(SupervisorSettings)}
         if unknown:
             raise ValueError(f'unknown supervisor setting(s): {sorted(unknown)}')
         new = replace(self.settings, **changes)
-        gains = self.gains
+        gains, context = self.gains, self._context
         if (new.gain_source, new.target_q1) != (self.settings.gain_source,
                                                 self.settings.target_q1):
             gains = gains_for(new.gain_source, new.target_q1, self.params)
-        rebuild = gains is not self.gains or new.integrator_mode != self.law.mode
+            context = make_context(gains, self.params, self.sample_period)
+        values = new.law_values()
+        rebuild = gains is not self.gains or new.integrator_mode != self.settings.integrator_mode
+        law = build_law(new.integrator_mode, context, values) if rebuild else None
         # Everything is validated; now commit.
-        old_mu = self.settings.mu
-        self.settings, self.gains = new, gains
-        if rebuild:
-            self._replace_law()
-        elif new.mu != old_mu and isinstance(self.law, ConditionalLaw):
-            self.law.set_mu(new.mu)
-            if self.phase == BALANCE and self._last_e is not None:
+        changed = {k: v for k, v in values.items() if v != self._law_values.get(k)}
+        self.settings, self.gains, self._context, self._law_values = new, gains, context, values
+        if law is not None:
+            self._install(law)
+        elif changed:
+            setter = getattr(self.law, 'set_parameters', None)
+            if setter is None or not setter(**changed):
+                self._install(self._new_law())
+            elif self.phase == BALANCE and self._last_e is not None:
                 self.law.match_output(self.last_u_law, self._last_e)
         self._dob.bandwidth = new.swing_up_dob
         self._energy = self._make_energy(self.attempts)
@@ -234,11 +185,38 @@ class Supervisor:
             energy.estimate = self._estimate
         return energy
 
-    def _replace_law(self) -> None:
-        law = make_law(self.settings.integrator_mode, self.gains, self.settings.mu)
+    def _new_law(self) -> Any:
+        """A fresh instance of the settings' balance law (LawSpecError if it fails)."""
+        return build_law(self.settings.integrator_mode, self._context, self._law_values)
+
+    def _install(self, law: Any) -> None:
+        """Make ``law`` the balance law; while balancing, matched to the last output."""
         if self.phase == BALANCE and self._last_e is not None:
-            law.match_output(self.last_u_law, self._last_e)
+            match = getattr(law, 'match_output', None)
+            if match is not None:
+                match(self.last_u_law, self._last_e)
+        self._set_law(law)
+
+    def _set_law(self, law: Any) -> None:
         self.law = law
+        step = getattr(law, 'step', None)
+        if step is None:
+            def step(e: State, dt: float) -> float:
+                u = law.output(e)
+                law.advance(e, dt)
+                return u
+        self._step_law = step
+        state = getattr(law, 'state', None)
+        self._law_state = state if state is not None else dict
+
+    def _law_failed(self, err: Exception) -> tuple[float, float, float, dict[str, float]]:
+        """The balance law raised or gave no finite number: 0 V for this sample, counted,
+        and recovery as after a fall."""
+        self.law_faults += 1
+        self.last_law_fault = f'{type(err).__name__}: {err}'
+        self._enter_settle()
+        self.last_u_law = 0.0
+        return 0.0, 0.0, 0.0, _NO_STATE
 
     def balance_error(self, x: State) -> State:
         """e: (4,) = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot), angles wrapped [rad, rad/s]."""
@@ -294,12 +272,15 @@ class Supervisor:
 
     def update(self, t: float, x: Sequence[float]) -> Command:
         """Command for the sample at time t [s] from the estimate x: (4,)."""
-        voltage, u, d, sigma, zeta = self.step(t, x)
-        return Command(voltage, u, d, self.phase, self.settings.integrator_mode, sigma, zeta)
+        voltage, u, d, state = self.step(t, x)
+        return Command(voltage, u, d, self.phase, self.settings.integrator_mode, state)
 
-    def step(self, t: float, x: Sequence[float]) -> tuple[float, float, float, float, float]:
-        """`update` without the `Command`: (voltage, u_law, disturbance [V], sigma, zeta)
-        of the sample at time t [s] from the estimate x: (4,); the phase is `phase`."""
+    def step(self, t: float, x: Sequence[float]) -> tuple[float, float, float,
+                                                           dict[str, float]]:
+        """`update` without the `Command`: (voltage, u_law, disturbance [V], the law's
+        states by name) of the sample at time t [s] from the estimate x: (4,); the phase
+        is `phase`. A law that raises or returns no finite number gets 0 V (see
+        `law_faults`)."""
         x = finite_state(x)
         if not math.isfinite(t):
             raise ValueError(f'supervisor input must be a finite time, got {t!r}')
@@ -327,7 +308,10 @@ class Supervisor:
         if self.phase == SWING_UP and self._in_catch_window(x):
             self.phase = BALANCE
             self.catches += 1
-            self.law = make_law(s.integrator_mode, self.gains, s.mu)
+            try:
+                self._set_law(self._new_law())
+            except ValueError as err:
+                return self._law_failed(err)
             self._capture = None
             if energy and s.capture_time > 0.0:
                 link2 = ((self._estimate.a, self._estimate.b) if s.swing_up_estimate
@@ -342,8 +326,18 @@ class Supervisor:
             if capture is not None and t >= self._capture_until:
                 capture = self._capture = None  # hand over without a jump in the voltage
                 self.law.match_output(self.last_u_law, e)
-            u = capture.voltage(x, dt) if capture is not None else self.law.step(e, dt)
             self._last_e = e
+            if capture is not None:
+                u = capture.voltage(x, dt)
+                state = self._law_state()
+            else:
+                try:
+                    u = self._step_law(e, dt)
+                    if type(u) is not float or u - u != 0.0:  # not a finite float
+                        u = finite_output(u)
+                    state = self._law_state()
+                except Exception as err:  # noqa: BLE001 - a user's law may raise anything
+                    return self._law_failed(err)
             d = s.disturbance_voltage
         else:
             if phase == SWING_UP and energy:
@@ -356,9 +350,9 @@ class Supervisor:
             else:
                 u = s.settle_kp * wrap_angle(-math.pi / 2 - x[0]) - s.settle_kd * x[1]
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
+            state = _NO_STATE
         self.last_u_law = u
-        sigma, zeta = self.law.integrator_state() if phase == BALANCE else _NO_INTEGRATOR
-        return u + d, u, d, sigma, zeta
+        return u + d, u, d, state
 
     def _pfl_gains(self) -> SwingUpGains:
         """The settings' swing_up_kp, kd as SwingUpGains (made again when they change)."""

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 import hashlib
+import math
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserv
 from pendubot_sim.effects import RIG_DEFAULTS, PlantEffects, build_rig
 from pendubot_sim.encoders import Encoders
 from pendubot_sim.plant import Plant
+
+#: The states Trajectory keeps in columns of their own (the built-in laws' names).
+BUILT_IN_STATES = ('sigma', 'zeta')
 
 
 @dataclass(frozen=True)
@@ -79,7 +83,9 @@ class Trajectory:
     t: (N,) [s]; x: (N, 4) true state; y: (N, 2) measured angles; xhat: (N, 4) estimate;
     voltage: (N,) command V_k [V]; applied: (N,) amplifier output over [t_k, t_k+1] [V];
     u_law: (N,) law output before the disturbance [V]; phase: (N,) index into PHASES;
-    sigma, zeta: (N,) integrator states (nan outside balance or the mode).
+    sigma, zeta: (N,) the built-in laws' states (nan outside balance or the law);
+    law_state: name -> (N,) any other state a balance law reports by name (nan where it
+    reports none).
     """
 
     t: np.ndarray
@@ -92,6 +98,7 @@ class Trajectory:
     phase: np.ndarray
     sigma: np.ndarray
     zeta: np.ndarray
+    law_state: dict[str, np.ndarray] = field(default_factory=dict)
 
     def digest(self) -> str:
         """SHA-256 of every array's bytes: equal digests mean bit-identical runs."""
@@ -99,6 +106,9 @@ class Trajectory:
         for name in ('t', 'x', 'y', 'xhat', 'voltage', 'applied', 'u_law', 'phase', 'sigma',
                      'zeta'):
             h.update(np.ascontiguousarray(getattr(self, name), dtype=float).tobytes())
+        for name in sorted(self.law_state):
+            h.update(name.encode())
+            h.update(np.ascontiguousarray(self.law_state[name], dtype=float).tobytes())
         return h.hexdigest()
 
     def catch_time(self) -> float | None:
@@ -124,12 +134,14 @@ def simulate(config: LoopConfig = LoopConfig(),
             config.x0[2] + config.encoder_zero_offset[1])
     read = Encoders(config.counts_per_rev, zero).read if config.counts_per_rev else None
     estimate = HighGainObserver(NOMINAL, config.epsilon).step if config.epsilon else None
-    supervisor = Supervisor(config.supervisor, NOMINAL)
+    supervisor = Supervisor(config.supervisor, NOMINAL, sample_period=dt)
     control = supervisor.step
     phase_index = {phase: i for i, phase in enumerate(PHASES)}
     rows: list[tuple[float, ...]] = []
     append = rows.append
+    other_states: dict[str, dict[int, float]] = {}
     applied_prev = 0.0
+    nan = math.nan
     for k in range(n):
         if on_sample is not None:
             on_sample(k, supervisor)
@@ -138,13 +150,21 @@ def simulate(config: LoopConfig = LoopConfig(),
         y = read(x[0], x[2]) if read is not None else (x[0], x[2])
         xhat = (estimate(t, y, applied_prev) if estimate is not None
                 else (y[0], x[1], y[1], x[3]))
-        voltage, u_law, _, sigma, zeta = control(t, xhat)
+        voltage, u_law, _, state = control(t, xhat)
         applied_prev = plant.step(voltage, dt)
         append((t, *x, *y, *xhat, voltage, applied_prev, u_law, phase_index[supervisor.phase],
-                sigma, zeta))
+                state.get('sigma', nan), state.get('zeta', nan)))
+        if len(state) > ('sigma' in state) + ('zeta' in state):
+            for name, value in state.items():
+                if name not in BUILT_IN_STATES:
+                    other_states.setdefault(name, {})[k] = float(value)
         if progress is not None and k % 5000 == 0:
             progress(k, n)
     table = np.array(rows, dtype=float).reshape(n, 17)
+    law_state = {}
+    for name, values in other_states.items():
+        column = law_state[name] = np.full(n, math.nan)
+        column[list(values)] = list(values.values())
     return Trajectory(table[:, 0], table[:, 1:5], table[:, 5:7], table[:, 7:11], table[:, 11],
                       table[:, 12], table[:, 13], table[:, 14].astype(int), table[:, 15],
-                      table[:, 16])
+                      table[:, 16], law_state)

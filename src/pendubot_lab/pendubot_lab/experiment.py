@@ -35,7 +35,7 @@ from pendubot_lab.launcher import GraphOptions, GraphProcesses
 from pendubot_lab.metrics import balance_metrics
 from pendubot_lab.overrides import NO_OVERRIDES, Overrides
 from pendubot_lab.recorder import Recorder
-from pendubot_lab.recording import sample_table, write_csv
+from pendubot_lab.recording import STATE_COLUMN, sample_table, write_csv
 from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import (
@@ -128,7 +128,9 @@ def trajectory_from_table(table: dict[str, np.ndarray]) -> Trajectory:
     phase = np.array([PHASES.index(p) if p else -1 for p in table['phase']], dtype=int)
     return Trajectory(table['t'], stack('q1', 'q1dot', 'q2', 'q2dot'), stack('y1', 'y2'),
                       stack('q1_hat', 'q1dot_hat', 'q2_hat', 'q2dot_hat'), table['voltage'],
-                      table['applied'], table['u_law'], phase, table['sigma'], table['zeta'])
+                      table['applied'], table['u_law'], phase, table['sigma'], table['zeta'],
+                      {k[len(STATE_COLUMN):]: v for k, v in table.items()
+                       if k.startswith(STATE_COLUMN)})
 
 
 def table_from_trajectory(traj: Trajectory) -> dict[str, np.ndarray]:
@@ -138,6 +140,7 @@ def table_from_trajectory(traj: Trajectory) -> dict[str, np.ndarray]:
     cols.update(t=traj.t, y1=traj.y[:, 0], y2=traj.y[:, 1], voltage=traj.voltage,
                 applied=traj.applied, u_law=traj.u_law, sigma=traj.sigma, zeta=traj.zeta,
                 phase=np.array([PHASES[i] for i in traj.phase], dtype=str))
+    cols.update({STATE_COLUMN + name: v for name, v in traj.law_state.items()})
     return cols
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, replace
 
+from pendubot_controller.settings import LAW_PREFIX
 from pendubot_lab.closed_loop import LoopConfig
 from pendubot_model.model import NOMINAL
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
@@ -23,7 +24,8 @@ def node_parameters(config: LoopConfig) -> NodeParameters:
     """node name -> {parameter: value} that run ``config`` on the graph.
 
     Sim: rate, encoder resolution, start angles, encoder zero, voltage limit, hidden
-    torque and every rig effect; observer: epsilon; controller: every supervisor setting.
+    torque and every rig effect; observer: epsilon; controller: every supervisor setting, the law's
+    own parameters as ``law.<name>`` and the rate.
     The duration is the caller's (the graph runs until stopped). ValueError for what only
     the in-process loop can do: exact angles (``counts_per_rev=None``), ideal velocities
     (``epsilon=None``), a start with nonzero velocities, or a true arm that differs from
@@ -49,6 +51,9 @@ def node_parameters(config: LoopConfig) -> NodeParameters:
         'hidden_torque': float(config.hidden_torque),
         **{name: getattr(config, name) for name in RIG_DEFAULTS},
     }
+    controller = asdict(config.supervisor)
+    controller.update({LAW_PREFIX + name: value for name, value in controller.pop('law_params')})
+    controller['rate_hz'] = float(config.rate_hz)
     return {SIM_NODE: sim,
             OBSERVER_NODE: {'epsilon': float(config.epsilon)},
-            CONTROLLER_NODE: asdict(config.supervisor)}
+            CONTROLLER_NODE: controller}

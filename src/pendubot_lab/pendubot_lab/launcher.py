@@ -82,7 +82,8 @@ def node_parameter_values(opts: GraphOptions) -> dict[str, dict[str, object]]:
         SIM_NODE: {'clock_mode': opts.clock, 'rate_hz': float(opts.rate)},
         OBSERVER_NODE: {'use_sim_time': lockstep},
         CONTROLLER_NODE: {'use_sim_time': lockstep, 'integrator_mode': opts.mode,
-                          'mu': float(opts.mu), 'disturbance_voltage': float(opts.disturbance)},
+                          'mu': float(opts.mu), 'disturbance_voltage': float(opts.disturbance),
+                          'rate_hz': float(opts.rate)},
     }
     return {node: {**params[node], **opts.node_params.get(node, {})} for node in NODES}
 

@@ -31,6 +31,8 @@ from rclpy.validate_namespace import validate_namespace
 import yaml
 
 from pendubot_controller import controller_node
+from pendubot_controller.law_api import law_factory
+from pendubot_controller.laws import MODES
 from pendubot_lab.bag import METADATA_FILE
 from pendubot_lab.isolation import ROS_DOMAIN_ID_RANGE
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
@@ -43,7 +45,8 @@ Validate = Callable[[Mapping[str, Any]], None]
 NODE_PARAMETERS: dict[str, tuple[dict[str, ParamSpec], Validate | None]] = {
     SIM_NODE: ({s.name: s for s in sim_node.PARAMETERS}, sim_node.validate_rig),
     OBSERVER_NODE: ({s.name: s for s in observer_node.PARAMETERS}, None),
-    CONTROLLER_NODE: ({s.name: s for s in controller_node.PARAMETERS},
+    CONTROLLER_NODE: ({s.name: s for s in controller_node.PARAMETERS
+                       + controller_node.law_parameter_specs(MODES)},
                       controller_node.validate_settings),
 }
 #: Parameters rclpy declares on every node itself.
@@ -152,6 +155,21 @@ def check_parameter(parser: argparse.ArgumentParser, option: str, value: object,
         refuse(parser, option, value, why)
 
 
+def check_law(parser: argparse.ArgumentParser, option: str, spec: str) -> None:
+    """Refuse a balance-law spec that names no law that loads (the reason, and the
+    registered names for an unknown one)."""
+    try:
+        law_factory(spec)
+    except ValueError as err:
+        refuse(parser, option, spec, str(err))
+
+
+def is_law_parameter(node: str | None, name: str) -> bool:
+    """True for a controller's ``law.<name>``: a balance law's own parameter, declared by
+    the law the node runs (checked with the node's whole set of values)."""
+    return node in (None, CONTROLLER_NODE) and name.startswith(controller_node.LAW_PREFIX)
+
+
 def check_node_values(parser: argparse.ArgumentParser, what: str, node: str,
                       values: Mapping[str, object]) -> None:
     """Refuse ``values`` (on top of ``node``'s defaults) unless the node's check of a whole
@@ -160,7 +178,8 @@ def check_node_values(parser: argparse.ArgumentParser, what: str, node: str,
     if validate is None:
         return
     candidate = {name: spec.default for name, spec in specs.items()}
-    candidate.update({k: specs[k].coerce(v) for k, v in values.items() if k in specs})
+    candidate.update({k: specs[k].coerce(v) if k in specs else v for k, v in values.items()
+                      if k in specs or is_law_parameter(node, k)})
     try:
         validate(candidate)
     except ValueError as err:
@@ -204,6 +223,10 @@ def check_ros_args(parser: argparse.ArgumentParser, ros_args: Sequence[str],
             value = text
         for target in [node] if node else list(NODE_PARAMETERS):
             spec = NODE_PARAMETERS[target][0].get(name)
+            if spec is None and is_law_parameter(target, name):
+                merged.setdefault(target, {})[name] = value
+                given.setdefault(target, []).append(item)
+                continue
             if spec is None:
                 if node and name not in ROS_PARAMETERS:
                     refuse(parser, '-p', item, f'{node} has no parameter {name!r}')

@@ -22,7 +22,7 @@ from mcap.stream_reader import StreamReader
 import numpy as np
 from rclpy.serialization import deserialize_message
 
-from pendubot_msgs_py.controller_state import parse_controller_state
+from pendubot_msgs_py.controller_state import STATE_PREFIX, parse_controller_state
 from pendubot_msgs_py.names import (
     CONTROLLER_STATE_TOPIC,
     ENCODERS_TOPIC,
@@ -40,6 +40,14 @@ SAMPLE_TOPICS = (TRUE_STATE_TOPIC, ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOL
 #: Columns of `sample_table`, one row per sample (angles rad, rates rad/s, voltages V).
 COLUMNS = ('t', 'q1', 'q1dot', 'q2', 'q2dot', 'y1', 'y2', 'q1_hat', 'q1dot_hat', 'q2_hat',
            'q2dot_hat', 'voltage', 'applied', 'u_law', 'phase', 'sigma', 'zeta')
+#: Prefix of the columns of a balance law's other states (``state.<name>``, after COLUMNS).
+STATE_COLUMN = STATE_PREFIX
+
+
+def table_columns(table: Mapping[str, Any]) -> list[str]:
+    """The columns of a table in order: `COLUMNS`, then its ``state.<name>`` ones sorted."""
+    return list(COLUMNS) + sorted(k for k in table if k.startswith(STATE_COLUMN))
+
 
 # ------------------------------------------------------------------------------ reading
 def read_messages(path: str | Path,
@@ -102,7 +110,8 @@ def sample_stamps(stamps: Sequence[int]) -> list[int]:
 def sample_table(path: str | Path, namespace: str = '', duration: float | None = None,
                  on_truncated: Callable[[Exception], None] | None = None,
                  ) -> dict[str, np.ndarray]:
-    """One row per sample of a recording, columns `COLUMNS` (arrays of length N).
+    """One row per sample of a recording, columns `COLUMNS` (arrays of length N) and one
+    ``state.<name>`` column per other state of the balance law (``nan`` where none).
 
     Rows are the sample times of `sample_stamps` (``true_state`` samples lost in between
     are rows of ``nan``), cut at ``duration`` [s] after the first when given.
@@ -142,16 +151,24 @@ def sample_table(path: str | Path, namespace: str = '', duration: float | None =
     for key in ('voltage', 'u_law', 'sigma', 'zeta'):
         table[key] = np.array([ctl.get(s, none)[key] for s in rows], dtype=float)
     table['phase'] = np.array([ctl.get(s, none)['phase'] for s in rows], dtype=str)
-    return {key: table[key] for key in COLUMNS}
+    extra = sorted({name for state in ctl.values() for name in state['states']}
+                   - {'sigma', 'zeta'})
+    for name in extra:
+        table[STATE_COLUMN + name] = np.array(
+            [ctl[s]['states'].get(name, math.nan) if s in ctl else math.nan for s in rows],
+            dtype=float)
+    return {key: table[key] for key in table_columns(table)}
 
 
 def write_csv(table: Mapping[str, np.ndarray], path: str | Path) -> None:
-    """Write a table (columns `COLUMNS`) as CSV; floats with ``repr`` (exact round trip)."""
+    """Write a table (columns `table_columns`) as CSV; floats with ``repr`` (exact round
+    trip)."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    columns = [np.asarray(table[key]).tolist() for key in COLUMNS]
+    names = table_columns(table)
+    columns = [np.asarray(table[key]).tolist() for key in names]
     with open(path, 'w', newline='') as f:
         out = csv.writer(f)
-        out.writerow(COLUMNS)
+        out.writerow(names)
         out.writerows(zip(*columns, strict=True))
 
 

@@ -27,11 +27,15 @@ step, published with ``RECORD_QOS``, also known as ``STATE_QOS``):
         conditional integrator state, ``nan`` when that integrator is not running.
     ``zeta``
         integral state of the plain integral controller, ``nan`` when not running.
+    ``state.<name>``
+        any other state the balance law reports by name (docs/controllers.md), after
+        the keys above; none for the built-in laws.
 
 Floats are written with ``repr()`` (shortest string that parses back to the same float),
 so every value, ``nan`` and ``inf`` included, round-trips exactly.
 """
 
+from collections.abc import Mapping
 import operator
 from typing import Any
 
@@ -44,6 +48,8 @@ from .validation import MessageError, check_finite, check_stamp_ns
 FINITE_FIELDS = ('u_law', 'voltage', 'disturbance')
 #: Float fields that may be ``nan`` (state not in use).
 OPTIONAL_FIELDS = ('sigma', 'zeta')
+#: Prefix of the keys of a balance law's other states.
+STATE_PREFIX = 'state.'
 #: Every key ``parse_controller_state`` requires in ``values``.
 REQUIRED_KEYS = ('stamp_ns', 'phase', 'mode') + FINITE_FIELDS + OPTIONAL_FIELDS
 
@@ -58,10 +64,13 @@ def make_controller_state(
     sigma: float = float('nan'),
     zeta: float = float('nan'),
     *,
+    states: Mapping[str, float] | None = None,
     name: str = CONTROLLER_NODE,
     level: bytes = DiagnosticStatus.OK,
 ) -> DiagnosticStatus:
-    """Build a ``controller_state`` message (fields and units in the module docstring)."""
+    """Build a ``controller_state`` message (fields and units in the module docstring);
+    ``states``: the law's states by name, of which all but sigma and zeta become
+    ``state.<name>`` keys."""
     stamp_ns = operator.index(stamp_ns)
     check_stamp_ns(stamp_ns, 'controller_state')
     values = [
@@ -74,6 +83,9 @@ def make_controller_state(
         KeyValue(key='sigma', value=repr(float(sigma))),
         KeyValue(key='zeta', value=repr(float(zeta))),
     ]
+    if states:
+        values += [KeyValue(key=STATE_PREFIX + key, value=repr(float(value)))
+                   for key, value in states.items() if key not in OPTIONAL_FIELDS]
     return DiagnosticStatus(
         level=level, name=name, message=str(phase), hardware_id='', values=values
     )
@@ -84,7 +96,8 @@ def parse_controller_state(msg: DiagnosticStatus) -> dict[str, Any]:
 
     Keys: ``name`` (str), ``level`` (bytes), ``stamp_ns`` (int, ns), ``phase``, ``mode``
     (str), ``u_law``, ``voltage``, ``disturbance``, ``sigma``, ``zeta`` (float, V or
-    integrator units), plus any extra keys as strings. Raises ``MessageError`` on missing,
+    integrator units), ``states`` (name -> float: sigma and zeta and every
+    ``state.<name>`` key), plus any extra keys as strings. Raises ``MessageError`` on missing,
     duplicated or malformed values, a negative stamp, non-finite ``u_law``/``voltage``/
     ``disturbance``, or ``message`` differing from ``phase``.
     """
@@ -118,4 +131,13 @@ def parse_controller_state(msg: DiagnosticStatus) -> dict[str, Any]:
             ) from None
     for key in FINITE_FIELDS:
         check_finite(state[key], f'controller_state {key}')
+    states = {'sigma': state['sigma'], 'zeta': state['zeta']}
+    for key, text in raw.items():
+        if key.startswith(STATE_PREFIX):
+            try:
+                states[key[len(STATE_PREFIX):]] = float(text)
+            except ValueError:
+                raise MessageError(
+                    f'controller_state {key} must be a float, got {text!r}') from None
+    state['states'] = states
     return state

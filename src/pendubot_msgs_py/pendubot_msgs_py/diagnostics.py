@@ -40,8 +40,9 @@ class RejectCounter:
 #: ``dropped_<topic>``): the machine could not keep the rate, a watchdog applied 0 V, the
 #: observer restarted at the measurement.
 WARN_COUNTERS = ('late_samples', 'watchdog_events', 'restarts', 'recorders_dropped')
-#: Counters whose rise makes it ERROR: the arm fell.
-ERROR_COUNTERS = ('falls',)
+#: Counters whose rise makes it ERROR: the arm fell, the balance law failed (raised or gave
+#: no finite voltage).
+ERROR_COUNTERS = ('falls', 'law_faults')
 
 
 def rig_hardware_id(namespace: str) -> str:

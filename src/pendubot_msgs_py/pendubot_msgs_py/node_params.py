@@ -12,10 +12,7 @@ the lab's nodes choose their loop behaviour (lockstep or not) from it when they 
 
 from __future__ import annotations
 
-from array import array
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-import math
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -27,89 +24,33 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-ParamValue = bool | int | float | str | tuple[float, ...]
+from pendubot_model.param_spec import ParamSpec, ParamValue
+
+__all__ = ['ParamSpec', 'ParamValue', 'ParameterBank', 'descriptor']
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter: name, default (its type is the parameter's type), description.
-
-    float_range / int_range: inclusive (low, high) bounds enforced by ROS as well;
-    choices: the allowed strings; read_only: settable only at start-up. A tuple default
-    makes a double-array parameter of that fixed length, float_range then bounding each
-    element (checked here; ROS checks ranges of scalars only).
-    """
-
-    name: str
-    default: ParamValue
-    description: str
-    float_range: tuple[float, float] | None = None
-    int_range: tuple[int, int] | None = None
-    choices: tuple[str, ...] | None = None
-    read_only: bool = False
-
-    def descriptor(self) -> ParameterDescriptor:
-        text = self.description
-        if isinstance(self.default, tuple):
-            text += f' ({len(self.default)} floats'
-            if self.float_range:
-                text += f', each in [{self.float_range[0]:g}, {self.float_range[1]:g}]'
-            text += ')'
-        if self.choices:
-            text += f" (one of: {', '.join(self.choices)})"
-        d = ParameterDescriptor(name=self.name, description=text, read_only=self.read_only)
-        if self.float_range and not isinstance(self.default, tuple):
-            d.floating_point_range = [FloatingPointRange(
-                from_value=float(self.float_range[0]), to_value=float(self.float_range[1]),
-                step=0.0)]
-        if self.int_range:
-            d.integer_range = [IntegerRange(from_value=int(self.int_range[0]),
-                                            to_value=int(self.int_range[1]), step=1)]
-        if self.choices:
-            d.additional_constraints = f"one of: {', '.join(self.choices)}"
-        return d
-
-    def coerce(self, value: Any) -> Any:
-        """``value`` as ROS hands it over (a list for an array, an int for a whole float),
-        in this parameter's Python type where that is lossless; anything else unchanged."""
-        if isinstance(self.default, tuple) and isinstance(value, (list, tuple, array)):
-            return tuple(value)
-        if isinstance(self.default, float) and isinstance(value, int) \
-                and not isinstance(value, bool):
-            return float(value)
-        return value
-
-    def check(self, value: Any) -> None:
-        """Raise ValueError if ``value`` is not acceptable for this parameter on its own."""
-        kind = type(self.default)
-        if kind is tuple:
-            self._check_array(value)
-            return
-        if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if type(value) is not kind:
-            raise ValueError(f'{self.name} must be of type {kind.__name__}, '
-                             f'got {type(value).__name__} {value!r}')
-        if kind is float and not math.isfinite(value):
-            raise ValueError(f'{self.name} must be a finite number, got {value!r}')
-        for bounds in (self.float_range, self.int_range):
-            if bounds and not bounds[0] <= value <= bounds[1]:
-                raise ValueError(
-                    f'{self.name} = {value!r} is outside the range [{bounds[0]}, {bounds[1]}]')
-        if self.choices and value not in self.choices:
-            raise ValueError(f'{self.name} = {value!r} is not one of {self.choices}')
-
-    def _check_array(self, value: Any) -> None:
-        n = len(self.default)
-        if (not isinstance(value, tuple) or len(value) != n
-                or not all(type(v) is float for v in value)):
-            raise ValueError(f'{self.name} must be {n} floats (a double array), got {value!r}')
-        for v in value:
-            if not math.isfinite(v):
-                raise ValueError(f'{self.name} values must be finite, got {value!r}')
-            if self.float_range and not self.float_range[0] <= v <= self.float_range[1]:
-                raise ValueError(f'{self.name} = {value!r} has a value outside '
-                                 f'[{self.float_range[0]}, {self.float_range[1]}]')
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ROS descriptor of ``spec``: description (with an array's length and bounds and
+    the choices written into it), read-only flag, range, choices."""
+    text = spec.description
+    if isinstance(spec.default, tuple):
+        text += f' ({len(spec.default)} floats'
+        if spec.float_range:
+            text += f', each in [{spec.float_range[0]:g}, {spec.float_range[1]:g}]'
+        text += ')'
+    if spec.choices:
+        text += f" (one of: {', '.join(spec.choices)})"
+    d = ParameterDescriptor(name=spec.name, description=text, read_only=spec.read_only)
+    if spec.float_range and not isinstance(spec.default, tuple):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.float_range[0]), to_value=float(spec.float_range[1]),
+            step=0.0)]
+    if spec.int_range:
+        d.integer_range = [IntegerRange(from_value=int(spec.int_range[0]),
+                                        to_value=int(spec.int_range[1]), step=1)]
+    if spec.choices:
+        d.additional_constraints = f"one of: {', '.join(spec.choices)}"
+    return d
 
 
 class ParameterBank:
@@ -129,7 +70,7 @@ class ParameterBank:
         self.values: dict[str, ParamValue] = {}
         self.use_sim_time = node.get_parameter('use_sim_time').value
         for spec in specs:
-            param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            param = node.declare_parameter(spec.name, spec.default, descriptor(spec))
             self.values[spec.name] = self._coerce(spec, param.value)
         for spec in specs:
             spec.check(self.values[spec.name])
@@ -137,6 +78,17 @@ class ParameterBank:
             validate(dict(self.values))
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
+
+    def declare_more(self, specs: list[ParamSpec]) -> None:
+        """Declare parameters after start-up (those not declared yet), e.g. a balance law's
+        chosen while the node runs; validated like the others from then on."""
+        for spec in specs:
+            if spec.name in self._specs:
+                continue
+            self._specs[spec.name] = spec
+            self.values[spec.name] = spec.default
+            param = self._node.declare_parameter(spec.name, spec.default, descriptor(spec))
+            self.values[spec.name] = self._coerce(spec, param.value)
 
     @staticmethod
     def _coerce(spec: ParamSpec, value: Any) -> ParamValue:

@@ -50,6 +50,7 @@ from pendubot_lab.launcher import (
 from pendubot_lab.option_checks import (
     LabArgumentParser,
     check_domain_id,
+    check_law,
     check_namespace,
     check_parameter,
     check_port,
@@ -200,8 +201,10 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument('--clock', choices=('realtime', 'lockstep'), default='realtime',
                         help='realtime: wall-clock sampling like the hardware; lockstep: one '
                         'step per answer, on simulated time (/clock)')
-    parser.add_argument('--mode', choices=MODES, default=DEFAULTS.integrator_mode,
-                        help='integrator mode of the balance law')
+    parser.add_argument('--law', '--mode', dest='mode', metavar='SPEC',
+                        default=DEFAULTS.integrator_mode,
+                        help=f"balance law: {', '.join(MODES)}, or package.module:attr or "
+                        'path/file.py:attr of your own (docs/controllers.md)')
     parser.add_argument('--mu', type=float, default=DEFAULTS.mu,
                         help='boundary layer of the conditional integrator')
     parser.add_argument('--disturbance', type=float, default=DEFAULTS.disturbance_voltage,
@@ -235,6 +238,7 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
                   ros_args: list[str]) -> None:
     """Refuse a value a node would refuse, or the starter cannot use, before anything
     starts (one line, exit status 2)."""
+    check_law(parser, '--law', args.mode)
     check_parameter(parser, '--mu', args.mu, CONTROLLER_NODE, 'mu')
     check_parameter(parser, '--disturbance', args.disturbance, CONTROLLER_NODE,
                     'disturbance_voltage')

@@ -1,0 +1,156 @@
+"""The supervisor's settings, each declared once: default, range or choices, description.
+
+`SupervisorSettings` is the in-process form (a frozen dataclass, validated on creation);
+`SETTING_SPECS` are the same declarations as `ParamSpec`s, from which the controller node
+makes its ROS parameters and the tools check their options. The balance law's own
+parameters (docs/controllers.md) travel in ``law_params``; a law parameter named ``mu`` is
+the setting ``mu`` (the interface has always called the conditional integrator's
+boundary layer so), so the conditional law's declaration of mu is this setting's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+import math
+from typing import Any
+
+from pendubot_controller.gains import GAIN_SOURCES
+from pendubot_controller.law_api import law_factory, law_parameters, law_values
+from pendubot_controller.laws import ConditionalLaw
+from pendubot_model.model import THESIS_TARGET_Q1
+from pendubot_model.param_spec import ParamSpec, ParamValue
+
+#: pfl: the thesis's PD swing-up (default, catch at 0.60 s on the ideal rig);
+#: energy: the swing-up for a rig that is not ideal (docs/swing-up.md).
+SWING_UP_METHODS = ('pfl', 'energy')
+#: A balance law's own parameter p is the controller node's ROS parameter law.p.
+LAW_PREFIX = 'law.'
+#: A law parameter of this name is the supervisor setting of the same name.
+SHARED_LAW_PARAMETERS = ('mu',)
+_MU = next(p for p in ConditionalLaw.parameters if p.name == 'mu')
+
+
+def setting(default: ParamValue, description: str, **bounds: Any) -> Any:
+    """A settings field: its default and its ParamSpec's description, float_range,
+    int_range or choices."""
+    return field(default=default, metadata={'spec': dict(description=description, **bounds)})
+
+
+@dataclass(frozen=True)
+class SupervisorSettings:
+    """Run-time settings of the supervisor (angles rad, voltages V, times s); what each
+    means is its description in `SETTING_SPECS` (and docs/interface.md).
+
+    The energy swing-up (swing_up_method 'energy', docs/swing-up.md) uses every
+    ``swing_up_*``, ``catch_rate*``, ``capture_time`` and ``retry_energy_step``; the pfl
+    swing-up only swing_up_kp, swing_up_kd and catch_window. law_params: ((name, value),
+    ...) for the parameters the balance law declares, other than mu.
+    """
+
+    integrator_mode: str = setting(
+        'conditional', 'balance law: a registered name (the lab has none, integral and '
+        'conditional), package.module:attr or path/file.py:attr (docs/controllers.md)')
+    mu: float = field(default=_MU.default, metadata={'spec': _MU})
+    disturbance_voltage: float = setting(
+        0.0, 'constant disturbance d added to the balance law output, V = u_law + d [V] '
+        '(thesis experiment: -1.6)', float_range=(-10.0, 10.0))
+    disturbance_in_swing_up: bool = setting(
+        False, 'also add the disturbance during swing-up and settling')
+    target_q1: float = setting(
+        THESIS_TARGET_Q1, 'balance target: link 1 angle [rad]; link 2 is upright '
+        '(q2 = pi/2 - q1)', float_range=(-math.pi, math.pi))
+    gain_source: str = setting(
+        'thesis', 'balance gains: the thesis Appendix A values (75 deg only) or designed '
+        'from the model for the target', choices=GAIN_SOURCES)
+    swing_up_kp: float = setting(60.0, 'swing-up link-1 stiffness kp [1/s^2]',
+                                 float_range=(1e-3, 1e4))
+    swing_up_kd: float = setting(9.0, 'swing-up link-1 damping kd [1/s]',
+                                 float_range=(1e-3, 1e3))
+    catch_window: float = setting(
+        0.3, 'switch to balance when |q1 - q1_ref| and |q1 + q2 - pi/2| are both below '
+        'this [rad]', float_range=(1e-3, math.pi))
+    fall_angle: float = setting(
+        0.8, 'a fall: link 2 further than this from upright while balancing [rad]',
+        float_range=(1e-3, math.pi))
+    settle_kp: float = setting(0.2, 'settling PD on link 1 (hanging) [V/rad]',
+                               float_range=(1e-3, 1e3))
+    settle_kd: float = setting(0.2, 'settling PD on link 1 [V s/rad]', float_range=(1e-3, 1e3))
+    settle_time: float = setting(
+        1.0, 'the arm must be still and hanging this long before a new swing-up [s]',
+        float_range=(1e-3, 600.0))
+    swing_up_method: str = setting(
+        'pfl', 'pfl: the thesis PD swing-up; energy: energy pumping with an input-error '
+        'observer, for a rig that is not ideal', choices=SWING_UP_METHODS)
+    swing_up_ke: float = setting(400.0, 'energy swing-up: pumping gain [1/(V rad s^2)]',
+                                 float_range=(1e-3, 1e5))
+    swing_up_a_max: float = setting(
+        150.0, 'energy swing-up: largest pumping acceleration of link 1 [rad/s^2]',
+        float_range=(1e-3, 1e4))
+    swing_up_timeout: float = setting(
+        3.0, 'energy swing-up: not caught within this long, settle and try again [s]',
+        float_range=(1e-3, 600.0))
+    catch_rate: float = setting(
+        1.2, "energy swing-up: catch only with link 2's unstable mode (q1dot + q2dot) + "
+        'sqrt(th5 g0 / th2) tilt below this, a third of it on the adverse side [rad/s]',
+        float_range=(1e-3, 100.0))
+    catch_rate_link1: float = setting(
+        1.5, 'energy swing-up: catch only with |q1dot| below this [rad/s]',
+        float_range=(1e-3, 100.0))
+    capture_time: float = setting(
+        1.5, 'energy swing-up: the capture law holds the arm this long before the balance '
+        'law takes over [s]', float_range=(0.0, 60.0))
+    swing_up_coast: float = setting(
+        0.6, 'energy swing-up: no pumping within this angle of upright [rad]',
+        float_range=(1e-3, math.pi))
+    swing_up_energy: float = setting(
+        1.0, 'energy swing-up: target link-2 energy as a multiple of its upright energy '
+        'th5 g0', float_range=(0.1, 3.0))
+    swing_up_dob: float = setting(
+        50.0, 'energy swing-up: bandwidth of the link-1 input-error observer [1/s]',
+        float_range=(1e-3, 1e3))
+    retry_energy_step: float = setting(
+        0.05, 'energy swing-up: change of the energy target per retry (+, -, +2x, -2x, '
+        '...)', float_range=(0.0, 1.0))
+    swing_up_estimate: bool = setting(
+        True, "energy swing-up: estimate link 2's th5 g0 / th2 and th3 / th2 from its "
+        'swings and pump and capture with them')
+    swing_up_apex_gain: float = setting(
+        0.5, 'energy swing-up: gain of the energy-target correction from link 2 turning '
+        'back short of upright or passing over it (0: off)', float_range=(0.0, 10.0))
+    law_params: tuple[tuple[str, ParamValue], ...] = ()
+
+    def __post_init__(self) -> None:
+        for spec in SETTING_SPECS:
+            spec.check(getattr(self, spec.name))
+        law_factory(self.integrator_mode)  # LawSpecError (a ValueError) with the reason
+        self.law_values()
+
+    def law_values(self) -> dict[str, ParamValue]:
+        """Every parameter of the balance law with its value (ValueError: a value out of
+        its declared range, a name it does not declare, or a shared one in law_params)."""
+        given = dict(self.law_params)
+        if len(given) != len(self.law_params):
+            raise ValueError(f'law_params names a parameter twice: {self.law_params!r}')
+        shared = sorted(set(given) & set(SHARED_LAW_PARAMETERS))
+        if shared:
+            raise ValueError(f'{shared} are supervisor settings: set them directly, not in '
+                             'law_params')
+        declared = {p.name for p in law_parameters(self.integrator_mode)}
+        for name in SHARED_LAW_PARAMETERS:
+            if name in declared:
+                given[name] = getattr(self, name)
+        return law_values(self.integrator_mode, given)
+
+
+def _spec_of(f: Any) -> ParamSpec:
+    spec = f.metadata['spec']
+    if isinstance(spec, ParamSpec):
+        return ParamSpec(f.name, f.default, spec.description, spec.float_range,
+                         spec.int_range, spec.choices, spec.read_only)
+    return ParamSpec(f.name, f.default, **spec)
+
+
+#: Every supervisor setting but law_params as a ParamSpec, in field order.
+SETTING_SPECS: tuple[ParamSpec, ...] = tuple(
+    _spec_of(f) for f in fields(SupervisorSettings) if 'spec' in f.metadata)
+SETTING_NAMES = frozenset(f.name for f in fields(SupervisorSettings))
