@@ -137,7 +137,11 @@ class PendubotController(Node):
 
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
         if 'integrator_mode' in changes:
-            self._declare_law_parameters()
+            try:
+                self._declare_law_parameters()
+            except Exception as err:  # noqa: BLE001 - e.g. a start-up override it refuses
+                self.get_logger().error(f'parameters of law {changes["integrator_mode"]!r}: '
+                                        f'{err}; it runs with its defaults')
         if not any(k in SETTING_NAMES or k.startswith(LAW_PREFIX) for k in changes):
             return
         new = settings_from(self.ros_params.values)

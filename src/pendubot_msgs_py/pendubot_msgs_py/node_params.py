@@ -81,14 +81,20 @@ class ParameterBank:
 
     def declare_more(self, specs: list[ParamSpec]) -> None:
         """Declare parameters after start-up (those not declared yet), e.g. a balance law's
-        chosen while the node runs; validated like the others from then on."""
-        for spec in specs:
-            if spec.name in self._specs:
-                continue
-            self._specs[spec.name] = spec
-            self.values[spec.name] = spec.default
-            param = self._node.declare_parameter(spec.name, spec.default, descriptor(spec))
-            self.values[spec.name] = self._coerce(spec, param.value)
+        chosen while the node runs; validated like the others from then on. ``apply`` is
+        not called for them: the caller takes their values (overrides included) from
+        ``values``."""
+        apply, self._apply = self._apply, None
+        try:
+            for spec in specs:
+                if spec.name in self._specs:
+                    continue
+                self._specs[spec.name] = spec
+                self.values[spec.name] = spec.default
+                param = self._node.declare_parameter(spec.name, spec.default, descriptor(spec))
+                self.values[spec.name] = self._coerce(spec, param.value)
+        finally:
+            self._apply = apply
 
     @staticmethod
     def _coerce(spec: ParamSpec, value: Any) -> ParamValue:
