@@ -25,6 +25,7 @@ import rclpy
 from rclpy.context import Context
 
 from pendubot_controller.gains import gains_for
+from pendubot_controller.law_api import law_parameters
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
 from pendubot_lab.bag import csv_path_for
 from pendubot_lab.bag_writer import open_writer
@@ -33,6 +34,7 @@ from pendubot_lab.ensemble import perturbed
 from pendubot_lab.graph_config import node_parameters
 from pendubot_lab.launcher import GraphOptions, GraphProcesses
 from pendubot_lab.metrics import balance_metrics
+from pendubot_lab.offset_decay import fitted_offset_time_constant
 from pendubot_lab.overrides import NO_OVERRIDES, Overrides
 from pendubot_lab.recorder import Recorder
 from pendubot_lab.recording import STATE_COLUMN, sample_table, write_csv
@@ -58,7 +60,8 @@ Progress = Callable[[float], None]
 
 @dataclass(frozen=True)
 class Case:
-    """One run: ``key`` names its files; mu [-], disturbance [V], rate [Hz], encoder
+    """One run: ``key`` names its files; mode: the balance law's spec; mu [-], gamma
+    [1/s] (the conditional law's parameters), disturbance [V], rate [Hz], encoder
     counts per revolution, observer epsilon [s]; run: the ensemble member (0: the
     unperturbed run; i > 0: start and encoder zero moved as `ensemble.perturbed` says);
     overrides: plant and controller settings on top (``--plant``/``--controller``)."""
@@ -73,10 +76,15 @@ class Case:
     epsilon: float = DEFAULT_EPSILON
     run: int = 0
     overrides: Overrides = NO_OVERRIDES
+    gamma: float = 1.0
 
     def settings(self) -> SupervisorSettings:
+        declared = {p.name for p in law_parameters(self.mode)}
+        if 'gamma' not in declared and self.gamma != 1.0:
+            raise ValueError(f'law {self.mode!r} has no parameter gamma')
         return self.overrides.settings(SupervisorSettings(
-            integrator_mode=self.mode, mu=self.mu, disturbance_voltage=self.disturbance))
+            integrator_mode=self.mode, mu=self.mu, disturbance_voltage=self.disturbance,
+            law_params=(('gamma', self.gamma),) if 'gamma' in declared else ()))
 
     def loop_config(self, duration: float) -> LoopConfig:
         """The in-process run of this case (and ensemble member)."""
@@ -116,7 +124,7 @@ FIGURES = {
                 'Figure 4.5: q2, integral and conditional integrators'),
 }
 SWEEP_BASE = THESIS_CASES[3]
-SWEEPABLE = ('mu', 'disturbance', 'rate', 'counts', 'epsilon')
+SWEEPABLE = ('mu', 'gamma', 'disturbance', 'rate', 'counts', 'epsilon')
 
 
 # ------------------------------------------------------------------------ trajectories
@@ -348,10 +356,22 @@ class ProgressBar:
 
 
 # ---------------------------------------------------------------------------- results
+def run_metrics(t: np.ndarray, q: np.ndarray, voltage: np.ndarray, catch: float | None,
+                target: tuple[float, float]) -> dict[str, float | None]:
+    """The metrics of one run: `balance_metrics` and ``offset_tau_s``, the time constant of
+    its q1 offset's decay (`offset_decay.fitted_offset_time_constant`).
+
+    t: (N,) [s]; q: (N, 2) true q1, q2 [rad]; voltage: (N,) command [V]; catch [s] or None;
+    target: (q1, q2) [rad].
+    """
+    return balance_metrics(t, q[:, 0], q[:, 1], voltage, catch, target) | {
+        'offset_tau_s': fitted_offset_time_constant(t, q[:, 0] - target[0], catch)}
+
+
 def case_metrics(case: Case, traj: Trajectory) -> dict[str, float | None]:
-    """`balance_metrics` of a run (true angles, commanded voltage)."""
-    return balance_metrics(traj.t, traj.x[:, 0], traj.x[:, 2], traj.voltage,
-                           traj.catch_time(), case.target())
+    """`run_metrics` of a run (true angles, commanded voltage)."""
+    return run_metrics(traj.t, traj.x[:, (0, 2)], traj.voltage, traj.catch_time(),
+                       case.target())
 
 
 def parse_sweep(spec: str) -> tuple[str, list[float]]:

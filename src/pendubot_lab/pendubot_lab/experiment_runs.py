@@ -24,6 +24,7 @@ import shutil
 
 import numpy as np
 
+from pendubot_controller.gains import gains_for
 from pendubot_lab.bag import csv_path_for
 from pendubot_lab.closed_loop import Trajectory
 from pendubot_lab.ensemble import distribution, map_runs, median_run
@@ -34,12 +35,16 @@ from pendubot_lab.experiment import (
     Case,
     ProgressBar,
     run_in_process,
+    run_metrics,
     run_on_graph,
     table_from_trajectory,
 )
 from pendubot_lab.figures import Band, plot_cases, plot_sweep, write_report
 from pendubot_lab.isolation import claim_free_domain_id
-from pendubot_lab.metrics import balance_metrics
+from pendubot_lab.offset_decay import (
+    plot_offset_time_constants,
+    predicted_offset_time_constants,
+)
 from pendubot_lab.recording import write_csv
 
 #: The metric that picks an ensemble's median run for the figures.
@@ -80,10 +85,9 @@ class CaseEnsemble:
     outcomes: list[RunOutcome]
 
     def metrics(self) -> list[dict]:
-        """`balance_metrics` of each run."""
+        """`experiment.run_metrics` of each run."""
         target = self.case.target()
-        return [balance_metrics(self.t, o.q[:, 0], o.q[:, 1], o.voltage, o.catch, target)
-                for o in self.outcomes]
+        return [run_metrics(self.t, o.q, o.voltage, o.catch, target) for o in self.outcomes]
 
     def statistics(self) -> dict:
         """``{'runs': N, metric: distribution over the runs, ...}``."""
@@ -264,4 +268,12 @@ def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
               f'per value: {origin}; median [p5, p95] over the runs.')
     write_report(out_dir, [(f'{v:g}', s) for v, s in zip(values, stats, strict=True)],
                  f'Sweep of {name}', source, stem=stem, first=name)
+    settings = base.settings()
+    if base.mode == 'conditional':
+        gains = gains_for(settings.gain_source, settings.target_q1)
+        gamma = dict(settings.law_params).get('gamma', 1.0)
+        predicted = predicted_offset_time_constants(gains, name, list(values), base.mu, gamma)
+        if predicted is not None:
+            plot_offset_time_constants(out_dir / f'{stem}_offset_tau.png', name, list(values),
+                                       stats, predicted, f'{base.label}; {origin}')
     return stats

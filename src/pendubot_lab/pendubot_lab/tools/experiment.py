@@ -61,6 +61,7 @@ from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 #: The node parameter each sweepable setting (experiment.SWEEPABLE) becomes on the graph
 #: (graph_config.node_parameters): a swept value must be one the node takes.
 SWEPT_PARAMETERS = {'mu': (CONTROLLER_NODE, 'mu'),
+                    'gamma': (CONTROLLER_NODE, 'law.gamma'),
                     'disturbance': (CONTROLLER_NODE, 'disturbance_voltage'),
                     'rate': (SIM_NODE, 'rate_hz'),
                     'counts': (SIM_NODE, 'encoder_counts_per_rev'),
