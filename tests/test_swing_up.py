@@ -140,7 +140,7 @@ def test_a_swing_up_not_caught_in_time_settles_and_retries_with_another_energy()
 
     def watch(k, supervisor):
         seen['timeouts'] = supervisor.timeouts
-        seen['ratio'] = supervisor._energy.gains.energy_ratio
+        seen['ratio'] = supervisor.swing_up.pump.gains.energy_ratio
 
     settings = energy_settings(75.0, swing_up_energy=0.4, retry_energy_step=0.6,
                                swing_up_timeout=2.0)
@@ -261,7 +261,7 @@ def test_the_catch_takes_link_2_on_course_to_upright_and_not_one_turning_back():
 
 
 def test_bad_swing_up_settings_are_refused():
-    with pytest.raises(ValueError, match='swing-up method'):
+    with pytest.raises(ValueError, match="swing_up_method = 'pump' is not one of"):
         SupervisorSettings(swing_up_method='pump')
     with pytest.raises(ValueError, match='swing_up_timeout'):
         SupervisorSettings(swing_up_timeout=0.0)

@@ -1,14 +1,15 @@
 """Swing-up/balance supervisor: the lab's state machine, free of ROS.
 
 Phases:
-- ``swing_up``: partial feedback linearisation drives link 1 to the target; when the
-  state enters the catch window (|q1 - q1_ref| and |q1 + q2 - pi/2| both below
-  ``catch_window``, wrapped) the selected balance law takes over.
+- ``swing_up``: the ``swing_up_method``'s strategy (swing_up_strategies.py: the thesis's
+  partial feedback linearisation of link 1, or energy pumping) swings the arm up; when it
+  says the state is caught (for the thesis's, |q1 - q1_ref| and |q1 + q2 - pi/2| both
+  below ``catch_window``, wrapped) the balance law (law_api.py) takes over.
 - ``balance``: the balance law; the disturbance is added to its output
   (``V = u_law + d``). Link 2 leaving upright by more than ``fall_angle`` is a fall.
-- ``settle``: after a fall or a loss of estimates, a PD loop on link 1 holds it hanging
-  and damps the arm; once both links have been near hanging and nearly still for
-  ``settle_time`` the supervisor swings up again.
+- ``settle``: after a fall, a loss of estimates or a failed balance law, a PD loop on link
+  1 holds it hanging and damps the arm; once the strategy finds it ready (both links near
+  hanging and nearly still) for ``settle_time`` the supervisor swings up again.
 
 The first sample decides where to begin: an arm hanging still (or already in the catch
 window) is swung up (caught) at once; any other state, e.g. a controller restarted while
@@ -27,27 +28,12 @@ from dataclasses import dataclass, field, fields, replace
 import math
 from typing import Any
 
-from pendubot_controller.capture import in_capture_basin
 from pendubot_controller.gains import BalanceGains, gains_for
 from pendubot_controller.law_api import build_law, finite_output, make_context
 from pendubot_controller.settings import SWING_UP_METHODS, SupervisorSettings
-from pendubot_controller.swing_up import (
-    EnergyGains,
-    EnergySwingUp,
-    LinkOneDisturbance,
-    LinkTwoEstimate,
-    PflCapture,
-    SwingUpGains,
-    link2_energy,
-    pfl_voltage,
-)
-from pendubot_model.model import (
-    NOMINAL,
-    PendubotParams,
-    link2_pendulum,
-    upright_error,
-    wrap_angle,
-)
+from pendubot_controller.swing_up import PflCapture
+from pendubot_controller.swing_up_strategies import STRATEGIES, SwingUpStrategy, hanging_still
+from pendubot_model.model import NOMINAL, PendubotParams, upright_error, wrap_angle
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 
 __all__ = ['BALANCE', 'PHASES', 'SETTLE', 'SWING_UP', 'SWING_UP_METHODS', 'Command',
@@ -124,13 +110,11 @@ class Supervisor:
         self.attempts = 0
         self.timeouts = 0
         self._swing_started = 0.0
-        self._dob = LinkOneDisturbance(self.settings.swing_up_dob)
-        self._estimate = LinkTwoEstimate(link2_pendulum(params),
-                                         params.th3 / params.th2, dead_zone=0.01)
-        self._energy = self._make_energy(0)
+        q1_ref = self.gains.q_ref[0]
+        self._strategies = {name: kind(self.settings, q1_ref, params)
+                            for name, kind in STRATEGIES.items()}
         self._capture: PflCapture | None = None
         self._capture_until = 0.0
-        self._swing_up_gains: SwingUpGains | None = None
 
     # ----------------------------------------------------------------------- settings
     def configure(self, **changes: object) -> None:
@@ -159,31 +143,19 @@ class Supervisor:
                 self._install(self._new_law())
             elif self.phase == BALANCE and self._last_e is not None:
                 self.law.match_output(self.last_u_law, self._last_e)
-        self._dob.bandwidth = new.swing_up_dob
-        self._energy = self._make_energy(self.attempts)
+        for strategy in self._strategies.values():
+            strategy.reconfigure(new, gains.q_ref[0], self.attempts)
+
+    @property
+    def swing_up(self) -> SwingUpStrategy:
+        """The strategy of the settings' swing_up_method (swing_up_strategies.py)."""
+        return self._strategies[self.settings.swing_up_method]
 
     def _start_swing_up(self, t: float) -> None:
-        """Begin a swing-up at t [s]; after a timeout the energy target is changed."""
+        """Begin a swing-up at t [s] (the strategy may change after a timeout)."""
         self.phase = SWING_UP
         self._swing_started = t
-        if self.settings.swing_up_method == 'energy':
-            self._energy = self._make_energy(self.attempts)
-
-    def _make_energy(self, attempt: int) -> EnergySwingUp:
-        """The energy swing-up of attempt ``attempt`` (0 first): its energy target is
-        swing_up_energy times th5 g0, then +step, -step, +2 step, -2 step, ... (a retry
-        that failed may have had too little energy or too much)."""
-        s = self.settings
-        k = (attempt + 1) // 2
-        offset = k * s.retry_energy_step * (1.0 if attempt % 2 else -1.0)
-        energy = EnergySwingUp(self.gains.q_ref[0], EnergyGains(
-            s.swing_up_kp, s.swing_up_kd, s.swing_up_ke, s.swing_up_a_max,
-            max(s.swing_up_energy + offset, 0.1), s.swing_up_coast, s.swing_up_apex_gain),
-            self.params, self._dob)
-        energy.trim = getattr(self, '_energy', energy).trim
-        if self.settings.swing_up_estimate:
-            energy.estimate = self._estimate
-        return energy
+        self.swing_up.start(self.attempts)
 
     def _new_law(self) -> Any:
         """A fresh instance of the settings' balance law (LawSpecError if it fails)."""
@@ -232,38 +204,11 @@ class Supervisor:
         self.phase = SETTLE
         self._settled_since = None
 
-    def _in_catch_window(self, x: State) -> bool:
-        s = self.settings
-        w = s.catch_window
-        if s.swing_up_method == 'energy':
-            # link 2's unstable mode small enough for the capture law (capture.py)
-            a = self._estimate.a if s.swing_up_estimate else (
-                link2_pendulum(self.params))
-            return in_capture_basin(x, self.gains.q_ref[0], a, s.catch_rate, w,
-                                    s.catch_rate_link1)
-        return (abs(wrap_angle(x[0] - self.gains.q_ref[0])) < w
-                and upright_error(x[0], x[2]) < w)
-
     def _fallen(self, x: State) -> bool:
         return upright_error(x[0], x[2]) > self.settings.fall_angle
 
-    @staticmethod
-    def _hanging_still(x: State) -> bool:
-        return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(wrap_angle(x[2])) < 0.1
-                and abs(x[1]) < 0.3 and abs(x[3]) < 0.3)
-
-    def _ready_to_swing(self, x: State) -> bool:
-        """Hanging still; for the energy swing-up, link 1 hanging still with link 2 at
-        most gently swinging (E2 below -0.8 th5 g0, about 37 deg): pumping starts from
-        there as well."""
-        if self.settings.swing_up_method != 'energy':
-            return self._hanging_still(x)
-        p = self.params
-        return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(x[1]) < 0.3
-                and link2_energy(x, p) < -0.8 * p.th5 * p.g0)
-
     def _settled(self, t: float, x: State) -> bool:
-        if not self._ready_to_swing(x):
+        if not self.swing_up.ready_to_swing(x):
             self._settled_since = None
             return False
         if self._settled_since is None:
@@ -285,14 +230,13 @@ class Supervisor:
         if not math.isfinite(t):
             raise ValueError(f'supervisor input must be a finite time, got {t!r}')
         s = self.settings
-        energy = s.swing_up_method == 'energy'
+        swing_up = self._strategies[s.swing_up_method]
         last_t = self._last_t
         dt = 0.0 if last_t is None else max(t - last_t, 0.0)
         self._last_t = t
-        if energy:
-            self._dob.advance(x[1], dt)
+        swing_up.advance(x, dt)
         if self.phase is None:
-            self.phase = (SWING_UP if self._hanging_still(x) or self._in_catch_window(x)
+            self.phase = (SWING_UP if hanging_still(x) or swing_up.in_catch_window(x)
                           else SETTLE)
             self._swing_started = t
         if self.phase == BALANCE and self._fallen(x):
@@ -300,12 +244,11 @@ class Supervisor:
             self._enter_settle()
         if self.phase == SETTLE and self._settled(t, x):
             self._start_swing_up(t)
-        if (self.phase == SWING_UP and energy
-                and t - self._swing_started > s.swing_up_timeout):
+        if self.phase == SWING_UP and swing_up.timed_out(t - self._swing_started):
             self.timeouts += 1
             self.attempts += 1
             self._enter_settle()  # not caught in time: settle, then try again, changed
-        if self.phase == SWING_UP and self._in_catch_window(x):
+        if self.phase == SWING_UP and swing_up.in_catch_window(x):
             self.phase = BALANCE
             self.catches += 1
             try:
@@ -313,12 +256,9 @@ class Supervisor:
             except ValueError as err:
                 return self._law_failed(err)
             self._capture = None
-            if energy and s.capture_time > 0.0:
-                link2 = ((self._estimate.a, self._estimate.b) if s.swing_up_estimate
-                         else None)
-                self._capture = PflCapture(self.gains.q_ref[0], self.params, dob=self._dob,
-                                           link2=link2)
-                self._capture_until = t + s.capture_time
+            held = swing_up.capture(t)
+            if held is not None:
+                self._capture, self._capture_until = held
         phase = self.phase
         if phase == BALANCE:
             e = self.balance_error(x)
@@ -340,24 +280,9 @@ class Supervisor:
                     return self._law_failed(err)
             d = s.disturbance_voltage
         else:
-            if phase == SWING_UP and energy:
-                self._estimate.advance(x, self._dob.v_last + self._dob.d_hat, dt)
-                u = self._energy.voltage(x)
-            elif phase == SWING_UP:
-                u = pfl_voltage(x, self.gains.q_ref[0], self._pfl_gains(), self.params)
-            elif energy:
-                u = self._energy.settle_voltage(x, s.settle_kp, s.settle_kd)
-            else:
-                u = s.settle_kp * wrap_angle(-math.pi / 2 - x[0]) - s.settle_kd * x[1]
+            u = (swing_up.voltage(x, dt) if phase == SWING_UP
+                 else swing_up.settle_voltage(x))
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
             state = _NO_STATE
         self.last_u_law = u
         return u + d, u, d, state
-
-    def _pfl_gains(self) -> SwingUpGains:
-        """The settings' swing_up_kp, kd as SwingUpGains (made again when they change)."""
-        s = self.settings
-        gains = self._swing_up_gains
-        if gains is None or gains.kp != s.swing_up_kp or gains.kd != s.swing_up_kd:
-            gains = self._swing_up_gains = SwingUpGains(s.swing_up_kp, s.swing_up_kd)
-        return gains
