@@ -29,10 +29,16 @@ def test_layout_file_is_the_generated_one() -> None:
 def test_layout_shows_recorded_topics_and_the_live_scene() -> None:
     data = json.loads(Path(DEFAULT_OUTPUT).read_text())
     panels = {s for s in strings(data) if s in ('ThreeDee', 'Plot', 'DiagnosticsSummary',
-                                                 'Parameters')}
-    assert panels == {'ThreeDee', 'Plot', 'DiagnosticsSummary', 'Parameters'}
+                                                 'Parameters', 'Table')}
+    assert panels == {'ThreeDee', 'Plot', 'DiagnosticsSummary', 'Parameters', 'Table'}
     used = {m.group(1) for s in strings(data) for m in [re.match(r'(/\w+)(\.|$)', s)] if m}
     recorded = {resolve_topic(t) for t, _ in RECORDED_TOPICS}
     assert used - recorded == {'/scene'}, 'a panel shows a topic a recording does not have'
     assert {'/true_state', '/joint_states', '/motor_voltage', '/controller_state',
             '/diagnostics'} <= used
+
+
+def test_a_users_law_state_can_be_plotted_by_name() -> None:
+    data = json.loads(layout_json(('eta',)))
+    assert any('{key=="state.eta"}' in s for s in strings(data))
+    assert not any('state.eta' in s for s in strings(json.loads(layout_json())))
