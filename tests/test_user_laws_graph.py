@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+import subprocess
+import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from graph_harness import GraphRun
@@ -79,3 +81,18 @@ def test_a_failing_law_is_counted_at_error_level_and_never_crashes_the_node(cont
                    for kv in status.values)
         node._publish_diagnostics()
         assert node.diagnostics.last.level == DiagnosticStatus.OK  # nothing new since
+
+
+@pytest.mark.parametrize('override, reason', [
+    ('integrator_mode:=pid', "unknown name 'pid'"),
+    (f'integrator_mode:={LAWS}:BrokenLaw', 'does not construct: RuntimeError: no gains'),
+    ('law.gamma:=0.0', 'law.gamma'),
+])
+def test_a_node_started_with_a_law_it_cannot_run_says_why_and_exits_2(override, reason):
+    proc = subprocess.run([sys.executable, '-m', 'pendubot_controller.controller_node',
+                           '--ros-args', '-p', override], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'refused its start-up parameters' in lines[0], proc.stderr
+    assert reason in lines[0]

@@ -16,6 +16,7 @@ from typing import Any
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -276,7 +277,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     handlers would shut the context down from another thread while a callback may still be
     publishing on it (the node then dies with an error, at about every second stop with the
     EventsExecutor), so they are not used. A node started by a starter ends when the starter
-    does (`watch_parent`).
+    does (`watch_parent`). A start-up parameter the node refuses (a value out of range, a
+    balance law that does not load) ends it with one line naming the reason, exit status 2.
     """
     stop = SignalStop()
     watch = watch_parent(stop)
@@ -284,7 +286,12 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     node = None
     executor = None
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except (ValueError, InvalidParameterValueException) as err:
+            print(f'[ERROR] {getattr(make_node, "__name__", "node")}: refused its start-up '
+                  f'parameters: {err}', file=sys.stderr, flush=True)
+            raise SystemExit(2) from None
         executor = make_executor()
         executor.add_node(node)
         freeze_heap()
