@@ -9,6 +9,8 @@ import pytest
 
 from pendubot_lab.metrics import (
     balance_metrics,
+    composite_score,
+    effort_metrics,
     final_value,
     hysteresis_crossings,
     iae,
@@ -16,7 +18,10 @@ from pendubot_lab.metrics import (
     oscillations,
     overshoot,
     rms,
+    score_terms,
     settling_time,
+    square_integral,
+    step_std,
 )
 
 DT = 0.001
@@ -174,3 +179,63 @@ def test_bad_input_is_refused() -> None:
         iae([0.0, 1.0], [1.0, 1.0], 5.0)
     with pytest.raises(ValueError):
         final_value([], [])
+
+
+# ------------------------------------------------------------------------ effort, score
+def test_step_std_is_zero_for_a_ramp_and_the_jump_size_for_alternation() -> None:
+    t = grid(2.0)
+    assert step_std(3.0 * t + 1.0) == pytest.approx(0.0, abs=1e-12)
+    # +-a alternating: every change is +-2a, half each way -> std 2a
+    chatter = 0.5 * (-1.0) ** np.arange(1001)
+    assert step_std(chatter) == pytest.approx(1.0)
+    with pytest.raises(ValueError):
+        step_std([1.0])
+
+
+def test_square_integral_of_a_sine_pair_is_its_length() -> None:
+    t = grid(10.0)
+    w = 2.0 * math.pi
+    qdot = np.column_stack([np.sin(w * t), np.cos(w * t)])  # qdot^T qdot = 1
+    assert square_integral(t, qdot, 2.0) == pytest.approx(8.0, rel=1e-9)
+    assert square_integral(t, 3.0 * np.ones_like(t), 4.0) == pytest.approx(9.0 * 6.0)
+
+
+def test_effort_of_a_square_wave_command_after_the_catch() -> None:
+    t = grid(10.0)
+    voltage = np.where(t < 1.0, 9.0, 2.0)  # 2 V after the catch at 1 s
+    voltage[t >= 1.0] += 0.5 * (-1.0) ** np.arange(np.count_nonzero(t >= 1.0))
+    qdot = np.zeros((t.size, 2))
+    qdot[:, 1] = np.where(t >= 5.0, 2.0, 0.0)
+    m = effort_metrics(t, voltage, qdot, 1.0)
+    # |V| is 2.5 and 1.5 in turn: mean 2 V over 9 s
+    assert m['voltage_abs_integral_v_s'] == pytest.approx(18.0, rel=1e-3)
+    assert m['voltage_smoothness_v'] == pytest.approx(1.0)
+    assert m['velocity_cost_rad2_s'] == pytest.approx(4.0 * 5.0, rel=1e-3)
+    assert effort_metrics(t, voltage, qdot, None) == dict.fromkeys(m)
+
+
+def test_score_terms_follow_tanh_of_pi_w_c_over_n() -> None:
+    terms = score_terms([0.0, 0.25, 1.0, None, 2.0], [1.0, 1.0, 1.0, 1.0, 4.0],
+                        [1.0, 1.0, 1.0, 1.0, 0.5])
+    assert terms == pytest.approx([0.0, math.tanh(math.pi / 4), math.tanh(math.pi), 1.0,
+                                   math.tanh(math.pi / 4)])
+    assert score_terms([5.0, 1.0], [1.0, 2.0], [0.0, 1.0]) == [math.tanh(math.pi / 2)]
+
+
+def test_composite_score_is_one_minus_the_mean_term_times_success() -> None:
+    assert composite_score([0.0, 0.0], [1.0, 1.0]) == 1.0
+    assert composite_score([0.0, math.inf], [1.0, 1.0]) == pytest.approx(0.5)
+    assert composite_score([0.5, 0.5], [1.0, 2.0]) == pytest.approx(
+        1.0 - (math.tanh(math.pi / 2) + math.tanh(math.pi / 4)) / 2.0)
+    assert composite_score([0.0], [1.0], success=False) == 0.0
+    # more cost never scores higher
+    scores = [composite_score([c, 1.0], [2.0, 3.0]) for c in np.linspace(0.0, 5.0, 11)]
+    assert all(a > b for a, b in zip(scores, scores[1:], strict=False))
+
+
+@pytest.mark.parametrize(('costs', 'normalisers', 'weights'), [
+    ([1.0], [0.0], None), ([1.0], [1.0], [-1.0]), ([-1.0], [1.0], None),
+    ([math.nan], [1.0], None), ([1.0, 2.0], [1.0], None), ([1.0], [1.0], [0.0])])
+def test_a_score_of_bad_costs_or_normalisers_is_refused(costs, normalisers, weights) -> None:
+    with pytest.raises(ValueError):
+        composite_score(costs, normalisers, weights)

@@ -38,6 +38,7 @@ wander
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import math
 
 import numpy as np
@@ -134,6 +135,47 @@ def rms(x: ArrayLike) -> float:
     return float(np.sqrt(np.mean(x * x)))
 
 
+def step_std(x: ArrayLike) -> float:
+    """Standard deviation (population, ddof 0) of the changes x[k+1] - x[k]; x: (N,), N >= 2."""
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or x.size < 2:
+        raise ValueError(f'step_std needs a 1-D signal of at least 2 samples: {x.shape}')
+    return float(np.std(np.diff(x)))
+
+
+def square_integral(t: ArrayLike, v: ArrayLike, t0: float) -> float:
+    """Integral of v^T v dt over [t0, end] (trapezoidal); v: (N,) or (N, m), t: (N,) [s]."""
+    t = np.asarray(t, dtype=float)
+    v = np.asarray(v, dtype=float)
+    squared = (v * v).sum(axis=1) if v.ndim == 2 else v * v
+    t, squared = _arrays(t, squared)
+    mask = _after(t, t0)
+    s, ts = squared[mask], t[mask]
+    return float(np.sum((s[1:] + s[:-1]) * np.diff(ts)) / 2.0)
+
+
+def effort_metrics(t: ArrayLike, voltage: ArrayLike, qdot: ArrayLike,
+                   t0: float | None) -> dict[str, float | None]:
+    """The effort over [t0, end], the measures of the double_pendulum benchmark:
+    ``voltage_abs_integral_v_s``, the integral of |V| dt (trapezoidal) [V s];
+    ``voltage_smoothness_v``, the standard deviation of the sample-to-sample change
+    V[k+1] - V[k] [V] (0 for a constant or steadily ramping command, large for a
+    chattering one); ``velocity_cost_rad2_s``, the integral of qdot^T qdot dt over both
+    joints [rad^2/s].
+
+    t: (N,) [s]; voltage: (N,) command [V]; qdot: (N, 2) joint velocities [rad/s];
+    t0 None (never caught): every value None.
+    """
+    keys = ('voltage_abs_integral_v_s', 'voltage_smoothness_v', 'velocity_cost_rad2_s')
+    if t0 is None:
+        return dict.fromkeys(keys)
+    t, voltage = _arrays(t, voltage)
+    after = voltage[_after(t, t0)]
+    return dict(zip(keys, (iae(t, voltage, t0),
+                           step_std(after) if after.size > 1 else 0.0,
+                           square_integral(t, qdot, t0)), strict=True))
+
+
 def joint_metrics(t: ArrayLike, e: ArrayLike, t0: float, window: float = WINDOW,
                   band_fraction: float = BAND_FRACTION, reach_band: float = REACH_BAND,
                   ) -> dict[str, float | None]:
@@ -190,3 +232,37 @@ def balance_metrics(t: ArrayLike, q1: ArrayLike, q2: ArrayLike, voltage: ArrayLi
     result['voltage_rms_v'] = rms(v)
     result['voltage_peak_v'] = float(np.max(np.abs(v)))
     return result
+
+
+
+def score_terms(costs: Sequence[float | None], normalisers: Sequence[float],
+                weights: Sequence[float] | None = None) -> list[float]:
+    """The terms tanh(pi w_i c_i / n_i) of `composite_score`, one per cost of non-zero
+    weight, in order: 0 for a cost of 0, about 0.66 at c_i = n_i / 4, 0.996 at n_i.
+
+    costs c_i >= 0 (None or inf: unbounded, e.g. never within a band; its term is 1),
+    normalisers n_i > 0 in the units of c_i, weights w_i >= 0 (default 1 each).
+    """
+    weights = [1.0] * len(costs) if weights is None else list(weights)
+    if not len(costs) == len(normalisers) == len(weights):
+        raise ValueError(f'costs, normalisers and weights must have equal lengths: '
+                         f'{len(costs)}, {len(normalisers)}, {len(weights)}')
+    if any(not n > 0.0 for n in normalisers) or any(not w >= 0.0 for w in weights):
+        raise ValueError(f'normalisers must be > 0 and weights >= 0: {normalisers} {weights}')
+    if any(c is not None and not c >= 0.0 for c in costs):
+        raise ValueError(f'costs must be >= 0 (or None): {costs}')
+    terms = [1.0 if c is None or math.isinf(c) else math.tanh(math.pi * w * c / n)
+             for c, n, w in zip(costs, normalisers, weights, strict=True) if w != 0.0]
+    if not terms:
+        raise ValueError('a score needs at least one cost of non-zero weight')
+    return terms
+
+
+def composite_score(costs: Sequence[float | None], normalisers: Sequence[float],
+                    weights: Sequence[float] | None = None, success: bool = True) -> float:
+    """The double_pendulum benchmark's score (v2) of one run:
+    ``success * (1 - mean_i tanh(pi w_i c_i / n_i))`` over the costs of non-zero weight
+    (`score_terms`). 1: a run that costs nothing; 0: one that failed, or costs far beyond
+    every n_i."""
+    terms = score_terms(costs, normalisers, weights)
+    return float(success) * (1.0 - sum(terms) / len(terms))
