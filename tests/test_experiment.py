@@ -19,6 +19,7 @@ from pendubot_lab.experiment import (
     THESIS_CASES,
     case_metrics,
     commands_applied,
+    law_case,
     parse_sweep,
     run_in_process,
     run_on_graph,
@@ -35,6 +36,7 @@ from pendubot_lab.experiment_runs import (
 )
 from pendubot_lab.isolation import claim_free_domain_id
 from pendubot_lab.recording import read_csv, write_csv
+from pendubot_lab.tools import experiment as experiment_tool
 
 CASES = {c.key: c for c in THESIS_CASES}
 
@@ -150,6 +152,31 @@ def test_a_graph_run_that_differs_from_its_twin_fails_the_experiment(
     assert graph_members(16, 'all') == 16 and graph_members(2, 5) == 2
     with pytest.raises(ValueError):
         graph_members(16, -1)
+
+
+def test_a_law_by_its_spec_is_one_more_case_in_the_figures_and_metrics(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``experiment --law conditional``: the spec reaches the controller unchanged, so the
+    extra case runs the very bits of the thesis case with the same settings."""
+    drawn: dict[str, list[str]] = {}
+
+    def plot_cases(path, bands, *_args):
+        drawn[Path(path).stem] = [b.label for b in bands]
+    monkeypatch.setattr(experiment_runs, 'plot_cases', plot_cases)
+    law = law_case('conditional')
+    assert (law.key, law.mode, law.disturbance) == ('law_conditional', 'conditional', -1.6)
+    assert law_case('my_pkg/laws.py:Lqr').key == 'law_my_pkg_laws.py_Lqr'
+    assert experiment_tool.main(['--law', 'conditional', '--in-process', '--runs', '2',
+                                 '--duration', '2', '--workers', '1',
+                                 '--output', str(tmp_path)]) == 0
+    assert set(drawn) == set(FIGURES)
+    for stem, (keys, _, _) in FIGURES.items():
+        assert drawn[stem] == [CASES[k].label for k in keys] + [law.label]
+    stored = json.loads((tmp_path / 'metrics.json').read_text())['cases']
+    assert list(stored) == [c.label for c in THESIS_CASES] + [law.label]
+    assert stored[law.label] == stored[CASES['conditional_mu0.25'].label]
+    assert {'law_conditional.csv', 'law_conditional_ensemble.npz'} <= {
+        p.name for p in tmp_path.iterdir()}
 
 
 def test_csv_of_an_in_process_run_round_trips(tmp_path: Path) -> None:

@@ -11,8 +11,10 @@ from pendubot_lab.robustness import (
     Criterion,
     condition_config,
     run_benchmark,
+    with_law,
     write_outputs,
 )
+from pendubot_lab.tools import robustness as robustness_tool
 
 
 def test_the_criteria_are_the_benchmark_s_and_each_varies_a_rig_setting():
@@ -45,3 +47,20 @@ def test_a_small_grid_succeeds_and_writes_a_figure_and_a_table(tmp_path):
     assert png in paths and png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert '| 1 | integral | 100% |' in (tmp_path / 'robustness.md').read_text()
     assert json.loads((tmp_path / 'robustness.json').read_text())['delay']['none']
+
+
+def test_a_law_by_its_spec_is_benchmarked_as_one_more_line(tmp_path, capsys):
+    """``robustness --law integral``: a line of its own, the very numbers of the built-in
+    law with the same settings (the spec reaches the controller unchanged)."""
+    assert with_law('conditional') == ('conditional', {**LAWS, 'conditional': ('conditional',
+                                                                              0.25)})
+    assert with_law('integral')[0] == 'integral (--law)'
+    assert robustness_tool.main(['--law', 'integral', '--laws', 'integral,none',
+                                 '--criteria', 'delay', '--runs', '1', '--duration', '7',
+                                 '--workers', '1', '--output', str(tmp_path)]) == 0
+    stored = json.loads((tmp_path / 'robustness.json').read_text())['delay']
+    assert list(stored) == ['integral', 'none', 'integral (--law)']
+    assert stored['integral (--law)'] == stored['integral']
+    assert stored['none'] != stored['integral']
+    assert '| 0 | integral (--law) | 100% |' in (tmp_path / 'robustness.md').read_text()
+    assert 'wrote' in capsys.readouterr().out

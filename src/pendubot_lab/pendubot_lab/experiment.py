@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 import os
 from pathlib import Path
+import re
 import subprocess
 import sys
 import time
@@ -106,7 +107,18 @@ THESIS_CASES = (
     Case('conditional_mu0.15', 'conditional mu = 0.15, d = -1.6 V', 'conditional', 0.15,
          THESIS_DISTURBANCE),
 )
-#: figure stem -> (case keys, joint index 0 = q1 / 1 = q2, title)
+
+
+def law_case(spec: str) -> Case:
+    """The case of the balance law ``spec`` (``--law``: the controller's integrator mode,
+    passed on unchanged) under the thesis disturbance; its key (a file stem) is
+    ``law_<spec>`` with every character but letters, digits, ``._-`` as ``_``."""
+    return Case('law_' + re.sub(r'[^A-Za-z0-9._-]', '_', spec), f'{spec} (--law), d = -1.6 V',
+                spec, disturbance=THESIS_DISTURBANCE)
+
+
+#: figure stem -> (case keys, joint index 0 = q1 / 1 = q2, title); a case that is not a
+#: thesis case (`law_case`) is drawn in every figure.
 FIGURES = {
     'fig_4_3': (('linear', 'linear_dist', 'integral'), 0,
                 'Figure 4.3: q1, linear without / with disturbance, integral'),

@@ -227,8 +227,10 @@ def run_experiment(out_dir: Path | str, duration: float = 60.0, graph_runs: int 
                                   domain_id)
         origin = graph_note(runs, graph_runs)
     by_key = {c.key: c for c in cases}
-    for stem, (keys, joint, title) in FIGURES.items():
-        if all(k in ensembles for k in keys):
+    extra = tuple(k for k in by_key if k not in {c.key for c in THESIS_CASES})
+    for stem, (thesis_keys, joint, title) in FIGURES.items():
+        keys = thesis_keys + extra
+        if all(k in ensembles for k in thesis_keys):
             plot_cases(out_dir / f'{stem}.png',
                        [ensembles[k].band(joint, by_key[k].label) for k in keys], joint,
                        by_key[keys[0]].target()[joint], f'{title}\n{origin}')

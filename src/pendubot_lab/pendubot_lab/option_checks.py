@@ -31,6 +31,7 @@ from rclpy.validate_namespace import validate_namespace
 import yaml
 
 from pendubot_controller import controller_node
+from pendubot_controller.supervisor import Supervisor, SupervisorSettings
 from pendubot_lab.bag import METADATA_FILE
 from pendubot_lab.isolation import ROS_DOMAIN_ID_RANGE
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
@@ -215,6 +216,27 @@ def check_ros_args(parser: argparse.ArgumentParser, ros_args: Sequence[str],
             given.setdefault(target, []).append(item)
     for node, items in given.items():
         check_node_values(parser, '-p ' + ' -p '.join(items), node, merged[node])
+
+
+def law_refusal(spec: str) -> str | None:
+    """Why no supervisor balances with the law ``spec`` (its integrator mode, passed on
+    unchanged), None if one does: a supervisor is built with it, so the law's own checks
+    speak (a user's law may raise anything while it is built)."""
+    try:
+        Supervisor(SupervisorSettings(integrator_mode=spec))
+    except Exception as err:  # noqa: BLE001 - the reason is the refusal
+        return str(err) or type(err).__name__
+    return None
+
+
+def check_law(parser: argparse.ArgumentParser, option: str, spec: str | None) -> None:
+    """Refuse a balance law (``--law SPEC``) the supervisor cannot be built with; None
+    (the option not given) passes."""
+    if spec is None:
+        return
+    why = law_refusal(spec)
+    if why:
+        refuse(parser, option, spec, why)
 
 
 def check_namespace(parser: argparse.ArgumentParser, option: str, namespace: str) -> None:

@@ -17,7 +17,7 @@ p5-p95 of the q1 steady-state error |e_ss| [deg], the q1 IAE [rad s] and the vol
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 import json
@@ -35,8 +35,10 @@ from pendubot_lab.metrics import balance_metrics
 from pendubot_model.model import wrap_angle
 
 THESIS_DISTURBANCE = -1.6
+#: (integrator mode, mu) of a law.
+LawSetting = tuple[str, float]
 #: Law key -> (integrator mode, mu).
-LAWS = {'none': ('none', 0.25), 'integral': ('integral', 0.25),
+LAWS: dict[str, LawSetting] = {'none': ('none', 0.25), 'integral': ('integral', 0.25),
         'conditional_mu0.25': ('conditional', 0.25),
         'conditional_mu0.15': ('conditional', 0.15)}
 
@@ -71,19 +73,29 @@ CRITERIA_BY_KEY = {c.key: c for c in CRITERIA}
 METRICS = ('e_ss_deg', 'iae_rad_s', 'voltage_rms_v')
 
 
-def base_config(law: str, duration: float) -> LoopConfig:
-    """The benchmark's nominal run of a law: energy swing-up, thesis gains and target,
-    -1.6 V in balance."""
-    mode, mu = LAWS[law]
+def with_law(spec: str, laws: Mapping[str, LawSetting] = LAWS
+             ) -> tuple[str, dict[str, LawSetting]]:
+    """The key of the law named by ``spec`` (an integrator mode, passed on unchanged as
+    `SupervisorSettings.integrator_mode`, with the default mu) and ``laws`` with it:
+    the key is ``spec``, or ``'<spec> (--law)'`` where ``laws`` has a law of that name."""
+    key = spec if spec not in laws else f'{spec} (--law)'
+    return key, {**laws, key: (spec, SupervisorSettings().mu)}
+
+
+def base_config(law: str, duration: float, laws: Mapping[str, LawSetting] = LAWS
+                ) -> LoopConfig:
+    """The benchmark's nominal run of a law (a key of ``laws``): energy swing-up, thesis
+    gains and target, -1.6 V in balance."""
+    mode, mu = laws[law]
     return LoopConfig(duration=duration, supervisor=SupervisorSettings(
         integrator_mode=mode, mu=mu, disturbance_voltage=THESIS_DISTURBANCE,
         swing_up_method='energy'))
 
 
 def condition_config(criterion: Criterion, level: int, law: str, run: int,
-                     duration: float) -> LoopConfig:
-    """Run ``run`` of ``law`` at level index ``level`` of ``criterion``."""
-    config = replace(base_config(law, duration),
+                     duration: float, laws: Mapping[str, LawSetting] = LAWS) -> LoopConfig:
+    """Run ``run`` of ``law`` (a key of ``laws``) at level index ``level`` of ``criterion``."""
+    config = replace(base_config(law, duration, laws),
                      **{criterion.field: criterion.levels[level]}, effects_seed=run)
     return perturbed(config, run)
 
@@ -112,13 +124,15 @@ def run_one(config: LoopConfig) -> dict[str, Any]:
 def run_benchmark(criteria: tuple[Criterion, ...] = CRITERIA,
                   laws: tuple[str, ...] = tuple(LAWS), runs: int = 4,
                   duration: float = 20.0, executor: Executor | None = None,
-                  progress: Callable[[int, int], None] | None = None
+                  progress: Callable[[int, int], None] | None = None,
+                  settings: Mapping[str, LawSetting] = LAWS
                   ) -> dict[str, dict[str, list[dict[str, Any]]]]:
     """results[criterion key][law] = one summary per level: ``success_rate`` and a
-    `distribution` of each metric over the successful runs (and ``catch_s``)."""
+    `distribution` of each metric over the successful runs (and ``catch_s``). laws: keys
+    of ``settings`` (`LAWS` and what `with_law` adds)."""
     items = [(c, level, law, run) for c in criteria for level in range(len(c.levels))
              for law in laws for run in range(runs)]
-    configs = [condition_config(c, level, law, run, duration)
+    configs = [condition_config(c, level, law, run, duration, settings)
                for c, level, law, run in items]
     outcomes = map_runs(run_one, configs, executor, progress)
     results: dict[str, dict[str, list[dict[str, Any]]]] = {}
@@ -176,7 +190,7 @@ def write_outputs(results: dict[str, dict[str, list[dict[str, Any]]]], out_dir: 
         labels = [r['level'] for r in next(iter(by_law.values()))]
         x = np.arange(len(labels))
         for j, (law, rows) in enumerate(by_law.items()):
-            dx = (j - 1.5) * 0.06
+            dx = (j - (len(by_law) - 1) / 2) * 0.06
             axes[0].plot(x + dx, [100 * r['success_rate'] for r in rows], 'o-', label=law)
             for ax, metric in zip(axes[1:], METRICS, strict=True):
                 med = np.array([np.nan if r[metric]['median'] is None else r[metric]['median']

@@ -15,6 +15,7 @@ metrics.json (median, p5, p95, min, max and every run's value) to --output.
     scripts/experiment.py --runs 1                # the thesis run alone
     scripts/experiment.py --duration 10 --output out/quick
     scripts/experiment.py --replot                # figures + metrics from the saved runs
+    scripts/experiment.py --law conditional --in-process   # one more case: a law by name
     scripts/experiment.py --sweep mu=0.05,0.1,0.15,0.25,0.5 --in-process
     scripts/experiment.py --sweep disturbance=-2,-1.6,-1,0     # run 0 of each on the graph
     scripts/experiment.py --sweep counts=1250,5000,20000 --base conditional_mu0.15
@@ -38,10 +39,11 @@ import sys
 import time
 
 from pendubot_lab.ensemble import lab_executor
-from pendubot_lab.experiment import SWEEP_BASE, THESIS_CASES, parse_sweep
+from pendubot_lab.experiment import SWEEP_BASE, THESIS_CASES, law_case, parse_sweep
 from pendubot_lab.experiment_runs import run_experiment, run_sweep
 from pendubot_lab.option_checks import (
     LabArgumentParser,
+    check_law,
     check_node_values,
     check_output,
     check_range,
@@ -95,6 +97,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help='run nothing on the graph (--graph-runs 0)')
     parser.add_argument('--cases', default=','.join(c.key for c in THESIS_CASES),
                         help='comma-separated case keys (default: all five)')
+    parser.add_argument('--law', metavar='SPEC',
+                        help='one more case beside the thesis cases: this balance law (the '
+                        'name the controller takes as its integrator mode) under the thesis '
+                        'disturbance, drawn in every figure (key law_<SPEC>)')
     parser.add_argument('--sweep', metavar='NAME=V1,V2,...',
                         help='sweep mu, disturbance, rate, counts (encoder counts/rev) or '
                         'epsilon (observer) of the base case')
@@ -131,6 +137,9 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
     check_range(parser, '--duration', args.duration, 0.0, unit='s', above=True)
     check_range(parser, '--runs', args.runs, 1)
     check_range(parser, '--workers', args.workers, 1)
+    check_law(parser, '--law', args.law)
+    if args.law is not None and args.sweep:
+        refuse(parser, '--law', args.law, 'not with --sweep (a sweep varies --base)')
     keys = [c.key for c in THESIS_CASES]
     unknown = [k for k in args.cases.split(',') if k not in keys]
     if unknown:
@@ -194,6 +203,8 @@ def run(args: argparse.Namespace, executor: Executor) -> int:
     else:
         wanted = args.cases.split(',')
         cases = [overrides.on_case(c) for c in THESIS_CASES if c.key in wanted]
+        if args.law is not None:
+            cases.append(overrides.on_case(law_case(args.law)))
         run_experiment(args.output, args.duration, args.graph_runs, cases, runs=args.runs,
                        reuse=args.replot, executor=executor)
         print(f'wrote {args.output}/metrics.md and the figures', flush=True)

@@ -8,6 +8,7 @@ robustness_<criterion>.png, robustness.md and robustness.json to --output.
     scripts/robustness.py                              # 4 runs x 20 s per condition
     scripts/robustness.py --criteria delay,model --runs 8 --duration 40
     scripts/robustness.py --dask-scheduler tcp://10.0.0.5:8786 --runs 32   # a cluster
+    scripts/robustness.py --law conditional --criteria delay   # one more law, a line of its own
 
 A bad option value or an --output that cannot be written is refused before anything starts
 (one line, exit status 2).
@@ -21,12 +22,19 @@ import sys
 import time
 
 from pendubot_lab.ensemble import lab_executor
-from pendubot_lab.option_checks import LabArgumentParser, check_output, check_range, refuse
+from pendubot_lab.option_checks import (
+    LabArgumentParser,
+    check_law,
+    check_output,
+    check_range,
+    refuse,
+)
 from pendubot_lab.robustness import (
     CRITERIA,
     CRITERIA_BY_KEY,
     LAWS,
     run_benchmark,
+    with_law,
     write_outputs,
 )
 
@@ -41,6 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--criteria', default=','.join(c.key for c in CRITERIA),
                         help='comma-separated criteria (default: all)')
     parser.add_argument('--laws', default=','.join(LAWS), help='comma-separated laws')
+    parser.add_argument('--law', metavar='SPEC',
+                        help='one more balance law, by the name or spec the controller takes '
+                        'as its integrator mode (a line of its own in every table and plot)')
     parser.add_argument('--runs', type=int, default=4, help='ensemble size per condition')
     parser.add_argument('--duration', type=float, default=20.0, help='simulated s per run')
     parser.add_argument('--workers', type=int, default=None, help='local processes')
@@ -54,6 +65,11 @@ def main(argv: list[str] | None = None) -> int:
             refuse(parser, option, text, f"unknown {unknown[0]!r}; known: {', '.join(known)}")
     criteria = tuple(CRITERIA_BY_KEY[k] for k in args.criteria.split(','))
     laws = tuple(args.laws.split(','))
+    check_law(parser, '--law', args.law)
+    settings = LAWS
+    if args.law is not None:
+        key, settings = with_law(args.law)
+        laws += (key,)
     check_range(parser, '--runs', args.runs, 1)
     check_range(parser, '--duration', args.duration, MIN_DURATION, unit='s (swing-up and '
                 'balance)', above=True)
@@ -66,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
               flush=True)
 
     with lab_executor(args.workers, args.dask_scheduler) as executor:
-        results = run_benchmark(criteria, laws, args.runs, args.duration, executor, progress)
+        results = run_benchmark(criteria, laws, args.runs, args.duration, executor, progress,
+                                settings)
     print()
     for path in write_outputs(results, args.output):
         print(f'wrote {path}')
