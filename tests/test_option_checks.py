@@ -1,7 +1,7 @@
 """Bad values are refused before anything starts: the starter, the recorder, the view, the
-experiment and the robustness tools check their options against the ranges the nodes
-declare (`pendubot_lab.option_checks`), print one line naming the option, the value and
-what is valid, exit with status 2 and start no process."""
+experiment, the robustness and the scorecard tools check their options against the ranges
+the nodes declare (`pendubot_lab.option_checks`), print one line naming the option, the
+value and what is valid, exit with status 2 and start no process."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from pendubot_lab.option_checks import (
     spec_refusal,
     spec_unit,
 )
-from pendubot_lab.tools import experiment, record, robustness, start_graph, view
+from pendubot_lab.tools import experiment, record, robustness, scorecard, start_graph, view
 from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 from pendubot_sim import sim_node
 
@@ -62,6 +62,22 @@ REFUSED = [
     ('robustness.py', ['--duration', '3'], '--duration 3: must be greater than 6 s'),
     ('robustness.py', ['--output', '/proc/nope/rob'], '--output /proc/nope/rob: cannot be '
      'written'),
+    ('robustness.py', ['--law', 'bogus'], '--law bogus: '),
+    ('experiment.py', ['--law', 'bogus'], '--law bogus: '),
+    ('experiment.py', ['--law', 'none', '--sweep', 'mu=0.1'], '--law none: not with --sweep'),
+    ('scorecard.py', [], 'the following arguments are required: --law'),
+    ('scorecard.py', ['--law', 'bogus'], '--law bogus: '),
+    ('scorecard.py', ['--law', 'none', '--runs', '0'], '--runs 0: must be at least 1'),
+    ('scorecard.py', ['--law', 'none', '--robustness-runs', '-1'],
+     '--robustness-runs -1: must be at least 1'),
+    ('scorecard.py', ['--law', 'none', '--duration', '3'], '--duration 3: must be greater '
+     'than 6 s'),
+    ('scorecard.py', ['--law', 'none', '--robustness-duration', 'inf'],
+     '--robustness-duration inf: must be greater than 6 s'),
+    ('scorecard.py', ['--law', 'none', '--workers', '0'], '--workers 0: must be at least 1'),
+    ('scorecard.py', ['--law', 'none', '--criteria', 'wind'], "--criteria wind: unknown 'wind'"),
+    ('scorecard.py', ['--law', 'none', '--output', '/proc/nope/sc'], '--output /proc/nope/sc: '
+     'cannot be written'),
 ]
 
 
@@ -86,6 +102,7 @@ TOOLS = {
     'view': (view.main, ['--max-rate', '-5']),
     'experiment': (experiment.main, ['--plant', 'viscous=20,0']),
     'robustness': (robustness.main, ['--runs', '0']),
+    'scorecard': (scorecard.main, ['--law', 'bogus']),
 }
 
 
@@ -99,6 +116,7 @@ def test_a_refused_tool_starts_no_process(tool: str, monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(launcher, 'start_child', started)
     monkeypatch.setattr(experiment, 'lab_executor', started)
     monkeypatch.setattr(robustness, 'lab_executor', started)
+    monkeypatch.setattr(scorecard, 'lab_executor', started)
     main, argv = TOOLS[tool]
     with pytest.raises(SystemExit) as refused:
         main(argv)

@@ -72,14 +72,16 @@ def test_every_node_and_tool_is_where_ros2_run_looks(workspace: Path) -> None:
     expected = {(p, name) for p in PACKAGES for name in console_scripts(p)}
     assert {('pendubot_sim', 'pendubot_sim'), ('pendubot_observer', 'pendubot_observer'),
             ('pendubot_controller', 'pendubot_controller')} <= expected
-    for tool in ('start_graph', 'param_tool', 'record', 'experiment', 'bench', 'view'):
+    for tool in ('start_graph', 'param_tool', 'record', 'experiment', 'bench', 'view',
+                 'robustness', 'scorecard'):
         assert ('pendubot_lab', tool) in expected
     for package, name in expected:
         path = workspace / 'install' / package / 'lib' / package / name
         assert path.is_file() and os.access(path, os.X_OK), path
     helps = sourced(workspace, ' && '.join(
         f'install/pendubot_lab/lib/pendubot_lab/{tool} --help >/dev/null'
-        for tool in ('start_graph', 'param_tool', 'record', 'experiment', 'view')))
+        for tool in ('start_graph', 'param_tool', 'record', 'experiment', 'view',
+                     'scorecard')))
     assert helps.returncode == 0, helps.stderr[-3000:]
 
 

@@ -16,8 +16,8 @@ setup(
     maintainer_email='pendubot-lab@example.org',
     description=(
         'Running, recording, viewing and analysing the Pendubot lab: graph starter, parameter '
-        'tool, recorder, live view, in-process loop, experiment, figures, benchmarks, soak and '
-        'robustness.'
+        'tool, recorder, live view, in-process loop, experiment, figures, benchmarks, soak, '
+        'robustness and the scorecard of a balance law.'
     ),
     license='Apache-2.0',
     entry_points={
@@ -30,6 +30,7 @@ setup(
             'view = pendubot_lab.live_view:main',
             'soak = pendubot_lab.tools.soak:main',
             'robustness = pendubot_lab.tools.robustness:main',
+            'scorecard = pendubot_lab.tools.scorecard:main',
             'foxglove_layout = pendubot_lab.tools.foxglove_layout:main',
         ],
     },
