@@ -102,9 +102,16 @@ def test_the_same_seeds_give_the_same_numbers_from_the_tool_and_a_pool(
     assert '## Ranking' in out and 'left' in out  # the table and the progress bar's ETA
 
 
-def test_a_law_named_as_a_thesis_law_gets_a_name_of_its_own() -> None:
-    assert law_name('integral') == 'integral (--law)'
+def test_a_law_named_as_a_thesis_law_gets_a_name_of_its_own(tmp_path: Path) -> None:
     assert law_name('conditional') == 'conditional'
+    assert scorecard_tool.main(['--law', 'integral', '--runs', '1', '--duration', '7',
+                                '--criteria', 'none', '--workers', '1',
+                                '--output', str(tmp_path)]) == 0
+    card = json.loads((tmp_path / 'scorecard.json').read_text())
+    assert card['law'] == {'spec': 'integral', 'name': 'integral (--law)'}
+    assert card['laws']['integral (--law)'] == card['laws']['integral']
+    assert card['robustness'] == card['robustness_levels'] == card['robustness_score'] == {}
+    assert not (tmp_path / 'robustness.json').exists()
 
 
 def test_a_run_never_caught_scores_zero() -> None:

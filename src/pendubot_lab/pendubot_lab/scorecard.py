@@ -186,10 +186,12 @@ class Scorecard:
                        for i, t in enumerate(SCORE_TERMS)} for name, runs in self.runs.items()}
 
     def robustness_success(self) -> dict[str, dict[str, float]]:
-        """robustness[name][criterion] = the success fraction over every level and run."""
+        """robustness[name][criterion] = the success fraction over every level and run
+        (empty without robustness runs)."""
+        if not self.robustness:
+            return {}
         return {name: {key: float(np.mean([r['success_rate'] for r in by_law[name]]))
-                       for key, by_law in self.robustness.items()} for name in self.cases
-                if self.robustness}
+                       for key, by_law in self.robustness.items()} for name in self.cases}
 
     def robustness_scores(self) -> dict[str, float]:
         """The mean over the criteria of the success fraction, per law."""
@@ -223,7 +225,7 @@ class Scorecard:
                               'success_rate': r['success_rate'], 'e_ss_deg': r['e_ss_deg'],
                               'iae_rad_s': r['iae_rad_s']} for r in by_law[name]]
                        for key, by_law in self.robustness.items()}
-                for name in self.cases if self.robustness},
+                for name in (self.cases if self.robustness else ())},
         }
 
 
