@@ -85,7 +85,7 @@ def test_every_option_has_help_that_shows_its_default() -> None:
     options = out[out.index('options:'):]
     entries = re.split(r'\n  (?=-)', options)[1:]  # one per option
     names = [e.split()[0].rstrip(',') for e in entries]
-    assert {'--clock', '--mode', '--mu', '--rate', '--duration', '--namespace', '--view',
+    assert {'--clock', '--law', '--mu', '--rate', '--duration', '--namespace', '--view',
             '--view-port', '--nice', '--restart', '--quiet', '--domain-id'} <= set(names)
     for entry in entries:
         if entry.startswith('-h'):
