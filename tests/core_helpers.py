@@ -21,9 +21,9 @@ from pendubot_controller.supervisor import PHASES, SupervisorSettings
 from pendubot_lab.closed_loop import LoopConfig, Trajectory, simulate
 from pendubot_lab.ensemble import lab_executor, map_runs
 from pendubot_lab.experiment import THESIS_CASES
+from pendubot_lab.thesis import THESIS_DISTURBANCE
 
 TARGET_Q1 = math.radians(75.0)
-THESIS_DISTURBANCE = -1.6
 RATE_HZ = 500.0
 BALANCE = PHASES.index('balance')
 SETTLE = PHASES.index('settle')

@@ -39,6 +39,7 @@ from pendubot_lab.offset_decay import fitted_offset_time_constant
 from pendubot_lab.overrides import NO_OVERRIDES, Overrides
 from pendubot_lab.recorder import Recorder
 from pendubot_lab.recording import STATE_COLUMN, sample_table, write_csv
+from pendubot_lab.thesis import THESIS_DISTURBANCE, THESIS_LAWS
 from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import (
@@ -52,7 +53,6 @@ from pendubot_msgs_py.names import (
 from pendubot_msgs_py.node_tools import make_executor, spin_slice
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON
 
-THESIS_DISTURBANCE = -1.6
 #: The topics with one message per sample that a graph run records complete.
 SAMPLE_TOPICS_RECORDED = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC,
                           CONTROLLER_STATE_TOPIC)
@@ -106,14 +106,12 @@ class Case:
         return tuple(gains_for(s.gain_source, s.target_q1, NOMINAL).q_ref)
 
 
+#: The thesis's runs: the linear law without and with the disturbance, then each other law
+#: of `thesis.THESIS_LAWS` with it.
 THESIS_CASES = (
     Case('linear', 'linear, no disturbance', 'none'),
-    Case('linear_dist', 'linear, d = -1.6 V', 'none', disturbance=THESIS_DISTURBANCE),
-    Case('integral', 'integral, d = -1.6 V', 'integral', disturbance=THESIS_DISTURBANCE),
-    Case('conditional_mu0.25', 'conditional mu = 0.25, d = -1.6 V', 'conditional', 0.25,
-         THESIS_DISTURBANCE),
-    Case('conditional_mu0.15', 'conditional mu = 0.15, d = -1.6 V', 'conditional', 0.15,
-         THESIS_DISTURBANCE),
+    *(Case('linear_dist' if key == 'none' else key, f'{label}, d = -1.6 V', spec, mu,
+           THESIS_DISTURBANCE) for key, (label, spec, mu) in THESIS_LAWS.items()),
 )
 
 

@@ -32,15 +32,13 @@ from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
 from pendubot_lab.closed_loop import LoopConfig, simulate
 from pendubot_lab.ensemble import distribution, map_runs, perturbed
 from pendubot_lab.metrics import balance_metrics
+from pendubot_lab.thesis import THESIS_DISTURBANCE, THESIS_LAWS
 from pendubot_model.model import wrap_angle
 
-THESIS_DISTURBANCE = -1.6
 #: (integrator mode, mu) of a law.
 LawSetting = tuple[str, float]
-#: Law key -> (integrator mode, mu).
-LAWS: dict[str, LawSetting] = {'none': ('none', 0.25), 'integral': ('integral', 0.25),
-        'conditional_mu0.25': ('conditional', 0.25),
-        'conditional_mu0.15': ('conditional', 0.15)}
+#: Law key -> (integrator mode, mu): the thesis's laws.
+LAWS: dict[str, LawSetting] = {key: (spec, mu) for key, (_, spec, mu) in THESIS_LAWS.items()}
 
 
 @dataclass(frozen=True)
