@@ -52,7 +52,8 @@ def test_every_field_of_a_run_reaches_a_node_parameter_of_the_right_type() -> No
     # every LoopConfig field but the duration, and every supervisor setting changed above
     assert len(changed) == len([f for f in fields(LoopConfig)
                                 if f.name not in ('duration', 'supervisor', 'plant', 'x0',
-                                                  'encoder_zero_offset')]) + 1 + 2 + 2 + 6
+                                                  'encoder_zero_offset', 'controller')]
+               ) + 1 + 2 + 2 + 6
     assert {f.name for f in fields(SupervisorSettings)} == set(params[CONTROLLER_NODE])
 
 

@@ -16,10 +16,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 import hashlib
+import warnings
 
 import numpy as np
 
 from pendubot_controller.supervisor import PHASES, Supervisor, SupervisorSettings
+from pendubot_lab.own_controller import OwnController
 from pendubot_model.model import HANGING, NOMINAL, PendubotParams
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
@@ -43,6 +45,11 @@ class LoopConfig:
     per joint, th_scale (5,) on the plant's th_i (the controller and observer keep the
     nominal model), amplifier_time_constant [s], delay_samples, dac_bits, torque_noise
     [V], pulse_amplitude [V], pulse_width [s], pulse_interval [s], effects_seed.
+    controller: None for the lab's supervisor (``supervisor``), or the spec of a whole
+    controller of one's own that replaces it (`own_controller`: an entry-point name of
+    ``pendubot_controller.controllers``, ``package.module:attr`` or ``path/file.py:attr``,
+    a class or factory called once per run); of ``supervisor`` it then takes only the
+    disturbance (``disturbance_voltage``, ``disturbance_in_swing_up``).
     """
 
     duration: float = 10.0
@@ -66,6 +73,7 @@ class LoopConfig:
     pulse_width: float = 0.05
     pulse_interval: float = 2.0
     effects_seed: int = 0
+    controller: str | None = None
 
     def rig(self) -> tuple[PendubotParams, PlantEffects]:
         """The true arm (plant with the friction and th_scale fields) and its effects."""
@@ -80,6 +88,10 @@ class Trajectory:
     voltage: (N,) command V_k [V]; applied: (N,) amplifier output over [t_k, t_k+1] [V];
     u_law: (N,) law output before the disturbance [V]; phase: (N,) index into PHASES;
     sigma, zeta: (N,) integrator states (nan outside balance or the mode).
+    With a controller of one's own (`LoopConfig.controller`): u_law its output, sigma and
+    zeta nan, phase the index of its ``phase`` attribute or -1 (`own_controller`), and
+    controller_faults the samples whose output was 0 V because it raised or returned no
+    number.
     """
 
     t: np.ndarray
@@ -92,6 +104,7 @@ class Trajectory:
     phase: np.ndarray
     sigma: np.ndarray
     zeta: np.ndarray
+    controller_faults: int = 0
 
     def digest(self) -> str:
         """SHA-256 of every array's bytes: equal digests mean bit-identical runs."""
@@ -113,7 +126,10 @@ def simulate(config: LoopConfig = LoopConfig(),
     """Run the closed loop for config.duration and return the trajectory.
 
     on_sample(k, supervisor) is called before sample k is processed (e.g. to change a
-    setting mid-run, as a parameter change would); progress(k, n) now and then.
+    setting mid-run, as a parameter change would; with ``config.controller`` it gets that
+    controller's object); progress(k, n) now and then. A controller of one's own that
+    faults gets 0 V for the sample (counted in ``controller_faults``; the first fault is
+    warned of).
     """
     dt_ns = sample_period_ns(config.rate_hz)
     dt = dt_ns * 1e-9
@@ -124,15 +140,18 @@ def simulate(config: LoopConfig = LoopConfig(),
             config.x0[2] + config.encoder_zero_offset[1])
     read = Encoders(config.counts_per_rev, zero).read if config.counts_per_rev else None
     estimate = HighGainObserver(NOMINAL, config.epsilon).step if config.epsilon else None
-    supervisor = Supervisor(config.supervisor, NOMINAL)
+    own = None if config.controller is None else OwnController(
+        config.controller, config.supervisor.disturbance_voltage,
+        config.supervisor.disturbance_in_swing_up)
+    supervisor = Supervisor(config.supervisor, NOMINAL) if own is None else own
     control = supervisor.step
-    phase_index = {phase: i for i, phase in enumerate(PHASES)}
+    phase_index = {phase: i for i, phase in enumerate(PHASES)} | {None: -1}
     rows: list[tuple[float, ...]] = []
     append = rows.append
     applied_prev = 0.0
     for k in range(n):
         if on_sample is not None:
-            on_sample(k, supervisor)
+            on_sample(k, supervisor if own is None else own.controller)
         t = k * dt_ns * 1e-9
         x = plant.x
         y = read(x[0], x[2]) if read is not None else (x[0], x[2])
@@ -145,6 +164,10 @@ def simulate(config: LoopConfig = LoopConfig(),
         if progress is not None and k % 5000 == 0:
             progress(k, n)
     table = np.array(rows, dtype=float).reshape(n, 17)
+    faults = 0 if own is None else own.faults
+    if faults:
+        warnings.warn(f'{own.first_fault}: taken as 0 V ({faults} such samples in the run)',
+                      stacklevel=2)
     return Trajectory(table[:, 0], table[:, 1:5], table[:, 5:7], table[:, 7:11], table[:, 11],
                       table[:, 12], table[:, 13], table[:, 14].astype(int), table[:, 15],
-                      table[:, 16])
+                      table[:, 16], faults)

@@ -24,7 +24,10 @@ def node_parameters(config: LoopConfig) -> NodeParameters:
 
     Sim: rate, encoder resolution, start angles, encoder zero, voltage limit, hidden
     torque and every rig effect; observer: epsilon; controller: every supervisor setting.
-    The duration is the caller's (the graph runs until stopped). ValueError for what only
+    The duration is the caller's (the graph runs until stopped), and so is a controller of
+    one's own (``controller``): on the graph that is a program in place of the controller
+    node (`launcher.GraphOptions.controller_command`, e.g. `controller_host`), which gets
+    none of these controller parameters. ValueError for what only
     the in-process loop can do: exact angles (``counts_per_rev=None``), ideal velocities
     (``epsilon=None``), a start with nonzero velocities, or a true arm that differs from
     the nominal one other than by ``th_scale`` and the voltage limit.
