@@ -8,6 +8,9 @@ starter does, however it ends, SIGKILL included.
 A lockstep rig in a namespace keeps its simulated time to itself: ``/clock`` is remapped
 to ``<namespace>/clock`` for its three nodes (a node of your own that joins such a rig
 with ``use_sim_time`` needs ``-r /clock:=clock`` too).
+`GraphOptions.controller_command` runs any program in place of the lab's controller node,
+started, watched and stopped as the lab's nodes are, with the same ROS arguments but none
+of the lab controller's parameters (`node_parameter_values`).
 """
 
 from __future__ import annotations
@@ -58,6 +61,10 @@ class GraphOptions:
     #: keeps its pace with e.g. -10, as a lab PC runs its control loop at a raised
     #: priority; a negative value needs the privilege (else the nodes run as usual).
     nice: int | None = None
+    #: A program of one's own (its command's words) that runs in place of the lab's
+    #: controller node, e.g. a node in another language (None: the lab's). Its first word is
+    #: found by `command_executable`.
+    controller_command: list[str] | None = None
 
 
 def _param(name: str, value: object) -> list[str]:
@@ -76,13 +83,23 @@ def namespace_remap(namespace: str) -> list[str]:
 
 
 def node_parameter_values(opts: GraphOptions) -> dict[str, dict[str, object]]:
-    """node -> the parameters its command line sets (before any ``opts.ros_args``)."""
+    """node -> the parameters its command line sets (before any ``opts.ros_args``).
+
+    A controller of one's own (``opts.controller_command``) gets ``use_sim_time`` and, when
+    it is not 0, the disturbance as the lab's controller names it, ``disturbance_voltage``:
+    the thesis adds it to the control in the controller's software, so a node that
+    declares it adds it itself (docs/interface.md#your-own-controller)."""
     lockstep = opts.clock == 'lockstep'
+    controller: dict[str, object] = {'use_sim_time': lockstep}
+    if opts.controller_command is None:
+        controller.update(integrator_mode=opts.mode, mu=float(opts.mu),
+                          disturbance_voltage=float(opts.disturbance))
+    elif opts.disturbance:
+        controller['disturbance_voltage'] = float(opts.disturbance)
     params: dict[str, dict[str, object]] = {
         SIM_NODE: {'clock_mode': opts.clock, 'rate_hz': float(opts.rate)},
         OBSERVER_NODE: {'use_sim_time': lockstep},
-        CONTROLLER_NODE: {'use_sim_time': lockstep, 'integrator_mode': opts.mode,
-                          'mu': float(opts.mu), 'disturbance_voltage': float(opts.disturbance)},
+        CONTROLLER_NODE: controller,
     }
     return {node: {**params[node], **opts.node_params.get(node, {})} for node in NODES}
 
@@ -92,7 +109,11 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
     lockstep = opts.clock == 'lockstep'
     commands = {}
     for node, values in node_parameter_values(opts).items():
-        args = [executable(node, node), '--ros-args']  # each node is named as its package
+        if node == CONTROLLER_NODE and opts.controller_command is not None:
+            command = opts.controller_command
+            args = [command_executable(command[0]), *command[1:], '--ros-args']
+        else:
+            args = [executable(node, node), '--ros-args']  # each node is named as its package
         for name, value in values.items():
             args += _param(name, value)
         args += namespace_remap(opts.namespace)
@@ -162,6 +183,24 @@ def executable(name: str, package: str) -> str:
         raise FileNotFoundError(
             f'executable {name!r} of {package} not found in the ament index, beside '
             f'{sys.executable} or on PATH; is the package installed?')
+    return found
+
+
+def command_executable(word: str) -> str:
+    """The program that the first word of a command of one's own names: a path (with a
+    ``/``) as it is, a name as the lab's nodes are found without a workspace, beside the
+    running interpreter (so ``python`` is the one running the starter), else on ``PATH``.
+    FileNotFoundError saying where it looked if there is none."""
+    if '/' in word:
+        if os.path.isfile(word) and os.access(word, os.X_OK):
+            return word
+        raise FileNotFoundError(f'{word}: no such executable file')
+    candidate = os.path.join(os.path.dirname(sys.executable), word)
+    if word and os.path.isfile(candidate) and os.access(candidate, os.X_OK):
+        return candidate
+    found = shutil.which(word) if word else None
+    if found is None:
+        raise FileNotFoundError(f'{word!r} not found beside {sys.executable} or on PATH')
     return found
 
 

@@ -18,11 +18,12 @@ one line too. An output that cannot be written is refused the same way (`check_o
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 import math
 import os
 from pathlib import Path
 import re
+import shlex
 import tempfile
 from typing import Any, NoReturn
 
@@ -33,6 +34,7 @@ import yaml
 from pendubot_controller import controller_node
 from pendubot_lab.bag import METADATA_FILE
 from pendubot_lab.isolation import ROS_DOMAIN_ID_RANGE
+from pendubot_lab.launcher import command_executable
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_msgs_py.node_params import ParamSpec
 from pendubot_observer import observer_node
@@ -186,23 +188,26 @@ def parameter_overrides(ros_args: Sequence[str]) -> list[tuple[str, str | None, 
 
 
 def check_ros_args(parser: argparse.ArgumentParser, ros_args: Sequence[str],
-                   base: Mapping[str, Mapping[str, object]]) -> None:
+                   base: Mapping[str, Mapping[str, object]],
+                   own_nodes: Collection[str] = ()) -> None:
     """Refuse a ``-p`` ROS argument the lab's nodes would refuse (read as YAML, as ROS reads
     it): a value of the wrong type or out of range, or a name the node it names does not
     have; then check each node's whole set of values, ``base`` (node -> what the tool sets)
-    with the ``-p`` ones."""
-    merged = {node: dict(values) for node, values in base.items()}
+    with the ``-p`` ones. ``own_nodes``: lab node names that run a program of the user's
+    own (``--controller-command``), whose parameters are not checked."""
+    lab = [node for node in NODE_PARAMETERS if node not in own_nodes]
+    merged = {node: dict(values) for node, values in base.items() if node in lab}
     given: dict[str, list[str]] = {}
     for item, node, name, text in parameter_overrides(ros_args):
         if not item:
             parser.error(f'-p {name or text}: must be [node:]name:=value')
-        if node is not None and node not in NODE_PARAMETERS:
+        if node is not None and node not in lab:
             continue  # a node of the user's own
         try:
             value = yaml.safe_load(text)
         except yaml.YAMLError:
             value = text
-        for target in [node] if node else list(NODE_PARAMETERS):
+        for target in [node] if node else lab:
             spec = NODE_PARAMETERS[target][0].get(name)
             if spec is None:
                 if node and name not in ROS_PARAMETERS:
@@ -215,6 +220,26 @@ def check_ros_args(parser: argparse.ArgumentParser, ros_args: Sequence[str],
             given.setdefault(target, []).append(item)
     for node, items in given.items():
         check_node_values(parser, '-p ' + ' -p '.join(items), node, merged[node])
+
+
+def check_command(parser: argparse.ArgumentParser, option: str, text: str) -> list[str]:
+    """The words of a command of one's own (split as a shell would); refuses one that
+    cannot be split, is empty, or whose program cannot be found
+    (`launcher.command_executable`), also a ``python FILE.py`` whose file is missing."""
+    try:
+        words = shlex.split(text)
+    except ValueError as err:
+        refuse(parser, option, text, f'cannot be split into words: {err}')
+    if not words:
+        refuse(parser, option, text, 'names no program')
+    try:
+        command_executable(words[0])
+    except FileNotFoundError as err:
+        refuse(parser, option, text, f'cannot be run: {err}')
+    if (os.path.basename(words[0]).startswith('python') and len(words) > 1
+            and words[1].endswith('.py') and not os.path.isfile(words[1])):
+        refuse(parser, option, text, f'cannot be run: no such file {words[1]!r}')
+    return words
 
 
 def check_namespace(parser: argparse.ArgumentParser, option: str, namespace: str) -> None:

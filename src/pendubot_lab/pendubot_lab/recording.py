@@ -30,7 +30,7 @@ from pendubot_msgs_py.names import (
     MOTOR_VOLTAGE_TOPIC,
     TRUE_STATE_TOPIC,
 )
-from pendubot_msgs_py.wire import decode_encoders, decode_joint_states
+from pendubot_msgs_py.wire import decode_encoders, decode_joint_states, decode_voltage
 
 from .bag import recording_files
 
@@ -145,6 +145,28 @@ def sample_table(path: str | Path, namespace: str = '', duration: float | None =
     return {key: table[key] for key in COLUMNS}
 
 
+def lockstep_commands(path: str | Path, namespace: str = '') -> np.ndarray:
+    """The ``motor_voltage`` commands [V] of a lockstep recording, in the order sent: (M,).
+
+    In lockstep every step is answered by exactly one command, so in a recording complete
+    from step 0 the k-th command answers sample k; this is the voltage of a controller
+    that publishes no ``controller_state`` (a ``Float64`` carries no stamp).
+    """
+    topic = resolve(MOTOR_VOLTAGE_TOPIC, namespace)
+    return np.array([decode_voltage(msg.data) for channel, _schema, msg in read_messages(path)
+                     if channel.topic == topic], dtype=float)
+
+
+def with_commands(table: dict[str, np.ndarray], path: str | Path, namespace: str = ''
+                  ) -> dict[str, np.ndarray]:
+    """``table`` (a `sample_table` of a lockstep recording complete from step 0) with its
+    ``voltage`` column from the `lockstep_commands` (nan where there is none), for a
+    controller that publishes no ``controller_state``."""
+    n = len(table['t'])
+    sent = lockstep_commands(path, namespace)[:n]
+    return {**table, 'voltage': np.append(sent, [math.nan] * (n - len(sent)))}
+
+
 def write_csv(table: Mapping[str, np.ndarray], path: str | Path) -> None:
     """Write a table (columns `COLUMNS`) as CSV; floats with ``repr`` (exact round trip)."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -166,8 +188,11 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def export_csv(mcap_path: str | Path, csv_path: str | Path, namespace: str = '',
-               duration: float | None = None) -> int:
-    """Write the `sample_table` of a recording as CSV; the number of rows."""
+               duration: float | None = None, commands: bool = False) -> int:
+    """Write the `sample_table` of a recording as CSV; the number of rows. ``commands``:
+    the voltage from ``motor_voltage`` (`with_commands`)."""
     table = sample_table(mcap_path, namespace, duration, on_truncated=lambda err: None)
+    if commands:
+        table = with_commands(table, mcap_path, namespace)
     write_csv(table, csv_path)
     return len(table['t'])

@@ -37,8 +37,9 @@ from pendubot_lab.option_checks import (
     check_range,
     check_recording_output,
 )
-from pendubot_lab.recorder import Recorder
+from pendubot_lab.recorder import RECORDED_TOPICS, Recorder
 from pendubot_lab.recording import export_csv
+from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC
 from pendubot_msgs_py.node_tools import (
     SignalStop,
     freeze_heap,
@@ -68,6 +69,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--domain-id', type=int, default=None,
                         help="ROS_DOMAIN_ID (default: the environment's)")
     parser.add_argument('--no-csv', action='store_true', help='write no CSV export')
+    parser.add_argument('--no-controller-state', action='store_true',
+                        help="record no controller_state, for a controller of one's own that "
+                        'publishes none (not waited for; with --sim-time the CSV voltage '
+                        'comes from motor_voltage)')
     args = parser.parse_args(argv)
     check_recording_output(parser, '--output', args.output)
     check_range(parser, '--duration', args.duration, 0.0, unit='s')
@@ -82,7 +87,9 @@ def main(argv: list[str] | None = None) -> int:
     watch = watch_parent(stop, ORPHAN_GRACE)  # started by a starter: stops when it is gone
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     writer = open_writer(args.output, metadata={'namespace': args.namespace})
-    recorder = Recorder(writer, namespace=args.namespace, sim_time=args.sim_time)
+    topics = tuple(tm for tm in RECORDED_TOPICS
+                   if not (args.no_controller_state and tm[0] == CONTROLLER_STATE_TOPIC))
+    recorder = Recorder(writer, namespace=args.namespace, sim_time=args.sim_time, topics=topics)
     executor = make_executor()
     executor.add_node(recorder)
     freeze_heap()
@@ -112,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
           f'lost: {lost}', flush=True)
     if not args.no_csv:
         csv_path = csv_path_for(args.output)
-        rows = export_csv(args.output, csv_path, args.namespace)
+        rows = export_csv(args.output, csv_path, args.namespace,
+                          commands=args.no_controller_state and args.sim_time)
         print(f'{rows} samples in {csv_path}', flush=True)
     if watch is not None:
         watch.end_if_gone()

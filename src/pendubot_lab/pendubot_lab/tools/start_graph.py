@@ -7,6 +7,9 @@ not keep the rate). --view serves the rig to Foxglove (see scripts/view.py). --r
 records it (scripts/record.py) to the bag directory DIR and its CSV DIR.csv; in lockstep
 the sim waits for that recorder before step 0 and never runs far ahead of it, so the
 recording holds every step from 0.
+--controller-command 'CMD ...' runs a program of one's own (any executable, e.g. a node in
+another language) in place of the lab's controller, with the same ROS arguments (namespace,
+``use_sim_time`` in lockstep, the -p routing) and the same watch, stop and --restart.
 Anything after ``--`` is passed to every node as ROS arguments, e.g.
 ``-- -p pendubot_sim:hidden_torque:=0.3`` or ``-- --log-level warn``. A value a node would
 refuse (an option's or a ``-p`` one's) is refused before anything starts: one line naming
@@ -21,6 +24,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+import shlex
 import signal
 import subprocess
 import sys
@@ -34,6 +38,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
@@ -49,6 +54,7 @@ from pendubot_lab.launcher import (
 )
 from pendubot_lab.option_checks import (
     LabArgumentParser,
+    check_command,
     check_domain_id,
     check_namespace,
     check_parameter,
@@ -56,6 +62,7 @@ from pendubot_lab.option_checks import (
     check_range,
     check_recording_output,
     check_ros_args,
+    refuse,
 )
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.controller_state import parse_controller_state
@@ -65,6 +72,7 @@ from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
     CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
+    MOTOR_VOLTAGE_TOPIC,
     SIM_NODE,
     TRUE_STATE_TOPIC,
 )
@@ -79,6 +87,11 @@ LATE_WARN_INTERVAL = 30.0
 
 #: The controller's defaults, which the options default to.
 DEFAULTS = SupervisorSettings()
+#: [s] with a controller of one's own, the monitor lets the sim start only this long after
+#: that controller's motor_voltage publisher has appeared: an answer it sends before its
+#: publisher has matched the sim's subscription would be lost (the lab's nodes hold such an
+#: answer, see node_tools.HeldPublisher; a node of one's own may not).
+OWN_CONTROLLER_SETTLE = 1.0
 
 
 class LateWatch:
@@ -116,10 +129,13 @@ class StatusMonitor(Node):
     With ``staged``, it subscribes to ``true_state`` only once the controller's
     ``controller_state`` publisher is matched (call `join` regularly): a lockstep sim that
     waits for this ``true_state`` subscriber then starts with both topics seen from step 0.
+    With ``own_controller`` (a controller of one's own, which may publish no
+    ``controller_state``) it also takes the voltage from ``motor_voltage``, and staged it
+    waits for that topic's publisher instead, and `OWN_CONTROLLER_SETTLE` more.
     """
 
     def __init__(self, staged: bool = False, namespace: str = '',
-                 late_watch: LateWatch | None = None) -> None:
+                 late_watch: LateWatch | None = None, own_controller: bool = False) -> None:
         super().__init__('pendubot_status_monitor')
         self.namespace = namespace
         self.late_watch = late_watch
@@ -128,18 +144,33 @@ class StatusMonitor(Node):
             self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
                                      DIAGNOSTICS_QOS)
         self.state: dict | None = None
+        self.voltage = math.nan
         self.x: tuple[float, ...] | None = None
         self.first_stamp_ns: int | None = None
         self.stamp_ns = 0
         self._state_sub = self.create_subscription(
             DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_state, MONITOR_QOS)
+        self._join_sub = self._state_sub
+        self._join_delay = 0.0
+        if own_controller:
+            self._join_sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC,
+                                                      self._on_voltage, MONITOR_QOS)
+            self._join_delay = OWN_CONTROLLER_SETTLE
+        self._joinable_since: float | None = None
         self._true_state_sub = None
         if not staged:
+            self._join_delay = 0.0
             self.join()
 
     def join(self) -> None:
-        """Subscribe to true_state, once controller_state is matched (no-op after that)."""
-        if self._true_state_sub is None and self._state_sub.get_publisher_count() > 0:
+        """Subscribe to true_state, once controller_state (with a controller of one's own:
+        motor_voltage) is matched (no-op after that)."""
+        if self._true_state_sub is not None:
+            return
+        if self._joinable_since is None and self._join_sub.get_publisher_count() > 0:
+            self._joinable_since = time.monotonic()
+        if (self._joinable_since is not None
+                and time.monotonic() - self._joinable_since >= self._join_delay):
             self._true_state_sub = self.create_subscription(
                 JointState, TRUE_STATE_TOPIC, self._on_true_state, MONITOR_QOS)
 
@@ -155,6 +186,9 @@ class StatusMonitor(Node):
             self.state = parse_controller_state(msg)
         except ValueError:
             pass
+
+    def _on_voltage(self, msg: Float64) -> None:
+        self.voltage = msg.data
 
     def _on_true_state(self, msg: JointState) -> None:
         try:
@@ -175,10 +209,10 @@ class StatusMonitor(Node):
             return 'waiting for the graph...'
         s = self.state or {}
         sigma = s.get('sigma', math.nan)
-        return (f"t={self.elapsed():7.2f} s  phase={s.get('phase', '?'):9s} "
-                f"mode={s.get('mode', '?'):11s} q1={math.degrees(self.x[0]):7.2f} deg  "
-                f"q2={math.degrees(self.x[2]):7.2f} deg  V={s.get('voltage', math.nan):6.3f} V  "
-                f'sigma={sigma:7.4f}')
+        return (f"t={self.elapsed():7.2f} s  phase={s.get('phase') or '?':9s} "
+                f"mode={s.get('mode') or '?':11s} q1={math.degrees(self.x[0]):7.2f} deg  "
+                f'q2={math.degrees(self.x[2]):7.2f} deg  '
+                f"V={s.get('voltage', self.voltage):6.3f} V  sigma={sigma:7.4f}")
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter,
@@ -226,6 +260,10 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument('--record', type=Path, metavar='DIR', default=None,
                         help='record the rig to this bag directory and DIR.csv (lockstep: '
                         'complete from step 0)')
+    parser.add_argument('--controller-command', metavar="'CMD ...'", default=None,
+                        help='run this command (split as a shell would, any executable) in '
+                        "place of the lab's controller node; it gets the nodes' ROS "
+                        'arguments and --disturbance as -p disturbance_voltage:=V')
     args = parser.parse_args(argv)
     check_options(parser, args, ros_args)
     return args, ros_args
@@ -235,6 +273,7 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
                   ros_args: list[str]) -> None:
     """Refuse a value a node would refuse, or the starter cannot use, before anything
     starts (one line, exit status 2)."""
+    args.controller_words = controller_words(parser, args)
     check_parameter(parser, '--mu', args.mu, CONTROLLER_NODE, 'mu')
     check_parameter(parser, '--disturbance', args.disturbance, CONTROLLER_NODE,
                     'disturbance_voltage')
@@ -246,7 +285,24 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
     check_port(parser, '--view-port', args.view_port)
     if args.record is not None:
         check_recording_output(parser, '--record', args.record)
-    check_ros_args(parser, ros_args, node_parameter_values(graph_options(args, ros_args)))
+    own = args.controller_words is not None
+    check_ros_args(parser, ros_args, node_parameter_values(graph_options(args, ros_args)),
+                   own_nodes=(CONTROLLER_NODE,) if own else ())
+
+
+def controller_words(parser: argparse.ArgumentParser, args: argparse.Namespace
+                     ) -> list[str] | None:
+    """The words of --controller-command (None without it), `check_command`-ed; refuses a
+    --mode or --mu with it, which only the lab's controller has."""
+    if args.controller_command is None:
+        return None
+    words = check_command(parser, '--controller-command', args.controller_command)
+    for name, value, default in (('--mode', args.mode, DEFAULTS.integrator_mode),
+                                 ('--mu', args.mu, DEFAULTS.mu)):
+        if value != default:
+            refuse(parser, name, value, "sets the lab's controller, which --controller-command "
+                   'replaces')
+    return words
 
 
 def graph_options(args: argparse.Namespace, ros_args: list[str]) -> GraphOptions:
@@ -265,7 +321,8 @@ def graph_options(args: argparse.Namespace, ros_args: list[str]) -> GraphOptions
                         disturbance=args.disturbance, rate=args.rate,
                         namespace=args.namespace, domain_id=args.domain_id,
                         ros_args=ros_args, nice=args.nice,
-                        node_params={SIM_NODE: sim} if sim else {})
+                        node_params={SIM_NODE: sim} if sim else {},
+                        controller_command=getattr(args, 'controller_words', None))
 
 
 #: [s] the recorder of --record closes its recording and writes its CSV within this.
@@ -289,6 +346,8 @@ def start_recorder(args: argparse.Namespace, log: IO[str]) -> subprocess.Popen:
                '--namespace', args.namespace]
     if args.clock == 'lockstep':
         command.append('--sim-time')
+    if args.controller_words is not None:
+        command.append('--no-controller-state')
     if args.domain_id is not None:
         command += ['--domain-id', str(args.domain_id)]
     return start_child(command, localhost_only_env(args.domain_id), stdout=log,
@@ -315,12 +374,15 @@ def main(argv: list[str] | None = None) -> int:
                domain_id=args.domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     monitor = StatusMonitor(staged=lockstep, namespace=args.namespace,
-                            late_watch=None if lockstep else LateWatch(args.rate))
+                            late_watch=None if lockstep else LateWatch(args.rate),
+                            own_controller=args.controller_words is not None)
     record_log = tempfile.TemporaryFile('w+') if args.record is not None else None
     graph.start()
     view = start_view(args) if args.view else None
     recorder = start_recorder(args, record_log) if record_log is not None else None
-    print(f"started {', '.join(f'{n} (pid {p})' for n, p in graph.pids().items())}",
+    own = ('' if args.controller_words is None
+           else f'; {CONTROLLER_NODE}: {shlex.join(args.controller_words)}')
+    print(f"started {', '.join(f'{n} (pid {p})' for n, p in graph.pids().items())}{own}",
           flush=True)
     exit_code = 0
     last_print = 0.0
