@@ -12,10 +12,11 @@ the recordings (MCAP + CSV), the figures and ``metrics.md``/``metrics.json``;
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, replace
 import os
 from pathlib import Path
+import shlex
 import subprocess
 import sys
 import time
@@ -34,11 +35,12 @@ from pendubot_lab.graph_config import node_parameters
 from pendubot_lab.launcher import GraphOptions, GraphProcesses
 from pendubot_lab.metrics import balance_metrics
 from pendubot_lab.overrides import NO_OVERRIDES, Overrides
-from pendubot_lab.recorder import Recorder
-from pendubot_lab.recording import sample_table, write_csv
+from pendubot_lab.recorder import RECORDED_TOPICS, Recorder
+from pendubot_lab.recording import sample_table, with_commands, write_csv
 from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import (
+    CONTROLLER_NODE,
     CONTROLLER_STATE_TOPIC,
     ENCODERS_TOPIC,
     JOINT_STATES_TOPIC,
@@ -166,13 +168,29 @@ def run_in_process(case: Case, duration: float, progress: Progress | None = None
                     (lambda k, _n: progress(k / case.rate)))
 
 
+def own_controller_options(opts: GraphOptions, command: Sequence[str],
+                           disturbance: float) -> GraphOptions:
+    """``opts`` with the program ``command`` in place of the lab's controller, which gets
+    none of the lab controller's parameters but the disturbance ``disturbance_voltage``
+    [V] (when not 0, the node adds it: docs/interface.md#your-own-controller)."""
+    params = {node: values for node, values in opts.node_params.items()
+              if node != CONTROLLER_NODE}
+    if disturbance:
+        params[CONTROLLER_NODE] = {'disturbance_voltage': float(disturbance)}
+    return replace(opts, node_params=params, controller_command=list(command))
+
+
 def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: int,
                 progress: Progress | None = None, timeout: float = 60.0,
-                log: Path | None = None) -> None:
+                log: Path | None = None, command: Sequence[str] | None = None,
+                on_answer: Callable[[Recorder], None] | None = None) -> None:
     """Start the case's lockstep graph with a `Recorder` in this process; record until
     ``true_state`` and ``controller_state`` have ``duration`` seconds of samples (from
     step 0; every other message of those samples was published before them), then stop
     the graph and close the file. Raises if a node dies or after ``timeout`` wall seconds.
+    ``command``: a controller of one's own in place of the lab's (`own_controller_options`;
+    ``controller_state`` is then not recorded); ``on_answer(recorder)`` is called once the
+    first ``motor_voltage`` is recorded (a check of that controller; it may raise).
     """
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     n = int(round(duration / (sample_period_ns(case.rate) * 1e-9))) + 1
@@ -180,19 +198,29 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
     rclpy.init(context=context, domain_id=domain_id)
     writer = recorder = executor = graph = None
     log_file = open(log, 'a') if log else None  # closed below
+    opts, topics, wanted = case.graph_options(domain_id), RECORDED_TOPICS, SAMPLE_TOPICS_RECORDED
+    metadata = {**asdict(case), 'duration': duration}
+    if command is not None:
+        opts = own_controller_options(opts, command, case.disturbance)
+        topics = tuple(tm for tm in topics if tm[0] != CONTROLLER_STATE_TOPIC)
+        wanted = tuple(t for t in wanted if t != CONTROLLER_STATE_TOPIC)
+        metadata['controller_command'] = shlex.join(command)
     try:
-        writer = open_writer(mcap_path, metadata={**asdict(case), 'duration': duration})
-        recorder = Recorder(writer, context=context, sim_time=True)
+        writer = open_writer(mcap_path, metadata=metadata)
+        recorder = Recorder(writer, context=context, sim_time=True, topics=topics)
         executor = make_executor(context=context)
         executor.add_node(recorder)
-        graph = GraphProcesses(case.graph_options(domain_id),
-                               stdout=log_file.fileno() if log_file else subprocess.DEVNULL)
+        graph = GraphProcesses(opts, stdout=log_file.fileno() if log_file else subprocess.DEVNULL)
         graph.start()
         deadline = time.monotonic() + timeout
         next_check = 0.0
-        while (min(recorder.counts[t] for t in SAMPLE_TOPICS_RECORDED) < n
-               or recorder.counts[MOTOR_VOLTAGE_TOPIC] < n - 1):  # the last may still come
+        commands = n - 1 if command is None else n  # the last is in controller_state
+        while (min(recorder.counts[t] for t in wanted) < n
+               or recorder.counts[MOTOR_VOLTAGE_TOPIC] < commands):
             spin_slice(executor, 0.1)
+            if on_answer is not None and recorder.counts[MOTOR_VOLTAGE_TOPIC]:
+                on_answer(recorder)
+                on_answer = None
             now = time.monotonic()
             if now < next_check:
                 continue
@@ -223,10 +251,14 @@ def record_case(case: Case, duration: float, mcap_path: Path | str, domain_id: i
 
 def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: int,
                  progress: Progress | None = None, timeout: float | None = None,
-                 log: Path | None = None) -> Trajectory:
+                 log: Path | None = None, command: Sequence[str] | None = None,
+                 on_answer: Callable[[Recorder], None] | None = None) -> Trajectory:
     """Record the case from the lockstep graph to ``mcap_path`` (and its ``.csv``).
 
     ``mcap_path``: a bag directory, or a single ``.mcap`` file (`bag_writer.open_writer`).
+    ``command``, ``on_answer``: a controller of one's own (`record_case`); its voltage is
+    taken from ``motor_voltage`` (`recording.with_commands`), u_law, sigma and zeta are
+    nan and the phase is none (-1).
 
     The sim waits for the recorder before step 0 and never runs far ahead of it, so the
     recording is complete at any load: a run with a sample or a message missing, or where
@@ -239,12 +271,15 @@ def run_on_graph(case: Case, duration: float, mcap_path: Path | str, domain_id: 
     if log is not None:
         log.write_text('')  # the nodes' output goes here
     record_case(case, duration, mcap_path, domain_id, progress,
-                30.0 + 5.0 * duration if timeout is None else timeout, log)
+                30.0 + 5.0 * duration if timeout is None else timeout, log, command, on_answer)
     table = sample_table(mcap_path, duration=duration)
+    if command is not None:
+        table = with_commands(table, mcap_path)
     traj = trajectory_from_table(table)
     lost = {k: v for k, v in missing_samples(traj).items() if v}
     why = (f'{len(traj.t)} of {n} true_state samples from step 0' if len(traj.t) != n
-           else 'controller_state incomplete' if np.isnan(traj.voltage).any()
+           else f"{'controller_state' if command is None else 'motor_voltage'} incomplete"
+           if np.isnan(traj.voltage).any()
            else f'samples missing from the recording: {lost}' if lost
            else None if commands_applied(traj)
            else 'a command was not applied as sent (sim watchdog)')

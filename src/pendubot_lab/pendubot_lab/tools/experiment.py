@@ -24,6 +24,14 @@ metrics.json (median, p5, p95, min, max and every run's value) to --output.
 
 In-process runs go to a local process pool over the machine's cores (--workers), or to a
 Dask distributed cluster (--dask-scheduler); the results are the same bits either way.
+
+    scripts/experiment.py --controller-command '.venv/bin/python my_controller.py' --runs 4
+
+--controller-command runs the experiment with a program of one's own in place of the lab's
+controller (any executable, see start_graph): the two cases that reach it, own (no
+disturbance) and own_dist (d = -1.6 V, passed to it as -p disturbance_voltage:=-1.6, which
+it must declare), every run on the lockstep graph (no in-process twin exists for it);
+figures fig_own_q1.png, fig_own_q2.png (pendubot_lab.experiment_command).
 A bad option value (a sweep value, a --plant or --controller setting the node would refuse,
 an unknown case) or an --output that cannot be written is refused before anything starts:
 one line naming it and what is valid, exit status 2.
@@ -34,14 +42,17 @@ from __future__ import annotations
 import argparse
 from concurrent.futures import Executor
 from pathlib import Path
+import shlex
 import sys
 import time
 
 from pendubot_lab.ensemble import lab_executor
 from pendubot_lab.experiment import SWEEP_BASE, THESIS_CASES, parse_sweep
+from pendubot_lab.experiment_command import COMMAND_CASES, command_cases, run_command_experiment
 from pendubot_lab.experiment_runs import run_experiment, run_sweep
 from pendubot_lab.option_checks import (
     LabArgumentParser,
+    check_command,
     check_node_values,
     check_output,
     check_range,
@@ -115,6 +126,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--controller', action='append', metavar='NAME=VALUE',
                         help='a controller parameter of every case, e.g. target_q1=1.9199 '
                         'gain_source=model disturbance_in_swing_up=true (repeatable)')
+    parser.add_argument('--controller-command', metavar="'CMD ...'",
+                        help="run the cases on the graph with this program in place of the lab's "
+                        'controller (cases own, own_dist; no in-process twin)')
     parser.add_argument('--replot', action='store_true',
                         help='run nothing: redraw figures and metrics from the runs saved '
                         'in --output')
@@ -128,16 +142,21 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
     ``args.overrides`` (the --plant and --controller settings) and ``args.swept`` (the
     sweep's name and values, or None)."""
     check_output(parser, '--output', args.output)
+    args.command = None
+    if args.controller_command is not None:
+        args.command = check_command(parser, '--controller-command', args.controller_command)
+        check_own_controller_options(parser, args)
     check_range(parser, '--duration', args.duration, 0.0, unit='s', above=True)
     check_range(parser, '--runs', args.runs, 1)
     check_range(parser, '--workers', args.workers, 1)
-    keys = [c.key for c in THESIS_CASES]
+    keys = [c.key for c in (THESIS_CASES if args.command is None else COMMAND_CASES)]
     unknown = [k for k in args.cases.split(',') if k not in keys]
     if unknown:
         refuse(parser, '--cases', args.cases, f"unknown case {unknown[0]!r}; the cases are "
                f"{', '.join(keys)}")
-    if args.base not in keys:
-        refuse(parser, '--base', args.base, f"unknown case; the cases are {', '.join(keys)}")
+    if args.base not in [c.key for c in THESIS_CASES]:
+        refuse(parser, '--base', args.base, 'unknown case; the cases are '
+               f"{', '.join(c.key for c in THESIS_CASES)}")
     settings = {}
     for option, items, defaults, node, what in (
             ('--plant', args.plant, PLANT_DEFAULTS, SIM_NODE, 'plant'),
@@ -172,6 +191,24 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         args.swept = name, values
 
 
+def check_own_controller_options(parser: argparse.ArgumentParser,
+                                 args: argparse.Namespace) -> None:
+    """With --controller-command: refuse what only the lab's controller or the in-process
+    loop has; the thesis's cases become `COMMAND_CASES`."""
+    for option, given in (('--sweep', args.sweep), ('--controller', args.controller),
+                          ('--dask-scheduler', args.dask_scheduler),
+                          ('--workers', args.workers)):
+        if given:
+            refuse(parser, option, ' '.join(given) if isinstance(given, list) else given,
+                   'not with --controller-command (the lab controller and in-process runs '
+                   'only)')
+    if args.graph_runs == 0:
+        parser.error('--in-process/--graph-runs 0: a --controller-command runs on the graph '
+                     'only (no in-process twin exists for it)')
+    if args.cases == ','.join(c.key for c in THESIS_CASES):
+        args.cases = ','.join(c.key for c in COMMAND_CASES)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     start = time.monotonic()
@@ -184,7 +221,18 @@ def main(argv: list[str] | None = None) -> int:
 def run(args: argparse.Namespace, executor: Executor) -> int:
     """Run what the (checked) options ask for."""
     overrides = args.overrides
-    if args.swept:
+    if args.command is not None:
+        cases = [overrides.on_case(c) for c in command_cases(args.cases.split(','))]
+        try:
+            run_command_experiment(args.command, args.output, args.duration, cases,
+                                   runs=args.runs, reuse=args.replot)
+        except RuntimeError as err:  # the program failed or does not take the disturbance
+            print(f'\nexperiment: error: {err}', file=sys.stderr, flush=True)
+            return 1
+        print(f'wrote {args.output}/metrics.md and the figures: every run on the lockstep '
+              f'graph with {shlex.join(args.command)} (no in-process twin)', flush=True)
+        print((args.output / 'metrics.md').read_text().split('## Definitions')[0])
+    elif args.swept:
         name, values = args.swept
         base = overrides.on_case({c.key: c for c in THESIS_CASES}[args.base])
         results = run_sweep(name, values, args.output, args.duration, args.graph_runs,
