@@ -105,6 +105,18 @@ def test_the_documented_example_swings_up_and_balances_in_process() -> None:
     np.testing.assert_array_equal(traj.u_law, traj.voltage)  # no disturbance
 
 
+def test_the_example_commands_0_v_after_a_fall() -> None:
+    """Five samples of delay make its balance unstable: once link 2 is 0.8 rad from
+    upright its phase is its own ('fallen', -1 in the trajectory) and its command 0 V."""
+    traj = simulate(LoopConfig(duration=6.0, controller=EXAMPLE_SPEC, delay_samples=5))
+    balance = np.flatnonzero(traj.phase == BALANCE)
+    fallen = balance[-1] + 1
+    assert balance[0] > 0 and fallen < len(traj.t)
+    assert upright_error(traj.xhat[fallen, 0], traj.xhat[fallen, 2]) > 0.8
+    np.testing.assert_array_equal(traj.phase[fallen:], -1)
+    np.testing.assert_array_equal(traj.voltage[fallen:], 0.0)
+
+
 def test_the_disturbance_is_added_in_balance_as_the_supervisor_adds_it() -> None:
     settings = SupervisorSettings(disturbance_voltage=-1.6)
     traj = simulate(LoopConfig(duration=3.0, controller=EXAMPLE_SPEC, supervisor=settings))

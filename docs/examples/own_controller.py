@@ -1,6 +1,4 @@
 """A controller of one's own: swing-up by partial feedback linearisation, LQR balance."""
-import math
-
 import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -12,7 +10,7 @@ from std_msgs.msg import Float64
 from pendubot_model.model import dynamics_terms, linearise, upright_equilibrium
 from pendubot_msgs_py.qos import LOOP_QOS
 
-TARGET = upright_equilibrium(math.radians(75.0))  # link 1 at 75 deg, link 2 upright
+TARGET = upright_equilibrium(np.radians(75.0))  # link 1 at 75 deg, link 2 upright
 A, B = linearise(TARGET.x, TARGET.voltage)
 K = B @ solve_continuous_are(A, B[:, None], np.diag([10.0, 1.0, 10.0, 1.0]), np.eye(1))
 
@@ -24,10 +22,13 @@ class SwingUpBalance:
 
     def update(self, t: float, x: np.ndarray) -> float:
         e = x - TARGET.x
-        if abs(e[0]) < 0.3 and abs(e[0] + e[2]) < 0.3:
-            self.phase = 'balance'  # caught (a fall is not recovered from)
-        if self.phase == 'balance':
-            return float(TARGET.voltage - K @ e)
+        tilt = abs(e[0] + e[2])  # link 2 from upright [rad]
+        if self.phase == 'swing_up' and abs(e[0]) < 0.3 and tilt < 0.3:
+            self.phase = 'balance'
+        elif self.phase == 'balance' and tilt > 0.8:
+            self.phase = 'fallen'  # no recovery here: 0 V from then on
+        if self.phase != 'swing_up':
+            return float(TARGET.voltage - K @ e) if self.phase == 'balance' else 0.0
         d11, d12, d22, h1, h2, g1, g12 = dynamics_terms(*x)
         v = 60.0 * (TARGET.q1 - x[0]) - 9.0 * x[1]  # link 1 follows this acceleration
         return (d11 - d12 * d12 / d22) * v + h1 - d12 / d22 * h2 + g1 + g12 - d12 / d22 * g12
