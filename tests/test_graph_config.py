@@ -53,7 +53,8 @@ def test_every_field_of_a_run_reaches_a_node_parameter_of_the_right_type() -> No
     # the rate reaches the sim and the controller
     assert len(changed) == len([f for f in fields(LoopConfig)
                                 if f.name not in ('duration', 'supervisor', 'plant', 'x0',
-                                                  'encoder_zero_offset')]) + 1 + 2 + 2 + 6 + 1
+                                                  'encoder_zero_offset', 'controller')]
+               ) + 1 + 2 + 2 + 6 + 1
     assert {f.name for f in fields(SupervisorSettings)} - {'law_params'} | {'rate_hz'} == \
         set(params[CONTROLLER_NODE])
 
