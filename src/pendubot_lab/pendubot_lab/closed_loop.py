@@ -44,11 +44,11 @@ class LoopConfig:
     state); hidden_torque: plant-side disturbance [V] unknown to everything else;
     encoder_zero_offset: (2,) the encoders' zero relative to x0's angles [rad] (the angle
     read as zero counts is x0 angle + offset).
-    The remaining fields are the rig effects, named and defaulted as the sim's parameters
-    (pendubot_sim.effects.RIG_DEFAULTS, all off): viscous, coulomb, static_friction (2,)
-    per joint, th_scale (5,) on the plant's th_i (the controller and observer keep the
-    nominal model), amplifier_time_constant [s], delay_samples, dac_bits, torque_noise
-    [V], pulse_amplitude [V], pulse_width [s], pulse_interval [s], effects_seed.
+    The rig effects are named, defaulted and ranged as the sim's parameters (declared once,
+    in pendubot_sim.effects.RIG_SPECS; all off): viscous, coulomb, static_friction (2,) per
+    joint, th_scale (5,) on the plant's th_i (the controller and observer keep the nominal
+    model), amplifier_time_constant [s], delay_samples, dac_bits, torque_noise [V],
+    pulse_amplitude [V], pulse_width [s], pulse_interval [s], effects_seed.
     controller: None for the lab's supervisor (``supervisor``), or the spec of a whole
     controller of one's own that replaces it (`own_controller`: an entry-point name of
     ``pendubot_controller.controllers``, ``package.module:attr`` or ``path/file.py:attr``,
@@ -65,18 +65,18 @@ class LoopConfig:
     epsilon: float | None = DEFAULT_EPSILON
     hidden_torque: float = 0.0
     encoder_zero_offset: tuple[float, float] = (0.0, 0.0)
-    viscous: tuple[float, float] = (0.0, 0.0)
-    coulomb: tuple[float, float] = (0.0, 0.0)
-    static_friction: tuple[float, float] = (0.0, 0.0)
-    th_scale: tuple[float, float, float, float, float] = (1.0, 1.0, 1.0, 1.0, 1.0)
-    amplifier_time_constant: float = 0.0
-    delay_samples: int = 0
-    dac_bits: int = 0
-    torque_noise: float = 0.0
-    pulse_amplitude: float = 0.0
-    pulse_width: float = 0.05
-    pulse_interval: float = 2.0
-    effects_seed: int = 0
+    viscous: tuple[float, float] = RIG_DEFAULTS['viscous']
+    coulomb: tuple[float, float] = RIG_DEFAULTS['coulomb']
+    static_friction: tuple[float, float] = RIG_DEFAULTS['static_friction']
+    th_scale: tuple[float, float, float, float, float] = RIG_DEFAULTS['th_scale']
+    amplifier_time_constant: float = RIG_DEFAULTS['amplifier_time_constant']
+    delay_samples: int = RIG_DEFAULTS['delay_samples']
+    dac_bits: int = RIG_DEFAULTS['dac_bits']
+    torque_noise: float = RIG_DEFAULTS['torque_noise']
+    pulse_amplitude: float = RIG_DEFAULTS['pulse_amplitude']
+    pulse_width: float = RIG_DEFAULTS['pulse_width']
+    pulse_interval: float = RIG_DEFAULTS['pulse_interval']
+    effects_seed: int = RIG_DEFAULTS['effects_seed']
     controller: str | None = None
 
     def rig(self) -> tuple[PendubotParams, PlantEffects]:

@@ -30,34 +30,69 @@ import math
 import random
 
 from pendubot_model.model import PendubotParams
+from pendubot_model.param_spec import ParamSpec
+
+#: Every rig setting, declared once (default: the thesis model, i.e. off; range; meaning):
+#: the sim's parameters, `PlantEffects`' fields and the in-process loop's (LoopConfig).
+#: Friction and model mismatch: viscous (2,) [V s/rad], coulomb (2,) [V], static_friction
+#: (2,) [V] per joint (shoulder, elbow); th_scale (5,): true th_i = nominal th_i * scale_i.
+RIG_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec('viscous', (0.0, 0.0), 'viscous friction per joint (shoulder, '
+              'elbow) [V s/rad]', float_range=(0.0, 10.0), read_only=True),
+    ParamSpec('coulomb', (0.0, 0.0), 'Coulomb friction per joint [V]',
+              float_range=(0.0, 10.0), read_only=True),
+    ParamSpec('static_friction', (0.0, 0.0), 'break-away (stiction) '
+              'torque per joint [V]; a still joint holds while it needs at most '
+              'max(static, coulomb)', float_range=(0.0, 10.0), read_only=True),
+    ParamSpec('th_scale', (1.0, 1.0, 1.0, 1.0, 1.0), 'true th1..th5 = nominal times these '
+              '(observer and controller keep the nominal model)', float_range=(0.1, 10.0),
+              read_only=True),
+    ParamSpec('amplifier_time_constant', 0.0,
+              'amplifier bandwidth as a first-order lag [s] (0: none)',
+              float_range=(0.0, 1.0), read_only=True),
+    ParamSpec('delay_samples', 0, 'command delay in whole '
+              'samples (computation/transport)', int_range=(0, 1000), read_only=True),
+    ParamSpec('dac_bits', 0, 'D/A resolution in bits over '
+              '+/- voltage_limit (0: exact)', int_range=(0, 32), read_only=True),
+    ParamSpec('torque_noise', 0.0, 'standard deviation of white '
+              'torque noise at the motor, one draw per sample [V]', float_range=(0.0, 10.0),
+              read_only=True),
+    ParamSpec('pulse_amplitude', 0.0, 'amplitude of random-sign '
+              'torque pulses at the motor [V] (0: none)', float_range=(0.0, 20.0),
+              read_only=True),
+    ParamSpec('pulse_width', 0.05, 'duration of each pulse [s]',
+              float_range=(1e-4, 10.0), read_only=True),
+    ParamSpec('pulse_interval', 2.0, 'mean time between pulse '
+              'starts [s] (uniform in 0.5-1.5 times this)', float_range=(1e-3, 1e4),
+              read_only=True),
+    ParamSpec('effects_seed', 0, 'seed of the torque noise and '
+              'pulses', int_range=(0, 2**62), read_only=True),
+)
+RIG_SPEC_BY_NAME = {spec.name: spec for spec in RIG_SPECS}
+#: Every rig setting by name with its default (the thesis model).
+RIG_DEFAULTS: dict[str, object] = {spec.name: spec.default for spec in RIG_SPECS}
+#: The friction and model-mismatch settings (the arm's, not the motor path's).
+FRICTION_DEFAULTS: dict[str, tuple[float, ...]] = {
+    name: RIG_DEFAULTS[name] for name in ('viscous', 'coulomb', 'static_friction', 'th_scale')}
 
 
 @dataclass(frozen=True)
 class PlantEffects:
-    """Rig effects beyond the rigid-body model; the defaults are the thesis model."""
+    """Rig effects beyond the rigid-body model; the defaults are the thesis model (each
+    field declared, with its range, in `RIG_SPECS`)."""
 
-    amplifier_time_constant: float = 0.0
-    delay_samples: int = 0
-    dac_bits: int = 0
-    torque_noise: float = 0.0
-    pulse_amplitude: float = 0.0
-    pulse_width: float = 0.05
-    pulse_interval: float = 2.0
-    effects_seed: int = 0
+    amplifier_time_constant: float = RIG_DEFAULTS['amplifier_time_constant']
+    delay_samples: int = RIG_DEFAULTS['delay_samples']
+    dac_bits: int = RIG_DEFAULTS['dac_bits']
+    torque_noise: float = RIG_DEFAULTS['torque_noise']
+    pulse_amplitude: float = RIG_DEFAULTS['pulse_amplitude']
+    pulse_width: float = RIG_DEFAULTS['pulse_width']
+    pulse_interval: float = RIG_DEFAULTS['pulse_interval']
+    effects_seed: int = RIG_DEFAULTS['effects_seed']
 
     def __post_init__(self) -> None:
-        for name in ('amplifier_time_constant', 'torque_noise', 'pulse_amplitude'):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
-        for name in ('pulse_width', 'pulse_interval'):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'{name} must be a positive number, got {value!r}')
-        for name, hi in (('delay_samples', 1000), ('dac_bits', 32), ('effects_seed', 2**62)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= hi:
-                raise ValueError(f'{name} must be an integer in [0, {hi}], got {value!r}')
+        for f in fields(self):
+            RIG_SPEC_BY_NAME[f.name].check(getattr(self, f.name))
 
     @property
     def active(self) -> bool:
@@ -66,16 +101,6 @@ class PlantEffects:
 
 
 NO_EFFECTS = PlantEffects()
-
-#: Friction and model-mismatch settings (sim parameter = LoopConfig field), defaults off:
-#: viscous (2,) [V s/rad], coulomb (2,) [V], static_friction (2,) [V] per joint
-#: (shoulder, elbow); th_scale (5,): true th_i = nominal th_i * scale_i.
-FRICTION_DEFAULTS: dict[str, tuple[float, ...]] = {
-    'viscous': (0.0, 0.0), 'coulomb': (0.0, 0.0), 'static_friction': (0.0, 0.0),
-    'th_scale': (1.0, 1.0, 1.0, 1.0, 1.0)}
-#: Every rig setting by name with its default (the thesis model).
-RIG_DEFAULTS: dict[str, object] = {
-    **FRICTION_DEFAULTS, **{f.name: f.default for f in fields(PlantEffects)}}
 
 
 def build_rig(base: PendubotParams, settings: Mapping[str, object]

@@ -72,7 +72,7 @@ from pendubot_msgs_py.wire import (
     encode_encoders,
     encode_joint_states,
 )
-from pendubot_sim.effects import RIG_DEFAULTS, PlantEffects, build_rig
+from pendubot_sim.effects import RIG_DEFAULTS, RIG_SPECS, PlantEffects, build_rig
 from pendubot_sim.encoders import Encoders
 from pendubot_sim.plant import Plant
 
@@ -108,36 +108,7 @@ PARAMETERS = [
               'the observer and controller [V]', float_range=(-20.0, 20.0)),
     # Rig effects (pendubot_sim.effects; all off by default, the thesis model), fixed at
     # start-up: docs/plant-effects.md gives units, plausible ranges and sources.
-    ParamSpec('viscous', RIG_DEFAULTS['viscous'], 'viscous friction per joint (shoulder, '
-              'elbow) [V s/rad]', float_range=(0.0, 10.0), read_only=True),
-    ParamSpec('coulomb', RIG_DEFAULTS['coulomb'], 'Coulomb friction per joint [V]',
-              float_range=(0.0, 10.0), read_only=True),
-    ParamSpec('static_friction', RIG_DEFAULTS['static_friction'], 'break-away (stiction) '
-              'torque per joint [V]; a still joint holds while it needs at most '
-              'max(static, coulomb)', float_range=(0.0, 10.0), read_only=True),
-    ParamSpec('th_scale', RIG_DEFAULTS['th_scale'], 'true th1..th5 = nominal times these '
-              '(observer and controller keep the nominal model)', float_range=(0.1, 10.0),
-              read_only=True),
-    ParamSpec('amplifier_time_constant', RIG_DEFAULTS['amplifier_time_constant'],
-              'amplifier bandwidth as a first-order lag [s] (0: none)',
-              float_range=(0.0, 1.0), read_only=True),
-    ParamSpec('delay_samples', RIG_DEFAULTS['delay_samples'], 'command delay in whole '
-              'samples (computation/transport)', int_range=(0, 1000), read_only=True),
-    ParamSpec('dac_bits', RIG_DEFAULTS['dac_bits'], 'D/A resolution in bits over '
-              '+/- voltage_limit (0: exact)', int_range=(0, 32), read_only=True),
-    ParamSpec('torque_noise', RIG_DEFAULTS['torque_noise'], 'standard deviation of white '
-              'torque noise at the motor, one draw per sample [V]', float_range=(0.0, 10.0),
-              read_only=True),
-    ParamSpec('pulse_amplitude', RIG_DEFAULTS['pulse_amplitude'], 'amplitude of random-sign '
-              'torque pulses at the motor [V] (0: none)', float_range=(0.0, 20.0),
-              read_only=True),
-    ParamSpec('pulse_width', RIG_DEFAULTS['pulse_width'], 'duration of each pulse [s]',
-              float_range=(1e-4, 10.0), read_only=True),
-    ParamSpec('pulse_interval', RIG_DEFAULTS['pulse_interval'], 'mean time between pulse '
-              'starts [s] (uniform in 0.5-1.5 times this)', float_range=(1e-3, 1e4),
-              read_only=True),
-    ParamSpec('effects_seed', RIG_DEFAULTS['effects_seed'], 'seed of the torque noise and '
-              'pulses', int_range=(0, 2**62), read_only=True),
+    *RIG_SPECS,
     ParamSpec('wait_for_true_state_subscribers', 0, 'lockstep: also wait for this many '
               'true_state subscribers before step 0 (monitors count too; for recorders use '
               'wait_for_recorders)', int_range=(0, 100), read_only=True),
