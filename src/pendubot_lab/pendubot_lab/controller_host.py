@@ -88,7 +88,7 @@ class ControllerHost(Node):
         except (MessageError, ValueError) as err:
             self.rejects.reject(JOINT_STATES_TOPIC, str(err))
             return
-        voltage, u, _, sigma, zeta = self.own.step(stamp_ns * 1e-9, x)
+        voltage, u, disturbance, _ = self.own.step(stamp_ns * 1e-9, x)
         self.voltage_pub.publish(encode_voltage(voltage))  # first: the loop waits for it
         self.samples += 1
         if self.own.faults > self._warned_faults:
@@ -97,10 +97,8 @@ class ControllerHost(Node):
                                       f'({self.own.faults} such samples so far)',
                                       throttle_duration_sec=2.0)
         if self.state_pub.get_subscription_count() > 0:  # nobody listening: not built
-            own = self.own
-            disturbance = own.disturbance if own.disturbance and own.disturbed() else 0.0
             self.state_pub.publish(make_controller_state(
-                stamp_ns, self.own.phase or '', MODE, u, voltage, disturbance, sigma, zeta))
+                stamp_ns, self.own.phase or '', MODE, u, voltage, disturbance))
 
     def _publish_diagnostics(self) -> None:
         self.diagnostics.publish(
