@@ -1,12 +1,16 @@
 # Sourced by scripts/run and scripts/test: create or reuse .venv at the repository root and
-# install the pinned dependencies and the six packages into it. Reinstalls only when
-# requirements.txt or a package's setup.py/package.xml changed.
+# install the pinned dependencies, the six packages and the example law package
+# (examples/pendubot_example_laws) into it, editable. Reinstalls only when requirements.txt
+# or a package's setup.py/package.xml changed.
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${PENDUBOT_VENV:-$REPO_ROOT/.venv}"
 PYTHON_BIN="${PYTHON:-python3}"
 PACKAGES=(pendubot_msgs_py pendubot_model pendubot_sim pendubot_observer pendubot_controller
           pendubot_lab)
+PACKAGE_DIRS=()
+for pkg in "${PACKAGES[@]}"; do PACKAGE_DIRS+=("$REPO_ROOT/src/$pkg"); done
+PACKAGE_DIRS+=("$REPO_ROOT/examples/pendubot_example_laws")
 
 if [ ! -x "$VENV/bin/python" ]; then
   echo "[setup] creating virtual environment $VENV" >&2
@@ -15,8 +19,8 @@ fi
 
 stamp_input() {
   cat "$REPO_ROOT/requirements.txt"
-  for pkg in "${PACKAGES[@]}"; do
-    cat "$REPO_ROOT/src/$pkg/setup.py" "$REPO_ROOT/src/$pkg/package.xml"
+  for dir in "${PACKAGE_DIRS[@]}"; do
+    cat "$dir/setup.py" "$dir/package.xml"
   done
 }
 STAMP="$VENV/.pendubot-install-stamp"
@@ -25,7 +29,7 @@ if [ "$(cat "$STAMP" 2>/dev/null || true)" != "$WANT" ]; then
   echo "[setup] installing pinned dependencies and packages into $VENV" >&2
   LOG="$VENV/pip-install.log"
   args=()
-  for pkg in "${PACKAGES[@]}"; do args+=(-e "$REPO_ROOT/src/$pkg"); done
+  for dir in "${PACKAGE_DIRS[@]}"; do args+=(-e "$dir"); done
   if ! { "$VENV/bin/python" -m pip install --disable-pip-version-check --upgrade pip &&
          "$VENV/bin/python" -m pip install --disable-pip-version-check \
            -r "$REPO_ROOT/requirements.txt" &&

@@ -18,6 +18,8 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / 'src'
 PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
+#: A package of a user's own, beside the lab's six (examples/pendubot_example_laws).
+EXAMPLES = SRC.parent / 'examples'
 
 #: What each package may import of the others.
 ALLOWED = {
@@ -51,10 +53,11 @@ ROSDEP_KEYS = {
 }
 
 
-def imported_modules(package: str) -> set[str]:
-    """Top-level names of every module the package's Python files import."""
+def imported_modules(package: str, root: Path = SRC) -> set[str]:
+    """Top-level names of every module the package's Python files import (the package is
+    ``root/<package>``)."""
     names: set[str] = set()
-    for path in (SRC / package / package).rglob('*.py'):
+    for path in (root / package / package).rglob('*.py'):
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if isinstance(node, ast.Import):
                 names |= {alias.name.split('.')[0] for alias in node.names}
@@ -63,10 +66,11 @@ def imported_modules(package: str) -> set[str]:
     return names - set(sys.stdlib_module_names) - {'__future__'}
 
 
-def exec_depends(package: str) -> set[str]:
-    root = ET.parse(SRC / package / 'package.xml').getroot()
-    assert root.findtext('name') == package
-    return {e.text for e in root.iter('exec_depend')} | {e.text for e in root.iter('depend')}
+def exec_depends(package: str, root: Path = SRC) -> set[str]:
+    manifest = ET.parse(root / package / 'package.xml').getroot()
+    assert manifest.findtext('name') == package
+    return ({e.text for e in manifest.iter('exec_depend')}
+            | {e.text for e in manifest.iter('depend')})
 
 
 def test_the_layout_has_its_six_packages() -> None:
@@ -96,3 +100,10 @@ def test_pip_only_keys_are_pinned_in_the_requirements() -> None:
         if key.endswith('-pip'):
             pip_name = key.removeprefix('python3-').removesuffix('-pip')
             assert f'\n{pip_name}==' in requirements, f'{module}: {pip_name} is not pinned'
+
+
+def test_the_example_package_needs_only_the_controller_and_the_model() -> None:
+    package = 'pendubot_example_laws'
+    modules = imported_modules(package, EXAMPLES) - {package}
+    assert modules == {'pendubot_controller', 'pendubot_model'}, sorted(modules)
+    assert exec_depends(package, EXAMPLES) == modules

@@ -1,0 +1,1 @@
+"""Example balance laws for the Pendubot lab, installed as a package of their own."""
