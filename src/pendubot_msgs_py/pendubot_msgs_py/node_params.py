@@ -67,6 +67,7 @@ class ParameterBank:
         self._specs = {s.name: s for s in specs}
         self._validate = validate
         self._apply = apply
+        self._declaring = False
         self.values: dict[str, ParamValue] = {}
         self.use_sim_time = node.get_parameter('use_sim_time').value
         for spec in specs:
@@ -81,14 +82,23 @@ class ParameterBank:
 
     def declare_more(self, specs: list[ParamSpec]) -> None:
         """Declare parameters after start-up (those not declared yet), e.g. a balance law's
-        chosen while the node runs; validated like the others from then on."""
-        for spec in specs:
-            if spec.name in self._specs:
-                continue
-            self._specs[spec.name] = spec
-            self.values[spec.name] = spec.default
-            param = self._node.declare_parameter(spec.name, spec.default, descriptor(spec))
-            self.values[spec.name] = self._coerce(spec, param.value)
+        chosen while the node runs; validated like the others from then on.
+
+        A start-up override of one (``-p law.r:=2.0``) is validated and becomes its value
+        in `values`, without a call to ``apply``: the caller, which may still be building
+        the node, takes the values from there.
+        """
+        self._declaring = True
+        try:
+            for spec in specs:
+                if spec.name in self._specs:
+                    continue
+                self._specs[spec.name] = spec
+                self.values[spec.name] = spec.default
+                param = self._node.declare_parameter(spec.name, spec.default, descriptor(spec))
+                self.values[spec.name] = self._coerce(spec, param.value)
+        finally:
+            self._declaring = False
 
     @staticmethod
     def _coerce(spec: ParamSpec, value: Any) -> ParamValue:
@@ -123,5 +133,5 @@ class ParameterBank:
                    for p in params if p.name in self._specs}
         changes = {k: v for k, v in changes.items() if v != self.values[k]}
         self.values.update(changes)
-        if changes and self._apply is not None:
+        if changes and self._apply is not None and not self._declaring:
             self._apply(changes)
