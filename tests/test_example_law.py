@@ -1,0 +1,188 @@
+"""The example balance law of a package of its own (examples/pendubot_example_laws), as a
+user checks it: registered by name, balancing against the thesis's disturbance in-process
+and on the graph, switched live without a bump, its parameters on the controller node."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+from graph_harness import GraphRun, upright_error
+from inprocess_nodes import fresh, rclpy_context
+import numpy as np
+import pytest
+
+from pendubot_controller.controller_node import PendubotController
+from pendubot_controller.law_registry import load_object, registered_names
+from pendubot_controller.laws import MODES
+from pendubot_controller.supervisor import PHASES, Supervisor, SupervisorSettings
+from pendubot_example_laws.lqr_integral import LqrIntegralLaw
+from pendubot_lab.closed_loop import LoopConfig, Trajectory, simulate
+from pendubot_lab.launcher import GraphOptions
+from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
+from pendubot_msgs_py.names import CONTROLLER_NODE
+
+LAW = 'lqr_integral'
+THESIS_Q1 = math.radians(75.0)
+DT_NS = sample_period_ns(SAMPLE_RATE_HZ)
+BALANCE = PHASES.index('balance')
+DEFAULTS = {p.name: p.default for p in LqrIntegralLaw.parameters}
+
+
+def in_process(duration: float, changes: dict[int, dict] | None = None,
+               before: dict[int, Supervisor] | None = None) -> Trajectory:
+    """The thesis experiment's loop with the example law; changes: sample k -> settings
+    given to `Supervisor.configure` before sample k (as a parameter set between samples);
+    before: filled with a copy of the supervisor as it was before each change."""
+    def on_sample(k: int, supervisor: Supervisor) -> None:
+        if changes and k in changes:
+            if before is not None:
+                before[k] = copy.deepcopy(supervisor)
+            supervisor.configure(**changes[k])
+    return simulate(LoopConfig(duration=duration, supervisor=SupervisorSettings(
+        integrator_mode=LAW, disturbance_voltage=-1.6)), on_sample=on_sample)
+
+
+def lockstep() -> GraphOptions:
+    return GraphOptions(clock='lockstep', mode=LAW, disturbance=-1.6)
+
+
+def per_sample(run: GraphRun) -> dict[str, np.ndarray]:
+    """The controller's records by sample k from the first true_state sample: voltage (N,)
+    [V], mode (N,), phase (N,)."""
+    first_ns = run.states[0][0]
+    records = run.controller
+    assert [(c['stamp_ns'] - first_ns) // DT_NS for c in records] == list(range(len(records)))
+    return {'voltage': np.array([c['voltage'] for c in records]),
+            'mode': np.array([c['mode'] for c in records]),
+            'phase': np.array([c['phase'] for c in records])}
+
+
+# ------------------------------------------------------------------------- the registry
+def test_it_is_registered_by_name_beside_the_built_in_laws() -> None:
+    names = registered_names()
+    assert LAW in names and {'none', 'integral', 'conditional'} <= set(names)
+    assert LAW in MODES
+    assert load_object(LAW) is LqrIntegralLaw
+
+
+# -------------------------------------------------------------------------- in-process
+def test_in_process_it_catches_balances_and_removes_the_disturbances_offset() -> None:
+    traj = in_process(10.0)
+    balance = traj.phase == BALANCE
+    assert traj.catch_time() is not None and traj.catch_time() < 1.0  # the lab's swing-up
+    assert np.all(balance[traj.t >= traj.catch_time()]), 'it dropped the arm'
+    late = traj.x[traj.t > 8.0]
+    assert max(upright_error(s) for s in late) < math.radians(2.0)
+    # the integral removes the -1.6 V's offset: q1 within the encoder's limit cycle of 75 deg
+    assert abs(np.mean(late[:, 0]) - THESIS_Q1) < math.radians(0.25)
+    assert np.max(np.abs(late[:, 0] - THESIS_Q1)) < math.radians(2.0)
+    z = traj.law_state['z']
+    assert np.all(np.isnan(z[~balance])) and np.all(np.isfinite(z[balance]))
+    # z holds the 1.6 V: -K_z z = 1.6 V, K_z = -sqrt(q_integral / r) = -10 V/(rad s)
+    assert 10.0 * z[-1] == pytest.approx(1.6, rel=0.1)
+
+
+def test_in_process_a_switch_from_and_to_conditional_keeps_the_voltage() -> None:
+    # At these samples the arm balances; the switch alone moves the voltage by less than
+    # 0.1 V, the new law's output compared with the old one's at the same estimate.
+    changes = {2000: {'integrator_mode': 'conditional'}, 3500: {'integrator_mode': LAW}}
+    before: dict[int, Supervisor] = {}
+    traj = in_process(9.0, changes, before)
+    for k, supervisor in before.items():
+        assert traj.phase[k - 1] == BALANCE and traj.phase[k] == BALANCE
+        unswitched = supervisor.step(traj.t[k], traj.xhat[k])[0]
+        assert abs(traj.voltage[k] - unswitched) < 0.1
+    assert np.all(traj.phase[traj.t > 1.0] == BALANCE)
+    assert abs(np.mean(traj.x[traj.t > 8.0, 0]) - THESIS_Q1) < math.radians(0.5)
+
+
+# ------------------------------------------------------------------------------ graph
+def test_on_the_lockstep_graph_it_balances_and_equals_the_in_process_run() -> None:
+    with GraphRun(lockstep()) as run:
+        run.run_for(4.0, timeout=90)
+        t, x = run.trajectory()
+        records = per_sample(run)
+        z = [c['states'].get('z', math.nan) for c in run.controller]
+    ref = in_process(4.0)
+    n = len(ref.t)
+    assert len(t) >= n
+    np.testing.assert_array_equal(t[:n], ref.t)
+    assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
+    balance = ref.phase == BALANCE
+    assert records['phase'][n - 1] == 'balance' and np.all(records['mode'] == LAW)
+    np.testing.assert_array_equal(np.array(z[:n])[balance], ref.law_state['z'][balance])
+    assert max(upright_error(s) for s in x[t > 3.0]) < math.radians(3.0)
+
+
+def test_a_live_switch_to_conditional_and_back_is_bumpless_on_the_graph() -> None:
+    with GraphRun(lockstep()) as run:
+        run.run_for(2.0, timeout=60)
+        assert run.phase() == 'balance'
+        for mode, seconds in (('conditional', 2.5), (LAW, 3.5)):
+            result = run.set_parameters(CONTROLLER_NODE, integrator_mode=mode)[0]
+            assert result.successful, result.reason
+            run.run_for(run.sim_time() + seconds, timeout=90)
+        t, x = run.trajectory()
+        records = per_sample(run)
+    mode, voltage = records['mode'], records['voltage']
+    switches = [k for k in range(1, len(mode)) if mode[k] != mode[k - 1]]
+    assert [mode[k] for k in [0, *switches]] == [LAW, 'conditional', LAW]
+    assert np.all(records['phase'][np.flatnonzero(records['phase'] == 'balance')[0]:]
+                  == 'balance'), 'a switch dropped the arm'
+    for k in switches:  # motor_voltage does not jump at the switch
+        assert abs(voltage[k] - voltage[k - 1]) < 0.8, (k, voltage[k - 2:k + 2])
+    # The graph is the in-process loop switched at the same samples, where the switch
+    # alone moves the voltage by less than 0.5 V (the same estimate, old law and new).
+    before: dict[int, Supervisor] = {}
+    ref = in_process((switches[-1] + 200) * DT_NS * 1e-9,
+                     {k: {'integrator_mode': str(mode[k])} for k in switches}, before)
+    n = len(ref.t)
+    assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
+    np.testing.assert_array_equal(voltage[:n], ref.voltage)
+    for k, supervisor in before.items():
+        assert abs(ref.voltage[k] - supervisor.step(ref.t[k], ref.xhat[k])[0]) < 0.5
+    late = x[t > t[-1] - 1.0]
+    assert abs(np.mean(late[:, 0]) - THESIS_Q1) < math.radians(1.0)
+
+
+REFUSED = [('law.r', 0.0, 'range'), ('law.q_angle', -1.0, 'range'),
+           ('law.q_integral', 1e9, 'range'), ('law.r', 'big', '')]
+
+
+def test_its_law_parameters_are_ros_parameters_changed_live_and_checked() -> None:
+    names = [f'law.{name}' for name in DEFAULTS]
+    with GraphRun(lockstep()) as run:
+        run.run_for(2.5, timeout=60)
+        assert run.get_parameters(CONTROLLER_NODE, *names) == {
+            f'law.{name}': value for name, value in DEFAULTS.items()}
+        for name, value, reason in REFUSED:
+            result = run.set_parameters(CONTROLLER_NODE, **{name: value})[0]
+            assert not result.successful, f'accepted {name} = {value!r}'
+            assert result.reason and reason in result.reason.lower(), result.reason
+            assert run.get_parameters(CONTROLLER_NODE, name) == {name: DEFAULTS[name[4:]]}
+        result = run.set_parameters(CONTROLLER_NODE, **{'law.r': 4.0})[0]
+        assert result.successful, result.reason
+        assert run.get_parameters(CONTROLLER_NODE, 'law.r') == {'law.r': 4.0}
+        run.run_for(run.sim_time() + 2.5, timeout=60)
+        t, x = run.trajectory()
+        records = per_sample(run)
+    voltage = records['voltage']
+    # The change took effect at the sample where the graph leaves the unchanged loop, and
+    # from there on the graph is the loop with r = 4 from that sample.
+    unchanged = in_process(t[len(voltage) - 1])
+    n = min(len(voltage), len(unchanged.t))
+    k = int(np.flatnonzero(voltage[:n] != unchanged.voltage[:n])[0])
+    assert k * DT_NS * 1e-9 > 2.5
+    changed = in_process(unchanged.t[-1], {k: {'law_params': (('r', 4.0),)}})
+    np.testing.assert_array_equal(voltage[:n], changed.voltage[:n])
+    assert np.all(records['phase'][k:] == 'balance')
+    assert abs(voltage[k] - voltage[k - 1]) < 0.8
+
+
+@pytest.mark.parametrize('mode, name, value', [(LAW, 'r', 2.0), ('conditional', 'gamma', 2.0)])
+def test_a_law_parameter_given_at_start_up_is_the_laws_from_the_start(mode, name, value) -> None:
+    with rclpy_context() as context, fresh(PendubotController, context, 'start_up', **{
+            'integrator_mode': mode, f'law.{name}': value}) as node:
+        assert node.ros_params[f'law.{name}'] == value
+        assert node.supervisor.law.params[name] == value
