@@ -16,7 +16,12 @@ import pytest
 import scipy.linalg
 from test_reproducible import ENVIRONMENTS, NOT_RUN
 
-from pendubot_example_laws.lqr_design import is_positive_definite, riccati_residual, solve_lqr
+from pendubot_example_laws.lqr_design import (
+    is_positive_definite,
+    riccati_residual,
+    solve_lqr,
+    solve_symmetric_lyapunov,
+)
 from pendubot_example_laws.lqr_integral import (
     LqrIntegralLaw,
     augmented_system,
@@ -24,6 +29,7 @@ from pendubot_example_laws.lqr_integral import (
     weight_matrix,
 )
 from pendubot_model.model import NOMINAL, THESIS_TARGET_Q1
+from pendubot_model.portable_linalg import solve_lyapunov
 
 DEFAULTS = {p.name: p.default for p in LqrIntegralLaw.parameters}
 RANGES = {p.name: p.float_range for p in LqrIntegralLaw.parameters}
@@ -98,6 +104,21 @@ def test_a_start_that_does_not_stabilise_is_refused() -> None:
         solve_lqr(a, b, q, 0.0, list(designed().K))
 
 
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_the_symmetric_lyapunov_solve_is_scipys_and_the_kronecker_forms(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((5, 5))
+    a -= (np.max(np.linalg.eigvals(a).real) + 0.5) * np.eye(5)  # Hurwitz
+    m = rng.standard_normal((5, 5))
+    q = m @ m.T
+    p = np.array(solve_symmetric_lyapunov(a.tolist(), q.tolist()))
+    assert np.array_equal(p, p.T)
+    np.testing.assert_allclose(p, scipy.linalg.solve_continuous_lyapunov(a.T, -q),
+                               rtol=1e-10, atol=1e-12 * np.max(np.abs(p)))
+    np.testing.assert_allclose(p, solve_lyapunov(a.tolist(), q.tolist()), rtol=1e-10,
+                               atol=1e-12 * np.max(np.abs(p)))
+
+
 def test_positive_definiteness_is_judged_by_cholesky() -> None:
     assert is_positive_definite([[2.0, 1.0], [1.0, 2.0]])
     assert not is_positive_definite([[1.0, 2.0], [2.0, 1.0]])
@@ -110,6 +131,7 @@ from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_example_laws.lqr_integral import lqr_integral_design
 from pendubot_lab.closed_loop import LoopConfig, simulate
 from pendubot_model.model import NOMINAL, THESIS_TARGET_Q1
+from pendubot_model.portable_linalg import solve_lyapunov
 design = lqr_integral_design(THESIS_TARGET_Q1, NOMINAL, 1.0, 0.0, 100.0, 1.0)
 run = simulate(LoopConfig(duration=4.0, supervisor=SupervisorSettings(
     integrator_mode='lqr_integral', disturbance_voltage=-1.6)))

@@ -11,8 +11,12 @@ is solved by Kleinman's Newton iteration: from gains K_0 with A - b K_0 Hurwitz,
 
 Every K_i is stabilising, P_i decreases monotonically to the stabilising solution P, and
 the convergence is quadratic near it (Kleinman, IEEE TAC 13, 1968). Each step is one
-Lyapunov equation, solved by `pendubot_model.portable_linalg.solve_lyapunov` (IEEE-754
-+ - * / in a fixed order, no LAPACK/BLAS), so K has the same bits on every CPU.
+Lyapunov equation, solved for the n (n + 1) / 2 entries of the symmetric P by
+`pendubot_model.portable_linalg.solve` (IEEE-754 + - * / in a fixed order, no
+LAPACK/BLAS), so K has the same bits on every CPU. For n = 5 that is 15 unknowns where
+`portable_linalg.solve_lyapunov`'s Kronecker form has 25: a design takes a fifth of the
+time, and a weight changed while the arm balances in real time holds the controller up
+for milliseconds, not tens of them.
 
 Matrices are lists of rows of floats (portable_linalg's form); sizes are small (n = 5).
 """
@@ -29,7 +33,7 @@ from pendubot_model.portable_linalg import (
     add,
     matmul,
     matvec,
-    solve_lyapunov,
+    solve,
     to_matrix,
     transpose,
 )
@@ -58,6 +62,31 @@ def closed_loop(a: Matrix, b: Sequence[float], k: Sequence[float]) -> Matrix:
     """A - b K: (n, n), for a: (n, n), b: (n,), k: (n,)."""
     return [[a_ij - b_i * k_j for a_ij, k_j in zip(row, k, strict=True)]
             for row, b_i in zip(a, b, strict=True)]
+
+
+def solve_symmetric_lyapunov(a: Matrix, q: Matrix) -> Matrix:
+    """P: (n, n) symmetric with a^T P + P a = -q (q: (n, n) symmetric, a Hurwitz).
+
+    The equations of the upper triangle i <= j, in the unknowns P[i][j], i <= j (row by
+    row): sum_k a[k][i] P[k][j] + P[i][k] a[k][j] = -q[i][j]. ValueError if singular
+    (a has eigenvalues l_i + l_j = 0).
+    """
+    n = len(a)
+    upper = [(i, j) for i in range(n) for j in range(i, n)]
+    unknown = {}  # (i, j) and (j, i) -> the index of P[i][j] among the unknowns
+    for m, (i, j) in enumerate(upper):
+        unknown[i, j] = unknown[j, i] = m
+    rows: Matrix = []
+    rhs: Vector = []
+    for i, j in upper:
+        row = [0.0] * len(upper)
+        for k in range(n):
+            row[unknown[k, j]] += a[k][i]
+            row[unknown[i, k]] += a[k][j]
+        rows.append(row)
+        rhs.append(-q[i][j])
+    p = solve(rows, rhs)
+    return [[p[unknown[i, j]] for j in range(n)] for i in range(n)]
 
 
 def is_positive_definite(p: Matrix) -> bool:
@@ -106,11 +135,9 @@ def solve_lqr(a: Sequence[Sequence[float]], b: Sequence[float], q: Sequence[Sequ
     for iteration in range(1, MAX_ITERATIONS + 1):
         weight = [[q[i][j] + r * k[i] * k[j] for j in range(n)] for i in range(n)]
         try:  # singular: A - b K has eigenvalues l_i + l_j = 0, so it is not Hurwitz
-            p = solve_lyapunov(closed_loop(a, b, k), weight)
+            p = solve_symmetric_lyapunov(closed_loop(a, b, k), weight)
         except ValueError:
             p = None
-        if p is not None:
-            p = [[0.5 * (p[i][j] + p[j][i]) for j in range(n)] for i in range(n)]
         if p is None or not is_positive_definite(p):
             raise ValueError(f'Newton step {iteration} has no positive definite P: the start '
                              'gains do not stabilise the system, or the weights leave a mode '
