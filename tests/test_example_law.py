@@ -47,15 +47,25 @@ def lockstep() -> GraphOptions:
     return GraphOptions(clock='lockstep', mode=LAW, disturbance=-1.6)
 
 
-def per_sample(run: GraphRun) -> dict[str, np.ndarray]:
-    """The controller's records by sample k from the first true_state sample: voltage (N,)
-    [V], mode (N,), phase (N,)."""
+def per_sample(run: GraphRun) -> tuple[int, dict[str, np.ndarray]]:
+    """(k0, the controller's records by sample k from the first true_state sample:
+    voltage (N,) [V], mode (N,), phase (N,), z (N,)), complete from sample k0 on (before
+    the catch; the samples before k0 are nan or '').
+
+    The probe's controller_state subscription may miss a few of the first messages: it
+    sees the publisher a little before the publisher sees it.
+    """
     first_ns = run.states[0][0]
     records = run.controller
-    assert [(c['stamp_ns'] - first_ns) // DT_NS for c in records] == list(range(len(records)))
-    return {'voltage': np.array([c['voltage'] for c in records]),
-            'mode': np.array([c['mode'] for c in records]),
-            'phase': np.array([c['phase'] for c in records])}
+    ks = [(c['stamp_ns'] - first_ns) // DT_NS for c in records]
+    k0 = ks[0]
+    assert ks == list(range(k0, k0 + len(ks))), 'controller_state lost samples'
+    assert k0 * DT_NS * 1e-9 < 0.5, f'controller_state recorded from sample {k0} only'
+    missing = [math.nan] * k0
+    return k0, {'voltage': np.array(missing + [c['voltage'] for c in records]),
+                'mode': np.array([''] * k0 + [c['mode'] for c in records]),
+                'phase': np.array([''] * k0 + [c['phase'] for c in records]),
+                'z': np.array(missing + [c['states'].get('z', math.nan) for c in records])}
 
 
 # ------------------------------------------------------------------------- the registry
@@ -102,16 +112,15 @@ def test_on_the_lockstep_graph_it_balances_and_equals_the_in_process_run() -> No
     with GraphRun(lockstep()) as run:
         run.run_for(4.0, timeout=90)
         t, x = run.trajectory()
-        records = per_sample(run)
-        z = [c['states'].get('z', math.nan) for c in run.controller]
+        k0, records = per_sample(run)
     ref = in_process(4.0)
     n = len(ref.t)
     assert len(t) >= n
     np.testing.assert_array_equal(t[:n], ref.t)
     assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
-    balance = ref.phase == BALANCE
-    assert records['phase'][n - 1] == 'balance' and np.all(records['mode'] == LAW)
-    np.testing.assert_array_equal(np.array(z[:n])[balance], ref.law_state['z'][balance])
+    assert records['phase'][n - 1] == 'balance' and np.all(records['mode'][k0:] == LAW)
+    np.testing.assert_array_equal(records['voltage'][k0:n], ref.voltage[k0:n])
+    np.testing.assert_array_equal(records['z'][k0:n], ref.law_state['z'][k0:n])
     assert max(upright_error(s) for s in x[t > 3.0]) < math.radians(3.0)
 
 
@@ -124,10 +133,10 @@ def test_a_live_switch_to_conditional_and_back_is_bumpless_on_the_graph() -> Non
             assert result.successful, result.reason
             run.run_for(run.sim_time() + seconds, timeout=90)
         t, x = run.trajectory()
-        records = per_sample(run)
+        k0, records = per_sample(run)
     mode, voltage = records['mode'], records['voltage']
-    switches = [k for k in range(1, len(mode)) if mode[k] != mode[k - 1]]
-    assert [mode[k] for k in [0, *switches]] == [LAW, 'conditional', LAW]
+    switches = [k for k in range(k0 + 1, len(mode)) if mode[k] != mode[k - 1]]
+    assert [mode[k] for k in [k0, *switches]] == [LAW, 'conditional', LAW]
     assert np.all(records['phase'][np.flatnonzero(records['phase'] == 'balance')[0]:]
                   == 'balance'), 'a switch dropped the arm'
     for k in switches:  # motor_voltage does not jump at the switch
@@ -139,7 +148,7 @@ def test_a_live_switch_to_conditional_and_back_is_bumpless_on_the_graph() -> Non
                      {k: {'integrator_mode': str(mode[k])} for k in switches}, before)
     n = len(ref.t)
     assert np.max(np.abs(x[:n] - ref.x)) <= 1e-9
-    np.testing.assert_array_equal(voltage[:n], ref.voltage)
+    np.testing.assert_array_equal(voltage[k0:n], ref.voltage[k0:])
     for k, supervisor in before.items():
         assert abs(ref.voltage[k] - supervisor.step(ref.t[k], ref.xhat[k])[0]) < 0.5
     late = x[t > t[-1] - 1.0]
@@ -166,16 +175,16 @@ def test_its_law_parameters_are_ros_parameters_changed_live_and_checked() -> Non
         assert run.get_parameters(CONTROLLER_NODE, 'law.r') == {'law.r': 4.0}
         run.run_for(run.sim_time() + 2.5, timeout=60)
         t, x = run.trajectory()
-        records = per_sample(run)
+        k0, records = per_sample(run)
     voltage = records['voltage']
     # The change took effect at the sample where the graph leaves the unchanged loop, and
     # from there on the graph is the loop with r = 4 from that sample.
     unchanged = in_process(t[len(voltage) - 1])
     n = min(len(voltage), len(unchanged.t))
-    k = int(np.flatnonzero(voltage[:n] != unchanged.voltage[:n])[0])
+    k = k0 + int(np.flatnonzero(voltage[k0:n] != unchanged.voltage[k0:n])[0])
     assert k * DT_NS * 1e-9 > 2.5
     changed = in_process(unchanged.t[-1], {k: {'law_params': (('r', 4.0),)}})
-    np.testing.assert_array_equal(voltage[:n], changed.voltage[:n])
+    np.testing.assert_array_equal(voltage[k0:n], changed.voltage[k0:n])
     assert np.all(records['phase'][k:] == 'balance')
     assert abs(voltage[k] - voltage[k - 1]) < 0.8
 
