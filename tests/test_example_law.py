@@ -110,7 +110,7 @@ def test_in_process_a_switch_from_and_to_conditional_keeps_the_voltage() -> None
 # ------------------------------------------------------------------------------ graph
 def test_on_the_lockstep_graph_it_balances_and_equals_the_in_process_run() -> None:
     with GraphRun(lockstep()) as run:
-        run.run_for(4.0, timeout=90)
+        run.run_for(4.2, timeout=90)  # the controller records of 4 s have come too
         t, x = run.trajectory()
         k0, records = per_sample(run)
     ref = in_process(4.0)
@@ -179,8 +179,8 @@ def test_its_law_parameters_are_ros_parameters_changed_live_and_checked() -> Non
     voltage = records['voltage']
     # The change took effect at the sample where the graph leaves the unchanged loop, and
     # from there on the graph is the loop with r = 4 from that sample.
-    unchanged = in_process(t[len(voltage) - 1])
-    n = min(len(voltage), len(unchanged.t))
+    n = min(len(voltage), len(t))
+    unchanged = in_process(t[n - 1])
     k = k0 + int(np.flatnonzero(voltage[k0:n] != unchanged.voltage[k0:n])[0])
     assert k * DT_NS * 1e-9 > 2.5
     changed = in_process(unchanged.t[-1], {k: {'law_params': (('r', 4.0),)}})
