@@ -45,9 +45,9 @@ REFUSED = [
     (CONTROLLER_NODE, 'target_q1', 4.0, 'range'),
     (CONTROLLER_NODE, 'estimate_timeout', 0.0, 'range'),
     (CONTROLLER_NODE, 'catch_window', math.nan, ''),
-    # unknown choice
-    (CONTROLLER_NODE, 'integrator_mode', 'PID', 'not one of'),
-    (CONTROLLER_NODE, 'integrator_mode', '', 'not one of'),
+    # unknown choice, or a balance law that is not registered
+    (CONTROLLER_NODE, 'integrator_mode', 'PID', 'unknown name'),
+    (CONTROLLER_NODE, 'integrator_mode', '', 'non-empty'),
     (CONTROLLER_NODE, 'gain_source', 'Thesis', 'not one of'),
     # read-only, or fixed at start-up
     (SIM_NODE, 'initial_q1', 0.0, 'read-only'),
