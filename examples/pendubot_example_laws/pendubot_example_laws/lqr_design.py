@@ -143,7 +143,7 @@ def solve_lqr(a: Sequence[Sequence[float]], b: Sequence[float], q: Sequence[Sequ
                              'gains do not stabilise the system, or the weights leave a mode '
                              'unseen')
         k_next = [v / r for v in matvec(p, b)]
-        size = max(abs(v) for v in k_next)
+        size = max(abs(v) for v in k_next) or 1.0
         change = max(abs(x - y) for x, y in zip(k_next, k, strict=True)) / size
         k = k_next
         if change <= GAIN_TOLERANCE or (change < ROUNDING_FLOOR
