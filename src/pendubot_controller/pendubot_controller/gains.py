@@ -16,6 +16,7 @@ equation's Kronecker form), not LAPACK, so the gains have the same bits on any m
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 import math
 
 import numpy as np
@@ -107,15 +108,22 @@ def conditional_output(A: np.ndarray, B: np.ndarray, K: np.ndarray,
     return np.array([2.0 * v for v in matvec(transpose(P), b)])
 
 
+@lru_cache(maxsize=64)
 def design_gains(q1_ref: float = THESIS_TARGET_Q1, params: PendubotParams = NOMINAL,
                  k: float = CONDITIONAL_K) -> BalanceGains:
-    """Gains designed from the model for the upright target with link 1 at q1_ref [rad]."""
+    """Gains designed from the model for the upright target with link 1 at q1_ref [rad].
+
+    Cached per (q1_ref, params, k): a parameter change is validated by building the
+    controller's supervisor, and the design takes milliseconds. The arrays are read-only.
+    """
     A, B = linearised_at(q1_ref, params)
     _check_controllable(A, B, q1_ref)
     K = place_linear(A, B)
     eq = upright_equilibrium(q1_ref, params)
-    return BalanceGains((eq.q1, eq.q2), eq.voltage, K, place_integral(A, B),
-                        conditional_output(A, B, K), k, 'model')
+    K_a, h = place_integral(A, B), conditional_output(A, B, K)
+    for array in (K, K_a, h):
+        array.setflags(write=False)
+    return BalanceGains((eq.q1, eq.q2), eq.voltage, K, K_a, h, k, 'model')
 
 
 def thesis_gains(params: PendubotParams = NOMINAL) -> BalanceGains:
