@@ -5,7 +5,9 @@ and on the graph, switched live without a bump, its parameters on the controller
 from __future__ import annotations
 
 import copy
+import json
 import math
+from pathlib import Path
 
 from graph_harness import GraphRun, upright_error
 from inprocess_nodes import fresh, rclpy_context
@@ -19,6 +21,7 @@ from pendubot_controller.supervisor import PHASES, Supervisor, SupervisorSetting
 from pendubot_example_laws.lqr_integral import LqrIntegralLaw
 from pendubot_lab.closed_loop import LoopConfig, Trajectory, simulate
 from pendubot_lab.launcher import GraphOptions
+from pendubot_lab.tools import scorecard as scorecard_tool
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import CONTROLLER_NODE
 
@@ -195,3 +198,17 @@ def test_a_law_parameter_given_at_start_up_is_the_laws_from_the_start(mode, name
             'integrator_mode': mode, f'law.{name}': value}) as node:
         assert node.ros_params[f'law.{name}'] == value
         assert node.supervisor.law.params[name] == value
+
+
+def test_the_example_laws_scorecard_runs_beside_the_thesis_laws(tmp_path: Path) -> None:
+    assert scorecard_tool.main(['--law', 'lqr_integral', '--runs', '2', '--duration', '12',
+                                '--robustness-runs', '1', '--robustness-duration', '8',
+                                '--criteria', 'delay', '--workers', '2',
+                                '--output', str(tmp_path)]) == 0
+    card = json.loads((tmp_path / 'scorecard.json').read_text())
+    assert card['law']['name'] == 'lqr_integral'
+    assert {'lqr_integral', 'integral', 'conditional_mu0.25'} <= set(card['laws'])
+    law = card['laws']['lqr_integral']
+    assert law['success']['median'] == 1.0  # caught and balanced in both runs
+    assert 0.0 < card['robustness']['lqr_integral']['delay'] <= 1.0
+    assert (tmp_path / 'scorecard.md').read_text().count('lqr_integral') >= 2
