@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import pytest
@@ -19,6 +20,7 @@ from std_msgs.msg import Float64
 from test_fuzz_handlers import joint_states, set_stamp
 
 from pendubot_msgs_py import wire
+from pendubot_msgs_py.controller_state import make_controller_state, parse_controller_state
 from pendubot_msgs_py.conversions import (
     make_encoders,
     make_joint_states,
@@ -156,3 +158,97 @@ def test_the_lab_layout_is_read_without_rclpy(monkeypatch: pytest.MonkeyPatch) -
     assert wire.decode_joint_states(wire.encode_joint_states(5, (1.0, 2.0, 3.0, 4.0))) == (
         5, (1.0, 2.0, 3.0, 4.0))
     assert wire.decode_voltage(wire.encode_voltage(0.5)) == 0.5
+
+
+# ----------------------------------------------------------------------- controller_state
+def padding_offsets(data: bytes) -> list[int]:
+    """Offsets of the padding bytes in a little-endian CDR ``DiagnosticStatus``, found by
+    walking its fields (level, three strings, the KeyValue count and strings)."""
+    offsets, pos = [], len(wire.CDR_LE) + 1  # after the header and the level byte
+
+    def align() -> None:
+        nonlocal pos
+        while (pos - len(wire.CDR_LE)) % 4:
+            offsets.append(pos)
+            pos += 1
+
+    def string() -> None:
+        nonlocal pos
+        align()
+        pos += 4 + int.from_bytes(data[pos:pos + 4], 'little')
+        assert pos <= len(data), 'a string beyond the end'
+
+    for _ in range(3):
+        string()
+    align()
+    count = int.from_bytes(data[pos:pos + 4], 'little')
+    pos += 4
+    for _ in range(2 * count):
+        string()
+    assert pos == len(data)
+    return offsets
+
+
+def same_message_bytes(ours: bytes, msg: DiagnosticStatus) -> None:
+    """``ours`` is rclpy's serialization of ``msg`` byte for byte, padding apart (rclpy's
+    padding bytes are whatever its buffer held; ours are zeros)."""
+    theirs = bytearray(serialize_message(msg))
+    padding = padding_offsets(bytes(theirs))
+    assert padding_offsets(ours) == padding
+    for i in padding:
+        theirs[i] = 0
+    assert ours == bytes(theirs)
+
+
+def the_message(stamp_ns: int, phase: str, mode: str, numbers: tuple, state: dict,
+                name: str, level: bytes) -> DiagnosticStatus:
+    """The ``controller_state`` message built as an rclpy object, field by field."""
+    values = [('stamp_ns', str(stamp_ns)), ('phase', phase), ('mode', mode),
+              *zip(('u_law', 'voltage', 'disturbance'), map(repr, numbers)),
+              *((key, repr(value)) for key, value in state.items())]
+    return DiagnosticStatus(level=level, name=name, message=phase, hardware_id='',
+                            values=[KeyValue(key=k, value=v) for k, v in values])
+
+
+any_floats = st.floats(width=64)
+texts = st.text(max_size=40) | st.sampled_from(['', 'balance', 'swing_up', 'a\x00b', '\u00e9',
+                                                  'x' * 1000])
+
+
+@settings(max_examples=400, deadline=None)
+@given(stamps | st.integers(MAX_STAMP_NS, 10**30), texts, texts,
+       st.tuples(any_floats, any_floats, any_floats),
+       st.dictionaries(texts, any_floats, max_size=6), texts,
+       st.binary(min_size=1, max_size=1))
+def test_controller_state_bytes_are_what_rclpy_serializes(
+        stamp_ns: int, phase: str, mode: str, numbers: tuple, state: dict, name: str,
+        level: bytes) -> None:
+    data = wire.encode_controller_state(stamp_ns, phase, mode, *numbers, state, name=name,
+                                        level=level)
+    same_message_bytes(data, the_message(stamp_ns, phase, mode, numbers, state, name, level))
+
+
+@pytest.mark.parametrize('sigma, zeta', [(0.125, math.nan), (math.nan, -1e-300),
+                                         (math.inf, -math.inf)])
+def test_controller_state_bytes_with_sigma_and_zeta_are_todays_message(sigma: float,
+                                                                       zeta: float) -> None:
+    args = (2**40 + 7, 'balance', 'conditional', 0.1 + 0.2, 1.0 / 3.0, -1.6)
+    data = wire.encode_controller_state(*args, {'sigma': sigma, 'zeta': zeta})
+    msg = make_controller_state(*args, sigma, zeta)
+    same_message_bytes(data, msg)
+    state = parse_controller_state(deserialize_message(data, DiagnosticStatus))
+    assert state['stamp_ns'] == 2**40 + 7 and state['voltage'] == 1.0 / 3.0
+    assert same(state['sigma'], sigma) and same(state['zeta'], zeta)
+    assert state['name'] == 'pendubot_controller' and state['level'] == DiagnosticStatus.OK
+
+
+@pytest.mark.parametrize('kw, error', [
+    ({'stamp_ns': -1}, MessageError), ({'stamp_ns': 1.5}, TypeError),
+    ({'level': b''}, ValueError), ({'level': 0}, ValueError),
+    ({'u_law': 'fast'}, ValueError),
+])
+def test_a_controller_state_no_message_can_carry_is_refused(kw: dict, error: type) -> None:
+    args = {'stamp_ns': 0, 'phase': 'balance', 'mode': 'none', 'u_law': 0.0,
+            'voltage': 0.0, 'disturbance': 0.0, 'state': {}, **kw}
+    with pytest.raises(error):
+        wire.encode_controller_state(**args)

@@ -3,8 +3,8 @@
 Answers every valid ``joint_states`` message with one ``motor_voltage`` command (the law's
 output plus the disturbance; both taken and sent as serialized bytes, see
 pendubot_msgs_py.wire) and, while anyone subscribes, one ``controller_state``
-message (phase, mode, u_law, sigma/zeta; see pendubot_msgs_py.controller_state; building
-it is the costliest part of an answer, so it is skipped with no reader). The supervisor's
+message (phase, mode, u_law, sigma/zeta; see pendubot_msgs_py.controller_state; sent as
+serialized bytes too, and not built at all with no reader). The supervisor's
 settings are ROS parameters of the same names, changeable while it runs; a refused value
 changes nothing.
 When estimates stop for ``estimate_timeout`` the controller commands 0 V and, once they
@@ -29,7 +29,6 @@ from pendubot_controller.gains import GAIN_SOURCES, gains_for
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SWING_UP_METHODS, Supervisor, SupervisorSettings
 from pendubot_model.model import NOMINAL
-from pendubot_msgs_py.controller_state import make_controller_state
 from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
@@ -44,7 +43,7 @@ from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MAX_ANGLE, MAX_RATE, MessageError, check_within
 from pendubot_msgs_py.view_feed import ViewFeed
-from pendubot_msgs_py.wire import decode_joint_states, encode_voltage
+from pendubot_msgs_py.wire import decode_joint_states, encode_controller_state, encode_voltage
 
 _D = SupervisorSettings()
 SUPERVISOR_PARAMETERS = [
@@ -179,8 +178,9 @@ class PendubotController(Node):
         listened = self.state_pub.get_subscription_count() > 0
         viewed = self.view_feed.due()
         if listened or viewed:  # nobody listening: not built
-            state = make_controller_state(stamp_ns, cmd.phase, cmd.mode, cmd.u_law,
-                                          cmd.voltage, cmd.disturbance, cmd.sigma, cmd.zeta)
+            state = encode_controller_state(stamp_ns, cmd.phase, cmd.mode, cmd.u_law,
+                                            cmd.voltage, cmd.disturbance,
+                                            {'sigma': cmd.sigma, 'zeta': cmd.zeta})
             if listened:
                 self.state_pub.publish(state)
             if viewed:

@@ -4,8 +4,8 @@ The nodes of the loop take their input with raw subscriptions and publish serial
 so no Python message object is built or converted on the way: on this machine that is about
 a third of a lockstep step through three processes (see the README's performance section).
 On the wire nothing changes: the bytes are the CDR serialization of the same message types
-(``sensor_msgs/JointState``, ``std_msgs/Float64``, ``rosgraph_msgs/Clock``), read by any
-ROS 2 node.
+(``sensor_msgs/JointState``, ``std_msgs/Float64``, ``rosgraph_msgs/Clock``,
+``diagnostic_msgs/DiagnosticStatus`` for ``controller_state``), read by any ROS 2 node.
 
 CDR (little endian, the encapsulation every ROS 2 middleware here writes) puts each value
 at a multiple of its size counted from the end of the 4-byte encapsulation header. For the
@@ -24,21 +24,24 @@ V; plain floats, not arrays.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
+import operator
 import struct
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from .conversions import parse_encoders, parse_joint_states, parse_voltage
-from .names import JOINT_NAMES
+from .names import CONTROLLER_NODE, JOINT_NAMES
 from .stamps import NS_PER_S, split_stamp_ns
-from .validation import MessageError
+from .validation import MessageError, check_stamp_ns
 
 __all__ = [
     'encode_encoders', 'decode_encoders', 'encode_joint_states', 'decode_joint_states',
-    'encode_voltage', 'decode_voltage', 'encode_clock',
+    'encode_voltage', 'decode_voltage', 'encode_clock', 'encode_controller_state',
 ]
 
 #: Encapsulation header: CDR, little endian, no options.
@@ -149,3 +152,75 @@ def header_stamp_ns(data: bytes) -> int:
     """Stamp [ns] of a serialised message that starts with a ``std_msgs/Header``."""
     sec, nanosec = struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
     return sec * NS_PER_S + nanosec
+
+
+# ----------------------------------------------------------------------- controller_state
+# DiagnosticStatus: level (1 byte), 3 bytes of padding, the strings name, message and
+# hardware_id, the KeyValue count (uint32), then key and value of each pair. A string is its
+# length with the NUL (uint32, 4-aligned), its UTF-8 bytes and the NUL; what follows a string
+# is again 4-aligned, so each string below carries the padding after it, and the message's
+# last string has it cut off (rclpy's serializer ends the message with the NUL).
+_U32 = struct.Struct('<I')
+#: The NUL and the padding after a string of n bytes (without the NUL), by n % 4.
+_PADDING = (b'\x00' * 4, b'\x00' * 3, b'\x00' * 2, b'\x00')
+#: A string cached per text: keys, phases, modes, names (at most this many of them).
+_MAX_CACHED_STRINGS = 256
+_STRINGS: dict[str, bytes] = {}
+
+
+def _string(text: str) -> bytes:
+    """A CDR string with the padding after it. rclpy keeps a string up to its first NUL."""
+    data = text.encode()
+    if b'\x00' in data:
+        data = data[:data.index(b'\x00')]
+    return _U32.pack(len(data) + 1) + data + _PADDING[len(data) % 4]
+
+
+def _cached(text: str) -> bytes:
+    data = _STRINGS.get(text)
+    if data is None:
+        data = _string(text)
+        if len(_STRINGS) < _MAX_CACHED_STRINGS:
+            _STRINGS[text] = data
+    return data
+
+
+_HARDWARE_ID = _string('')
+_STAMP_KEY, _PHASE_KEY, _MODE_KEY = map(_string, ('stamp_ns', 'phase', 'mode'))
+
+
+#: Length prefix and padding of the short strings a float's ``repr`` gives, by length.
+_PREFIXES = tuple(_U32.pack(n + 1) for n in range(32))
+_PADDINGS = tuple(_PADDING[n % 4] for n in range(32))
+
+
+def encode_controller_state(stamp_ns: int, phase: str, mode: str, u_law: float,
+                            voltage: float, disturbance: float, state: Mapping[str, float],
+                            name: str = CONTROLLER_NODE,
+                            level: bytes = DiagnosticStatus.OK) -> bytes:
+    """Serialized ``controller_state`` message (``pendubot_msgs_py.controller_state``).
+
+    The bytes rclpy serializes for the ``DiagnosticStatus`` with ``level``, ``name``,
+    ``message = phase``, an empty ``hardware_id`` and the values ``stamp_ns`` (decimal
+    integer [ns]), ``phase``, ``mode``, ``u_law``, ``voltage``, ``disturbance`` [V], then one
+    per item of ``state`` (law states, e.g. ``{'sigma': s, 'zeta': z}``), in its order; floats
+    as ``repr``. ``level``: one byte (``DiagnosticStatus.OK``, ...). Padding bytes are zeros.
+    Raises ``MessageError`` for a negative stamp, ``ValueError`` for a ``level`` that is not one
+    byte, ``TypeError`` for a stamp that is no integer or a value that is no float.
+    """
+    stamp_ns = operator.index(stamp_ns)
+    check_stamp_ns(stamp_ns, 'controller_state')
+    if not (isinstance(level, bytes) and len(level) == 1):
+        raise ValueError(f'controller_state level must be one byte, got {level!r}')
+    phase_string = _cached(str(phase))
+    parts = [CDR_LE, level, b'\x00\x00\x00', _cached(str(name)), phase_string, _HARDWARE_ID,
+             _U32.pack(6 + len(state)), _STAMP_KEY, _string(str(stamp_ns)),
+             _PHASE_KEY, phase_string, _MODE_KEY, _cached(str(mode))]
+    for key, value in (('u_law', u_law), ('voltage', voltage), ('disturbance', disturbance),
+                       *state.items()):
+        text = repr(float(value)).encode()  # ASCII, no NUL, at most 24 bytes
+        n = len(text)
+        parts += (_cached(str(key)), _PREFIXES[n], text, _PADDINGS[n])
+    data = b''.join(parts)
+    padding = len(parts[-1]) - 1  # after the last string: cut off (its NUL stays)
+    return data[:len(data) - padding] if padding else data
