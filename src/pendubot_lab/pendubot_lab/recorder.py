@@ -29,13 +29,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
 from pendubot_msgs_py.diagnostics import Diagnostics
 from pendubot_msgs_py.names import (
-    CLOCK_TOPIC,
     CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
     ENCODERS_TOPIC,
@@ -118,10 +116,11 @@ class Recorder(Node):
     Spin the recorder with any executor.
 
     ``sim_time`` (lockstep): a ``JointState`` sample is logged at its stamp (its sample
-    time), any other message at the newest simulated time seen, from ``/clock``
-    (``<namespace>/clock`` in a namespace, as the launcher remaps it) or a sample stamp, as
-    ``ros2 bag record --use-sim-time`` logs on the ``/clock`` time; without it, at the time
-    the message was received (wall clock). Each channel
+    time), any other message at the newest sample time taken, which is the time the sim's
+    ``/clock`` says (it publishes ``/clock`` with each ``encoders`` sample, of the same
+    time), as ``ros2 bag record --use-sim-time`` logs on the ``/clock`` time; so ``/clock``
+    itself is not subscribed, one reader fewer for the sim to serve every step. Without
+    ``sim_time``, at the time the message was received (wall clock). Each channel
     records the QoS its publishers offer when it is subscribed (`INTERFACE_QOS` when none is
     discovered yet).
     """
@@ -153,10 +152,6 @@ class Recorder(Node):
         self._reader = Node('pendubot_recorder_reader', namespace=namespace or None,
                             context=self.context)
         self._takers: list[tuple[Subscription, Callable[[bytes, dict], None]]] = []
-        if sim_time:
-            clock = CLOCK_TOPIC if not namespace.strip('/') else 'clock'
-            self._takers.append((self._reader.create_subscription(
-                Clock, clock, lambda *_: None, 10, raw=True), self._on_clock))
         stage = {t: 2 if t == TRUE_STATE_TOPIC else 1 if t in self.LOOP_TOPICS else 0
                  for t, _ in topics}
         self._stages = [[(t, m) for t, m in topics if stage[t] == k] for k in range(3)]
@@ -181,9 +176,6 @@ class Recorder(Node):
                     if taken is None:
                         break
                     handle_message(*taken)
-
-    def _on_clock(self, data: bytes, _info: dict) -> None:
-        self.sim_time_ns = header_stamp_ns(data)  # Clock starts with its Time, like a Header
 
     def offered_qos(self, topic: str) -> list[QoSProfile]:
         """The QoS profiles the publishers of ``topic`` offer (`INTERFACE_QOS` if none)."""
