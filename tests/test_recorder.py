@@ -108,6 +108,39 @@ def test_writer_round_trip_and_data_on_disk_before_close(tmp_path: Path) -> None
     assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
 
 
+def test_writer_files_are_those_of_mcap_add_message_byte_for_byte(tmp_path: Path) -> None:
+    """The writer's own way into the chunk makes the file mcap's Writer.add_message makes:
+    messages on several channels, log times out of order, chunks closed by size and by
+    flushes, a sequence number beyond 32 bits."""
+    rng = np.random.default_rng(3)
+    messages = [(int(rng.integers(3)), bytes(rng.integers(0, 256, int(rng.integers(0, 300)),
+                                                          dtype=np.uint8)),
+                 int(rng.integers(0, 10**12)), int(rng.integers(0, 2**40)))
+                for _ in range(3000)]
+    files = []
+    for name, mcap_itself in (('own.mcap', False), ('mcap.mcap', True)):
+        writer = McapRecordWriter(tmp_path / name, chunk_size=16 * 1024, flush_interval=1e9)
+        if mcap_itself:
+            writer._add_message = writer._writer.add_message
+        else:
+            assert writer._add_message != writer._writer.add_message
+        channels = [writer.add_channel(f'/topic{i}', 'std_msgs/msg/Float64') for i in range(3)]
+        for k, (channel, data, log_time, sequence) in enumerate(messages):
+            writer.write(channels[channel], data, log_time, log_time + k if k % 2 else None,
+                         sequence)
+            if k % 700 == 0:
+                writer.flush()
+        writer.close()
+        files.append((tmp_path / name).read_bytes())
+    assert files[0] == files[1]
+    assert len(decoded_raw(tmp_path / 'own.mcap')) == len(messages)
+
+
+def decoded_raw(path: Path) -> list:
+    with open(path, 'rb') as f:
+        return list(make_reader(f).iter_messages(log_time_order=False))
+
+
 # ------------------------------------------------------------------------ on the graph
 def test_lockstep_recording_has_every_message_from_step_0_in_order(tmp_path: Path) -> None:
     """Every true_state and controller_state message from step 0, in order, with the right

@@ -11,15 +11,24 @@ It writes incrementally: a chunk is closed and flushed to the operating system e
 ``flush_interval`` seconds or ``chunk_size`` bytes, whichever comes first, so a process
 that dies loses at most the chunk in progress. `close` writes the summary and footer (and
 the bag's ``metadata.yaml``).
+
+A message goes into the chunk in progress as mcap's ``Writer.add_message`` puts it there
+(the same record, message index entry and statistics; the files are byte for byte the
+same, tested), in a few statements instead of a dozen calls: a lockstep recorder writes
+thousands of messages a second on the cores the loop runs on.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+import struct
 import time
 from typing import IO, Any
 
+from mcap._chunk_builder import ChunkBuilder
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 from rclpy.qos import QoSProfile
 
@@ -31,6 +40,63 @@ from .bag import (
     metadata_yaml,
     ros_distro,
 )
+
+#: An MCAP Message record's opcode, length and fields before the data (channel id,
+#: sequence, log time, publish time).
+_MESSAGE_RECORD = struct.Struct('<BQHIQQ')
+_MESSAGE_FIELDS_SIZE = _MESSAGE_RECORD.size - 9  # the record's length counts from here
+
+
+class _ChunkMessages:
+    """Adds messages to the chunk in progress of an mcap ``Writer`` (version 1.6) as its
+    ``add_message`` does, without its per-message objects and calls."""
+
+    def __init__(self, writer: Writer, chunk_size: int) -> None:
+        self.writer = writer
+        self.chunk: ChunkBuilder = writer._Writer__chunk_builder
+        self.statistics = writer._Writer__statistics
+        self.chunk_size = chunk_size
+        self.finalize_if_full = writer._Writer__maybe_finalize_chunk
+
+    def add(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+            sequence: int) -> None:
+        chunk, stats = self.chunk, self.statistics
+        buffer = chunk.record_writer._buffer  # a new one after each chunk
+        offset = buffer.tell()
+        buffer.write(_MESSAGE_RECORD.pack(Opcode.MESSAGE, _MESSAGE_FIELDS_SIZE + len(data),
+                                          channel_id, sequence, log_time, publish_time))
+        buffer.write(data)
+        if stats.message_count == 0:
+            stats.message_start_time = log_time
+        elif log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        if chunk.num_messages == 0:
+            chunk.message_start_time = log_time
+        elif log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id, [])
+        index.records.append((log_time, offset))
+        chunk.num_messages += 1
+        if buffer.tell() > self.chunk_size:
+            self.finalize_if_full()
+
+
+def _message_adder(writer: Writer, chunk_size: int) -> Any:
+    """``add(channel_id, log_time, data, publish_time, sequence)`` for ``writer``: the
+    direct one where the mcap version is the one it was written for, else its own."""
+    if (isinstance(getattr(writer, '_Writer__chunk_builder', None), ChunkBuilder)
+            and hasattr(writer, '_Writer__statistics')
+            and hasattr(writer, '_Writer__maybe_finalize_chunk')):
+        return _ChunkMessages(writer, chunk_size).add
+    return writer.add_message
 
 
 class McapRecordWriter:
@@ -48,6 +114,7 @@ class McapRecordWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file: IO[bytes] = open(self.path, 'wb')  # closed by close()
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
+        self._add_message = _message_adder(self._writer, chunk_size)
         self._writer.start(profile='ros2', library='pendubot_msgs_py recorder')
         self._writer.add_metadata('rosbag2', {'ROS_DISTRO': ros_distro()})
         if metadata:
@@ -90,16 +157,17 @@ class McapRecordWriter:
         """Add one serialised (CDR) message; flushes when ``flush_interval`` has passed."""
         if self.closed:
             return
-        self._writer.add_message(channel_id, log_time_ns, data,
-                                 log_time_ns if publish_time_ns is None else publish_time_ns,
-                                 sequence & 0xFFFFFFFF)
+        self._add_message(channel_id, log_time_ns, data,
+                          log_time_ns if publish_time_ns is None else publish_time_ns,
+                          sequence & 0xFFFFFFFF)
         self.message_count += 1
         self.topics[channel_id]['count'] += 1
-        if self.first_log_ns is None:
+        if self.first_log_ns is None or log_time_ns < self.first_log_ns:
             self.first_log_ns = log_time_ns
-        self.first_log_ns = min(self.first_log_ns, log_time_ns)
-        self.last_log_ns = max(self.last_log_ns or 0, log_time_ns)
-        self.maybe_flush()
+        if self.last_log_ns is None or log_time_ns > self.last_log_ns:
+            self.last_log_ns = log_time_ns
+        if time.monotonic() - self._last_flush >= self.flush_interval:
+            self.flush()
 
     def maybe_flush(self) -> None:
         """Flush if ``flush_interval`` has passed since the last flush."""
