@@ -16,7 +16,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Header
 from test_fuzz_handlers import joint_states, set_stamp
 
 from pendubot_msgs_py import wire
@@ -204,7 +204,7 @@ def the_message(stamp_ns: int, phase: str, mode: str, numbers: tuple, state: dic
                 name: str, level: bytes) -> DiagnosticStatus:
     """The ``controller_state`` message built as an rclpy object, field by field."""
     values = [('stamp_ns', str(stamp_ns)), ('phase', phase), ('mode', mode),
-              *zip(('u_law', 'voltage', 'disturbance'), map(repr, numbers)),
+              *zip(('u_law', 'voltage', 'disturbance'), map(repr, numbers), strict=True),
               *((key, repr(value)) for key, value in state.items())]
     return DiagnosticStatus(level=level, name=name, message=phase, hardware_id='',
                             values=[KeyValue(key=k, value=v) for k, v in values])
@@ -252,3 +252,11 @@ def test_a_controller_state_no_message_can_carry_is_refused(kw: dict, error: typ
             'voltage': 0.0, 'disturbance': 0.0, 'state': {}, **kw}
     with pytest.raises(error):
         wire.encode_controller_state(**args)
+
+
+@WIRE
+@given(st.integers(-2**31, 2**31 - 1), st.integers(0, 2**32 - 1), texts)
+def test_header_bytes_are_what_rclpy_serializes(sec: int, nanosec: int, frame_id: str) -> None:
+    msg = Header(frame_id=frame_id)
+    msg.stamp.sec, msg.stamp.nanosec = sec, nanosec
+    assert wire.encode_header(sec, nanosec, frame_id) == serialize_message(msg)

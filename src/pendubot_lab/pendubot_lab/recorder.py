@@ -48,8 +48,8 @@ from pendubot_msgs_py.qos import (
     RECORD_QOS,
     RECORDER_PROGRESS_QOS,
 )
-from pendubot_msgs_py.stamps import ns_to_stamp
-from pendubot_msgs_py.wire import header_stamp_ns
+from pendubot_msgs_py.stamps import split_stamp_ns
+from pendubot_msgs_py.wire import encode_header, header_stamp_ns
 
 from .bag import type_name
 from .bag_writer import McapRecordWriter
@@ -167,15 +167,18 @@ class Recorder(Node):
         self.create_timer(max(writer.flush_interval / 2, 0.01), writer.maybe_flush)
 
     def drain(self) -> None:
-        """Take every message waiting in the subscriptions, topic by topic, each in order."""
+        """Take every message waiting in the subscriptions, topic by topic, each in order;
+        then report the progress if `PROGRESS_EVERY` samples have come since the last."""
         for sub, handle_message in self._takers:
             with sub.handle:
-                take = sub.handle.take_message
+                take, msg_type = sub.handle.take_message, sub.msg_type
                 for _ in range(MAX_TAKE):
-                    taken = take(sub.msg_type, True)
+                    taken = take(msg_type, True)
                     if taken is None:
                         break
                     handle_message(*taken)
+        if self._since_report >= PROGRESS_EVERY:
+            self.report_progress()
 
     def offered_qos(self, topic: str) -> list[QoSProfile]:
         """The QoS profiles the publishers of ``topic`` offer (`INTERFACE_QOS` if none)."""
@@ -189,28 +192,30 @@ class Recorder(Node):
         stamped = msg_type is JointState
         counted = topic in self.lost
 
+        write, counts, newest = self.writer.write, self.counts, self.newest_stamp_ns
+
         def callback(data: bytes, info: dict) -> None:
+            sequence = info.get('publication_sequence_number') or 0
+            if stamped:
+                stamp = header_stamp_ns(data)
+                newest[topic] = stamp
             if self.sim_time_ns is None:
                 log_time = info.get('received_timestamp') or time.time_ns()
             elif stamped:  # a sample: logged at its sample time
-                log_time = header_stamp_ns(data)
-                self.sim_time_ns = max(self.sim_time_ns, log_time)
+                log_time = stamp
+                if stamp > self.sim_time_ns:
+                    self.sim_time_ns = stamp
             else:
                 log_time = self.sim_time_ns
-            if stamped:
-                self.newest_stamp_ns[topic] = header_stamp_ns(data)
-            self.writer.write(channel, data, log_time, info.get('source_timestamp') or None,
-                              info.get('publication_sequence_number') or 0)
-            self.counts[topic] += 1
+            write(channel, data, log_time, info.get('source_timestamp') or None, sequence)
+            counts[topic] += 1
             if counted:
-                self._count_lost(topic, info.get('publication_sequence_number') or 0)
+                self._count_lost(topic, sequence)
             if on_true_state:
-                self.last_stamp_ns = header_stamp_ns(data)
+                self.last_stamp_ns = stamp
                 if self.first_stamp_ns is None:
-                    self.first_stamp_ns = self.last_stamp_ns
+                    self.first_stamp_ns = stamp
                 self._since_report += 1
-                if self._since_report >= PROGRESS_EVERY:
-                    self.report_progress()
 
         sub = self._reader.create_subscription(msg_type, topic, lambda *_: None, RECORD_QOS,
                                                raw=True)
@@ -270,13 +275,10 @@ class Recorder(Node):
         if self._progress_pub is None:
             return
         self._since_report = 0
-        msg = Header(frame_id=self.recorder_id)
         complete = self.complete_through_ns()
-        if complete is None:
-            msg.stamp.sec = -1  # none yet: everything from the current step on
-        else:
-            msg.stamp = ns_to_stamp(complete)
-        self._progress_pub.publish(msg)
+        # none yet (sec -1): everything from the current step on
+        sec, nanosec = (-1, 0) if complete is None else split_stamp_ns(complete)
+        self._progress_pub.publish(encode_header(sec, nanosec, self.recorder_id))
 
     def _publish_diagnostics(self) -> None:
         self.diagnostics.publish(

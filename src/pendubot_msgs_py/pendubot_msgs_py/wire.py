@@ -41,7 +41,8 @@ from .validation import MessageError, check_stamp_ns
 
 __all__ = [
     'encode_encoders', 'decode_encoders', 'encode_joint_states', 'decode_joint_states',
-    'encode_voltage', 'decode_voltage', 'encode_clock', 'encode_controller_state',
+    'encode_voltage', 'decode_voltage', 'encode_clock', 'encode_header',
+    'encode_controller_state',
 ]
 
 #: Encapsulation header: CDR, little endian, no options.
@@ -183,6 +184,16 @@ def _cached(text: str) -> bytes:
         if len(_STRINGS) < _MAX_CACHED_STRINGS:
             _STRINGS[text] = data
     return data
+
+
+_TIME = struct.Struct('<iI')
+
+
+def encode_header(sec: int, nanosec: int, frame_id: str) -> bytes:
+    """Serialized ``std_msgs/Header`` (e.g. ``recorder_progress``): ``stamp`` (``sec`` int32,
+    ``nanosec`` uint32; ``struct.error`` beyond those) and ``frame_id``."""
+    frame = _string(frame_id)
+    return CDR_LE + _TIME.pack(sec, nanosec) + frame[:4 + _U32.unpack_from(frame)[0]]
 
 
 _HARDWARE_ID = _string('')
