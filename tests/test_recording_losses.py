@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -27,6 +29,28 @@ from pendubot_msgs_py.diagnostics import status_values
 from pendubot_msgs_py.wire import header_stamp_ns
 
 STAMPED = ('encoders', 'joint_states', 'true_state')
+#: [s] wall clock for the recorder to join the rig (its gate takes about 3.5 s once the
+#: graph is discovered, which on a loaded machine takes seconds more).
+JOIN_TIMEOUT = 60.0
+
+
+def read_lines(proc: subprocess.Popen) -> tuple[list[str], threading.Thread]:
+    """The lines ``proc`` prints, collected by a thread as they come."""
+    lines: list[str] = []
+
+    def collect() -> None:
+        for line in proc.stdout:
+            lines.append(line)
+
+    thread = threading.Thread(target=collect, daemon=True)
+    thread.start()
+    return lines, thread
+
+
+def recording(lines: list[str]) -> bool:
+    """Whether the recorder's status lines show recorded sample time (it has joined)."""
+    return any(float(m.group(1)) > 0 for line in list(lines)
+               if (m := re.match(r't=\s*([0-9.]+) s', line)))
 
 
 def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None:
@@ -39,13 +63,19 @@ def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None
             [sys.executable, str(REPO_ROOT / 'scripts' / 'record.py'), '--output', str(bag),
              '--namespace', '/rt'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             text=True, start_new_session=True)
-        time.sleep(8.0)  # joined (its gate takes about 3.5 s) and recording
+        lines, reader = read_lines(recorder)
+        deadline = time.monotonic() + JOIN_TIMEOUT
+        while not recording(lines) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert recording(lines), ''.join(lines)  # joined and recording every topic
         os.kill(recorder.pid, signal.SIGSTOP)
         time.sleep(10.0)  # up to 5000 samples: more than the loop topics' publishers keep
         os.kill(recorder.pid, signal.SIGCONT)
         time.sleep(3.0)
         recorder.send_signal(signal.SIGINT)
-        out, _ = recorder.communicate(timeout=120)
+        recorder.wait(timeout=120)
+        reader.join(timeout=10)
+        out = ''.join(lines)
         assert not graph.dead(), graph.dead()
     finally:
         graph.stop()
