@@ -3,8 +3,8 @@
 Answers every valid ``joint_states`` message with one ``motor_voltage`` command (the law's
 output plus the disturbance; both taken and sent as serialized bytes, see
 pendubot_msgs_py.wire) and, while anyone subscribes, one ``controller_state``
-message (phase, mode, u_law, sigma/zeta; see pendubot_msgs_py.controller_state; building
-it is the costliest part of an answer, so it is skipped with no reader). The supervisor's
+message (phase, mode, u_law, sigma/zeta; see pendubot_msgs_py.controller_state; sent as
+serialized bytes too, and not built at all with no reader). The supervisor's
 settings are ROS parameters of the same names, changeable while it runs; a refused value
 changes nothing.
 When estimates stop for ``estimate_timeout`` the controller commands 0 V and, once they
@@ -36,7 +36,7 @@ from pendubot_controller.settings import (
 from pendubot_controller.supervisor import Supervisor
 from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, SAMPLE_RATE_RANGE_HZ, sample_period_ns
-from pendubot_msgs_py.controller_state import make_controller_state
+from pendubot_msgs_py.controller_state import state_values
 from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
@@ -51,7 +51,7 @@ from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MAX_ANGLE, MAX_RATE, MessageError, check_within
 from pendubot_msgs_py.view_feed import ViewFeed
-from pendubot_msgs_py.wire import decode_joint_states, encode_voltage
+from pendubot_msgs_py.wire import decode_joint_states, encode_controller_state, encode_voltage
 
 #: The supervisor's settings as ROS parameters of the same names (declared once, in
 #: pendubot_controller.settings).
@@ -178,9 +178,9 @@ class PendubotController(Node):
         viewed = self.view_feed.due()
         if listened or viewed:  # nobody listening: not built
             try:
-                state = make_controller_state(stamp_ns, cmd.phase, cmd.mode, cmd.u_law,
-                                              cmd.voltage, cmd.disturbance, cmd.sigma,
-                                              cmd.zeta, states=cmd.state)
+                state = encode_controller_state(stamp_ns, cmd.phase, cmd.mode, cmd.u_law,
+                                                cmd.voltage, cmd.disturbance,
+                                                state_values(cmd.state))
             except (TypeError, ValueError) as err:  # a law's state() that is no number
                 self.rejects.reject(CONTROLLER_STATE_TOPIC, f'law state: {err}')
                 return

@@ -29,13 +29,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
 from pendubot_msgs_py.diagnostics import Diagnostics
 from pendubot_msgs_py.names import (
-    CLOCK_TOPIC,
     CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
     ENCODERS_TOPIC,
@@ -50,8 +48,8 @@ from pendubot_msgs_py.qos import (
     RECORD_QOS,
     RECORDER_PROGRESS_QOS,
 )
-from pendubot_msgs_py.stamps import ns_to_stamp
-from pendubot_msgs_py.wire import header_stamp_ns
+from pendubot_msgs_py.stamps import split_stamp_ns
+from pendubot_msgs_py.wire import encode_header, header_stamp_ns
 
 from .bag import type_name
 from .bag_writer import McapRecordWriter
@@ -118,10 +116,11 @@ class Recorder(Node):
     Spin the recorder with any executor.
 
     ``sim_time`` (lockstep): a ``JointState`` sample is logged at its stamp (its sample
-    time), any other message at the newest simulated time seen, from ``/clock``
-    (``<namespace>/clock`` in a namespace, as the launcher remaps it) or a sample stamp, as
-    ``ros2 bag record --use-sim-time`` logs on the ``/clock`` time; without it, at the time
-    the message was received (wall clock). Each channel
+    time), any other message at the newest sample time taken, which is the time the sim's
+    ``/clock`` says (it publishes ``/clock`` with each ``encoders`` sample, of the same
+    time), as ``ros2 bag record --use-sim-time`` logs on the ``/clock`` time; so ``/clock``
+    itself is not subscribed, one reader fewer for the sim to serve every step. Without
+    ``sim_time``, at the time the message was received (wall clock). Each channel
     records the QoS its publishers offer when it is subscribed (`INTERFACE_QOS` when none is
     discovered yet).
     """
@@ -153,10 +152,6 @@ class Recorder(Node):
         self._reader = Node('pendubot_recorder_reader', namespace=namespace or None,
                             context=self.context)
         self._takers: list[tuple[Subscription, Callable[[bytes, dict], None]]] = []
-        if sim_time:
-            clock = CLOCK_TOPIC if not namespace.strip('/') else 'clock'
-            self._takers.append((self._reader.create_subscription(
-                Clock, clock, lambda *_: None, 10, raw=True), self._on_clock))
         stage = {t: 2 if t == TRUE_STATE_TOPIC else 1 if t in self.LOOP_TOPICS else 0
                  for t, _ in topics}
         self._stages = [[(t, m) for t, m in topics if stage[t] == k] for k in range(3)]
@@ -172,18 +167,18 @@ class Recorder(Node):
         self.create_timer(max(writer.flush_interval / 2, 0.01), writer.maybe_flush)
 
     def drain(self) -> None:
-        """Take every message waiting in the subscriptions, topic by topic, each in order."""
+        """Take every message waiting in the subscriptions, topic by topic, each in order;
+        then report the progress if `PROGRESS_EVERY` samples have come since the last."""
         for sub, handle_message in self._takers:
             with sub.handle:
-                take = sub.handle.take_message
+                take, msg_type = sub.handle.take_message, sub.msg_type
                 for _ in range(MAX_TAKE):
-                    taken = take(sub.msg_type, True)
+                    taken = take(msg_type, True)
                     if taken is None:
                         break
                     handle_message(*taken)
-
-    def _on_clock(self, data: bytes, _info: dict) -> None:
-        self.sim_time_ns = header_stamp_ns(data)  # Clock starts with its Time, like a Header
+        if self._since_report >= PROGRESS_EVERY:
+            self.report_progress()
 
     def offered_qos(self, topic: str) -> list[QoSProfile]:
         """The QoS profiles the publishers of ``topic`` offer (`INTERFACE_QOS` if none)."""
@@ -197,28 +192,30 @@ class Recorder(Node):
         stamped = msg_type is JointState
         counted = topic in self.lost
 
+        write, counts, newest = self.writer.write, self.counts, self.newest_stamp_ns
+
         def callback(data: bytes, info: dict) -> None:
+            sequence = info.get('publication_sequence_number') or 0
+            if stamped:
+                stamp = header_stamp_ns(data)
+                newest[topic] = stamp
             if self.sim_time_ns is None:
                 log_time = info.get('received_timestamp') or time.time_ns()
             elif stamped:  # a sample: logged at its sample time
-                log_time = header_stamp_ns(data)
-                self.sim_time_ns = max(self.sim_time_ns, log_time)
+                log_time = stamp
+                if stamp > self.sim_time_ns:
+                    self.sim_time_ns = stamp
             else:
                 log_time = self.sim_time_ns
-            if stamped:
-                self.newest_stamp_ns[topic] = header_stamp_ns(data)
-            self.writer.write(channel, data, log_time, info.get('source_timestamp') or None,
-                              info.get('publication_sequence_number') or 0)
-            self.counts[topic] += 1
+            write(channel, data, log_time, info.get('source_timestamp') or None, sequence)
+            counts[topic] += 1
             if counted:
-                self._count_lost(topic, info.get('publication_sequence_number') or 0)
+                self._count_lost(topic, sequence)
             if on_true_state:
-                self.last_stamp_ns = header_stamp_ns(data)
+                self.last_stamp_ns = stamp
                 if self.first_stamp_ns is None:
-                    self.first_stamp_ns = self.last_stamp_ns
+                    self.first_stamp_ns = stamp
                 self._since_report += 1
-                if self._since_report >= PROGRESS_EVERY:
-                    self.report_progress()
 
         sub = self._reader.create_subscription(msg_type, topic, lambda *_: None, RECORD_QOS,
                                                raw=True)
@@ -278,13 +275,10 @@ class Recorder(Node):
         if self._progress_pub is None:
             return
         self._since_report = 0
-        msg = Header(frame_id=self.recorder_id)
         complete = self.complete_through_ns()
-        if complete is None:
-            msg.stamp.sec = -1  # none yet: everything from the current step on
-        else:
-            msg.stamp = ns_to_stamp(complete)
-        self._progress_pub.publish(msg)
+        # none yet (sec -1): everything from the current step on
+        sec, nanosec = (-1, 0) if complete is None else split_stamp_ns(complete)
+        self._progress_pub.publish(encode_header(sec, nanosec, self.recorder_id))
 
     def _publish_diagnostics(self) -> None:
         self.diagnostics.publish(

@@ -84,11 +84,23 @@ def make_controller_state(
         KeyValue(key='zeta', value=repr(float(zeta))),
     ]
     if states:
-        values += [KeyValue(key=STATE_PREFIX + key, value=repr(float(value)))
-                   for key, value in states.items() if key not in OPTIONAL_FIELDS]
+        values += [KeyValue(key=key, value=repr(float(value)))
+                   for key, value in list(state_values(states).items())[2:]]
     return DiagnosticStatus(
         level=level, name=name, message=str(phase), hardware_id='', values=values
     )
+
+
+def state_values(states: Mapping[str, float]) -> dict[str, float]:
+    """The state keys of a ``controller_state`` message from a law's states by name:
+    ``sigma`` and ``zeta`` (nan where the law has none), then ``state.<name>`` for each
+    other state, in order."""
+    nan = float('nan')
+    values = {'sigma': states.get('sigma', nan), 'zeta': states.get('zeta', nan)}
+    if len(states) > ('sigma' in states) + ('zeta' in states):
+        values.update({STATE_PREFIX + k: v for k, v in states.items()
+                       if k not in OPTIONAL_FIELDS})
+    return values
 
 
 def parse_controller_state(msg: DiagnosticStatus) -> dict[str, Any]:
