@@ -48,7 +48,7 @@ def test_the_same_settings_become_the_graph_nodes_parameters():
     (['coulomb=-0.1,0'], [], 'non-negative'),
     (['delay_samples=one'], [], 'delay_samples'),
     (['th_scale=0.1,0.1,3,1,1'], [], 'positive definite'),
-    ([], ['integrator_mode=pid'], 'unknown integrator mode'),
+    ([], ['integrator_mode=pid'], "unknown name 'pid'"),
     ([], ['disturbance_in_swing_up=maybe'], 'true or false'),
     ([], ['target_q1'], 'NAME=VALUE'),
 ])

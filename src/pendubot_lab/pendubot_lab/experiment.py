@@ -82,12 +82,18 @@ class Case:
     gamma: float = 1.0
 
     def settings(self) -> SupervisorSettings:
-        declared = {p.name for p in law_parameters(self.mode)}
-        if 'gamma' not in declared and self.gamma != 1.0:
-            raise ValueError(f'law {self.mode!r} has no parameter gamma')
-        return self.overrides.settings(SupervisorSettings(
-            integrator_mode=self.mode, mu=self.mu, disturbance_voltage=self.disturbance,
-            law_params=(('gamma', self.gamma),) if 'gamma' in declared else ()))
+        """The supervisor's settings: the case's, then its overrides; gamma goes to the
+        law that runs if it declares gamma (ValueError if gamma is set and it does not)."""
+        settings = self.overrides.settings(SupervisorSettings(
+            integrator_mode=self.mode, mu=self.mu, disturbance_voltage=self.disturbance))
+        declared = {p.name for p in law_parameters(settings.integrator_mode)}
+        if 'gamma' not in declared:
+            if self.gamma != 1.0:
+                raise ValueError(f'law {settings.integrator_mode!r} has no parameter gamma')
+            return settings
+        if 'gamma' in dict(settings.law_params):
+            return settings
+        return replace(settings, law_params=settings.law_params + (('gamma', self.gamma),))
 
     def loop_config(self, duration: float) -> LoopConfig:
         """The in-process run of this case (and ensemble member)."""
