@@ -81,6 +81,9 @@ def test_lockstep_compares_the_graph_with_the_ring_per_executor(bench: dict) -> 
         if row['loop'] == 'graph + recorder':
             assert row['ratio_to_graph'] == pytest.approx(
                 row['steps_per_s'] / graphs[row['executor']]['steps_per_s'])
+            assert (row['ratio_to_graph_repeat_min'] <= row['ratio_to_graph_repeat_median']
+                    <= row['ratio_to_graph_repeat_max'])
+            assert 0 < row['cpu_recorder'] < os.cpu_count()
 
 
 def test_realtime_reports_rate_late_samples_latency_and_cpu(bench: dict) -> None:

@@ -115,6 +115,8 @@ class GraphProbe:
             self.graph.env['PYTHONPATH'] = checkout_pythonpath(
                 nodes.src, self.graph.env.get('PYTHONPATH', ''))
         self.reports: list[SimReport] = []
+        #: other processes whose CPU time the reports keep (name -> pid), e.g. a recorder
+        self.extra_pids: dict[str, int] = {}
         self._namespace = opts.namespace
         # a baseline tree's sim may name its status by its fully qualified node name
         self._sim_fqn = '/' + '/'.join(p for p in (opts.namespace.strip('/'), SIM_NODE) if p)
@@ -144,7 +146,8 @@ class GraphProbe:
         for status in msg.status:
             if (status_node(status, self._namespace) == SIM_NODE
                     or status.name == self._sim_fqn):
-                cpu = {node: cpu_seconds(pid) for node, pid in self.graph.pids().items()}
+                pids = {**self.graph.pids(), **self.extra_pids}
+                cpu = {name: cpu_seconds(pid) for name, pid in pids.items()}
                 self.reports.append(SimReport(
                     status_values(status), stamp_to_ns(msg.header.stamp), cpu))
 
@@ -197,19 +200,29 @@ def span_summary(graph: GraphProcesses, start: SimReport, end: SimReport,
         'latency_us_p99': statistics.median(p99s) if p99s else math.nan,
         'latency_us_p99_worst': max(p99s) if p99s else math.nan,
     }
-    for node in graph.procs:
-        used = end.cpu_s[node] - start.cpu_s[node]
-        summary[f'cpu_{node}'] = used / wall_s  # share of one core
+    for name in (n for n in end.cpu_s if n in start.cpu_s):  # the nodes, a recorder
+        used = end.cpu_s[name] - start.cpu_s[name]
+        summary[f'cpu_{name}'] = used / wall_s  # share of one core
     return summary
 
 
-def start_recorder(domain_id: int, output: Path, sim_time: bool) -> subprocess.Popen:
-    """``scripts/record.py`` (this tree's) recording the rig to ``output``, until SIGINT."""
+def start_recorder(domain_id: int, output: Path, sim_time: bool,
+                   src: Path | None = None) -> subprocess.Popen:
+    """``scripts/record.py`` (this tree's, or that of the checkout ``src``) recording the rig
+    to ``output``, until SIGINT."""
+    env = localhost_only_env(domain_id)
+    if src is not None:
+        env['PYTHONPATH'] = checkout_pythonpath(src, env.get('PYTHONPATH', ''))
     return subprocess.Popen(
         [sys.executable, '-m', 'pendubot_lab.tools.record', '--output', str(output),
          '--domain-id', str(domain_id), '--no-csv', *(['--sim-time'] if sim_time else [])],
-        stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, start_new_session=True,
-        env=localhost_only_env(domain_id))
+        stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, start_new_session=True, env=env)
+
+
+def has_recorder_tool(nodes: NodeSet) -> bool:
+    """Whether the nodes' tree has the recorder tool `start_recorder` runs."""
+    return nodes.src is None or (
+        nodes.src / 'src/pendubot_lab/pendubot_lab/tools/record.py').is_file()
 
 
 def stop_recorder(recorder: subprocess.Popen) -> None:
@@ -221,6 +234,8 @@ def stop_recorder(recorder: subprocess.Popen) -> None:
         recorder.wait()
 
 
+#: The name under which a run's summary has the recorder's CPU share (``cpu_recorder``).
+RECORDER_CPU = 'recorder'
 #: [s] after the first step, a graph run with the recorder attached is measured from this
 #: on at the earliest: by then the recorder has joined (`pendubot_lab.recorder.Recorder`).
 RECORDER_JOIN_S = 5.0
@@ -230,8 +245,9 @@ def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: f
               domain_id: int, record: bool = False) -> dict[str, Any]:
     """One graph run; on failure ``completed`` is False and ``error`` says why.
 
-    record: with the recorder tool attached (a lockstep sim waits for it before step 0);
-    in real time the recording gives ``lateness`` (`lateness_by_cause`, the whole run).
+    record: with the recorder tool of the nodes' tree attached (a lockstep sim waits for it
+    before step 0); in real time the recording gives ``lateness`` (`lateness_by_cause`, the
+    whole run).
     """
     opts = GraphOptions(clock=clock, rate=rate, domain_id=domain_id, **THESIS_RUN)
     if record:
@@ -243,7 +259,9 @@ def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: f
     try:
         with probe, tempfile.TemporaryDirectory() as tmp:
             if record:
-                recorder = start_recorder(domain_id, Path(tmp) / 'bench', clock == 'lockstep')
+                recorder = start_recorder(domain_id, Path(tmp) / 'bench', clock == 'lockstep',
+                                          nodes.src)
+                probe.extra_pids[RECORDER_CPU] = recorder.pid
             try:
                 start, end, window = probe.measure(warmup, seconds)
                 summary = span_summary(probe.graph, start, end, window)
@@ -300,6 +318,7 @@ LOCKSTEP_COLUMNS = [
     ('round_trip_us_median', 'round trip us (median)'), ('round_trip_us_p99', 'p99 us'),
     ('cpu_us_per_step', 'cpu us/step'), ('cpu_pendubot_sim', 'cpu sim'),
     ('cpu_pendubot_observer', 'cpu obs'), ('cpu_pendubot_controller', 'cpu ctrl'),
+    ('cpu_recorder', 'cpu rec'), ('ratio_to_graph_repeats', 'recorded/graph per repeat'),
     ('failed_runs', 'failed runs'),
 ]
 CPU_KEYS = ('cpu_pendubot_sim', 'cpu_pendubot_observer', 'cpu_pendubot_controller')
@@ -316,6 +335,11 @@ def add_lockstep_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ, help='sample rate [Hz]')
     parser.add_argument('--seconds', type=float, help='[s] measured per run (10, quick 2)')
     parser.add_argument('--ring-steps', type=int, help='timed ring steps (5000, quick 500)')
+
+
+def recorded_label(nodes: NodeSet) -> str:
+    """The row label of ``nodes`` with the recorder attached."""
+    return RECORDED if nodes.src is None else f'{RECORDED} (baseline)'
 
 
 def node_sets(args: argparse.Namespace, default: list[str]) -> list[NodeSet]:
@@ -338,9 +362,9 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
     sets = node_sets(args, list(EXECUTORS))
     ring_executors = sorted({nodes.executor for nodes in sets}, key=EXECUTORS.index)
     graph_runs: dict[str, list[dict]] = {nodes.label + nodes.executor: [] for nodes in sets}
-    # this tree's graph with the recorder tool attached, for the default executor
-    recorded = [n for n in sets if n.src is None and n.executor == EXECUTORS[0]]
-    recorded_runs: list[dict] = []
+    # the graph with its tree's recorder tool attached, for the default executor
+    recorded = [n for n in sets if n.executor == EXECUTORS[0] and has_recorder_tool(n)]
+    recorded_runs: dict[str, list[dict]] = {nodes.label: [] for nodes in recorded}
     # The transport limit of the issue: the bare ring, message objects, same executor and QoS;
     # beside it the ring on the lab nodes' own message path with the whole protocol.
     ring_kinds = {'ring': {'clock': False, 'wire': False},
@@ -359,10 +383,10 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
         for nodes in recorded:
             run = run_graph('lockstep', args.rate, nodes, warmup, seconds, domain_id,
                             record=True)
-            recorded_runs.append(run)
+            recorded_runs[nodes.label].append(run)
             state = f"{run['steps_per_s']:.0f} steps/s" if run['completed'] else 'FAILED'
-            progress('lockstep', f'run {repeat + 1}/{repeats} {RECORDED} {nodes.executor}: '
-                                 f'{state}')
+            progress('lockstep', f'run {repeat + 1}/{repeats} {recorded_label(nodes)} '
+                                 f'{nodes.executor}: {state}')
         for (kind, executor), kind_runs in ring_runs.items():
             ring_config = {'executor': executor, 'reliability': 'reliable', 'depth': LOOP_DEPTH,
                            **ring_kinds[kind]}
@@ -383,9 +407,12 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
                                           / rings[BYTES_RING, executor]['steps_per_s'])
             rows.append(row)
             if nodes in recorded:
-                with_recorder = lockstep_row(RECORDED, executor, recorded_runs, args.rate)
+                with_recorder = lockstep_row(recorded_label(nodes), executor,
+                                             recorded_runs[nodes.label], args.rate)
                 with_recorder['ratio_to_graph'] = with_recorder['steps_per_s'] / row[
                     'steps_per_s']
+                with_recorder.update(repeat_ratios(recorded_runs[nodes.label],
+                                                   graph_runs[nodes.label + executor]))
                 rows.append(with_recorder)
     notes = [
         f'{repeats} run(s) per row, interleaved; graph: the thesis run at {args.rate:g} Hz, '
@@ -396,9 +423,12 @@ def run_lockstep(args: argparse.Namespace) -> dict[str, Any]:
         "graph 'round trip': encoders publish to the motor_voltage arrival, the sim's own "
         "measurement (median over 1 s windows); 'cpu': share of one core; 'cpu us/step': "
         'all three nodes.',
-        f"'{RECORDED}': the same graph with scripts/record.py --sim-time attached (the sim "
-        "waits for it and never runs far ahead of it); 'recorded/graph': its steps/s over "
-        "the graph's without it, measured in the same interleaved runs.",
+        f"'{RECORDED}': the same graph with scripts/record.py --sim-time of its tree attached "
+        "(the sim waits for it and never runs far ahead of it); 'recorded/graph': its "
+        "steps/s over the graph's without it, measured in the same interleaved runs; 'per "
+        "repeat': the "
+        "median (min-max) of each repeat's recorded run over the graph's run beside it; "
+        "'cpu rec': the recorder process's share of one core.",
         load_note(loads),
     ]
     notes += failure_notes(rows, 'loop')
@@ -423,11 +453,24 @@ def lockstep_row(loop: str, executor: str, runs: list[dict], rate: float) -> dic
         return row
     row['round_trip_us_median'] = median_of(runs, 'latency_us_median')
     row['round_trip_us_p99'] = median_of(runs, 'latency_us_p99')
-    for key in CPU_KEYS:
+    for key in (*CPU_KEYS, f'cpu_{RECORDER_CPU}'):
         row[key] = median_of(runs, key)
     per_step = [sum(run[key] for key in CPU_KEYS) / run['steps_per_s'] * 1e6 for run in done]
     row['cpu_us_per_step'] = statistics.median(per_step) if per_step else math.nan
     return row
+
+
+def repeat_ratios(recorded: list[dict], graph: list[dict]) -> dict[str, Any]:
+    """Each repeat's recorded run over the graph's run of the same repeat: median, min, max
+    (``ratio_to_graph_repeat_median`` ...) and ``ratio_to_graph_repeats``, as text."""
+    ratios = [r['steps_per_s'] / g['steps_per_s'] for r, g in zip(recorded, graph, strict=True)
+              if r.get('completed') and g.get('completed')]
+    if not ratios:
+        return {'ratio_to_graph_repeats': '-'}
+    low, mid, high = min(ratios), statistics.median(ratios), max(ratios)
+    return {'ratio_to_graph_repeat_median': mid, 'ratio_to_graph_repeat_min': low,
+            'ratio_to_graph_repeat_max': high,
+            'ratio_to_graph_repeats': f'{mid:.2f} ({low:.2f}-{high:.2f})'}
 
 
 def load_note(loads: list[float]) -> str:
