@@ -71,8 +71,9 @@ INTERFACE_QOS = {ENCODERS_TOPIC: LOOP_WRITER_QOS, JOINT_STATES_TOPIC: LOOP_WRITE
                  TRUE_STATE_TOPIC: RECORD_QOS, DIAGNOSTICS_TOPIC: DIAGNOSTICS_QOS}
 
 
-#: A recorder reports its progress every this many ``true_state`` samples (the sim's
-#: ``recorder_window`` is at least twice this)...
+#: A recorder reports its progress after a take (`Recorder.drain`) that brought it this many
+#: ``true_state`` samples or more since its last report (the sim's ``recorder_window`` is at
+#: least twice this)...
 PROGRESS_EVERY = 8
 #: ... and every this many seconds (wall clock) in any case, so that a sim can tell a
 #: recorder that waits from one that is gone.
