@@ -3,6 +3,7 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from scipy.linalg import solve_continuous_are
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -54,7 +55,8 @@ class OwnController(Node):
 
 
 def main() -> None:
-    rclpy.init()
+    # SIGINT raises KeyboardInterrupt here: rclpy does not shut down under the spin
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = OwnController()
     try:
         rclpy.spin(node)
