@@ -83,7 +83,8 @@ def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None
     custom = yaml.safe_load((bag / 'metadata.yaml').read_text())[
         'rosbag2_bagfile_information']['custom_data']
     lost = {t: int(custom[metadata_key(t)]) for t in (*STAMPED, 'motor_voltage')}
-    assert lost['encoders'] > 100, lost  # its publisher keeps 1000: a loaded sim is slower
+    # which topics lose how much depends on how much DDS still holds after the freeze;
+    # 10 s of 500 Hz is more than any history keeps, so some topic loses samples
     assert sum(lost.values()) > 500, lost
     summary = out.strip().splitlines()
     assert any(f'{t} {n}' in line for line in summary for t, n in lost.items()), out
@@ -105,7 +106,8 @@ def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None
             assert missing >= lost[topic]
         else:  # the sim publishes every sample
             assert missing == lost[topic], topic
-    assert warned and any(v['lost_encoders'] > 0 for v in warned), warned
+    assert warned and any(v.get(f'lost_{t}', 0) > 0 for v in warned for t in lost if lost[t]), \
+        warned
 
     table = read_csv(bag.with_suffix('.csv'))
     assert int(np.isnan(table['q1']).sum()) == lost['true_state']
