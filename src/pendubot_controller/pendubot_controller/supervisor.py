@@ -234,7 +234,8 @@ class Supervisor:
         last_t = self._last_t
         dt = 0.0 if last_t is None else max(t - last_t, 0.0)
         self._last_t = t
-        swing_up.advance(x, dt)
+        if swing_up.advances:
+            swing_up.advance(x, dt)
         if self.phase is None:
             self.phase = (SWING_UP if hanging_still(x) or swing_up.in_catch_window(x)
                           else SETTLE)
@@ -244,7 +245,9 @@ class Supervisor:
             self._enter_settle()
         if self.phase == SETTLE and self._settled(t, x):
             self._start_swing_up(t)
-        if self.phase == SWING_UP and swing_up.timed_out(t - self._swing_started):
+        timeout = swing_up.timeout
+        if (self.phase == SWING_UP and timeout is not None
+                and t - self._swing_started > timeout):
             self.timeouts += 1
             self.attempts += 1
             self._enter_settle()  # not caught in time: settle, then try again, changed

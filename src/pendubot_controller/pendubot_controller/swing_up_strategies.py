@@ -42,7 +42,14 @@ def hanging_still(x: State) -> bool:
 
 
 class PflStrategy:
-    """The thesis's PD swing-up (partial feedback linearisation of link 1)."""
+    """The thesis's PD swing-up (partial feedback linearisation of link 1).
+
+    ``advances``: whether `advance` needs calling every sample; ``timeout``: the swing-up
+    is given up after this long [s] (None: never). Plain attributes, read once a sample.
+    """
+
+    advances = False
+    timeout: float | None = None
 
     def __init__(self, settings: SupervisorSettings, q1_ref: float,
                  params: PendubotParams) -> None:
@@ -94,6 +101,8 @@ class PflStrategy:
 class EnergyStrategy:
     """Energy pumping with retries and a capture law (docs/swing-up.md)."""
 
+    advances = True
+
     def __init__(self, settings: SupervisorSettings, q1_ref: float,
                  params: PendubotParams) -> None:
         self.params = params
@@ -105,6 +114,7 @@ class EnergyStrategy:
 
     def reconfigure(self, settings: SupervisorSettings, q1_ref: float, attempts: int) -> None:
         self.settings, self.q1_ref = settings, q1_ref
+        self.timeout = settings.swing_up_timeout
         self.dob.bandwidth = settings.swing_up_dob
         self.pump = self._make_pump(attempts)
 
