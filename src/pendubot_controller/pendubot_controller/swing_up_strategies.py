@@ -74,10 +74,6 @@ class PflStrategy:
         w = self.settings.catch_window
         return abs(wrap_angle(x[0] - self.q1_ref)) < w and upright_error(x[0], x[2]) < w
 
-    def timed_out(self, elapsed: float) -> bool:
-        """Whether a swing-up running for ``elapsed`` seconds is given up: never."""
-        return False
-
     def capture(self, t: float) -> tuple[PflCapture, float] | None:
         """What holds the arm after a catch at t, and until when: nothing."""
         return None
@@ -99,9 +95,11 @@ class PflStrategy:
 
 
 class EnergyStrategy:
-    """Energy pumping with retries and a capture law (docs/swing-up.md)."""
+    """Energy pumping with retries and a capture law (docs/swing-up.md); ``timeout``
+    is the settings' swing_up_timeout [s]."""
 
     advances = True
+    timeout: float
 
     def __init__(self, settings: SupervisorSettings, q1_ref: float,
                  params: PendubotParams) -> None:
@@ -154,9 +152,6 @@ class EnergyStrategy:
         a = self.estimate.a if s.swing_up_estimate else link2_pendulum(self.params)
         return in_capture_basin(x, self.q1_ref, a, s.catch_rate, s.catch_window,
                                 s.catch_rate_link1)
-
-    def timed_out(self, elapsed: float) -> bool:
-        return elapsed > self.settings.swing_up_timeout
 
     def capture(self, t: float) -> tuple[PflCapture, float] | None:
         s = self.settings
