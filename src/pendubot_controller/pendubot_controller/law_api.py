@@ -165,8 +165,7 @@ def build_law(spec: str, context: LawContext, values: Mapping[str, ParamValue]) 
                            ) from err
     if not callable(getattr(law, 'output', None)):
         raise LawSpecError(f'law {spec!r} built a {type(law).__name__} without output(e)')
-    if getattr(law, 'state', None) is not None:
-        check_state(spec, law_state(law))
+    check_state(spec, law_state(law))
     return law
 
 
