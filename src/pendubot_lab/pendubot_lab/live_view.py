@@ -74,8 +74,8 @@ from pendubot_msgs_py.names import (
     VIEW_JOINT_STATES_TOPIC,
     VIEW_TRUE_STATE_TOPIC,
 )
-from pendubot_msgs_py.node_tools import WALL_CLOCK
-from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
+from pendubot_msgs_py.node_tools import WALL_CLOCK, never_called, take_serialized
+from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, POLL_QOS
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ
 from pendubot_msgs_py.wire import decode_joint_states, header_stamp_ns
@@ -97,10 +97,6 @@ FEEDS = {VIEW_TRUE_STATE_TOPIC: TRUE_STATE_TOPIC, VIEW_JOINT_STATES_TOPIC: JOINT
          VIEW_CONTROLLER_STATE_TOPIC: CONTROLLER_STATE_TOPIC}
 #: The feeds the scene is drawn from (``sensor_msgs/JointState``, stamped).
 SCENE_FEEDS = (VIEW_TRUE_STATE_TOPIC, VIEW_JOINT_STATES_TOPIC)
-#: The polled readers: best effort (a reliable writer serves them too), keep-last 1, so DDS
-#: holds only the newest sample until the view takes it.
-POLL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                      reliability=ReliabilityPolicy.BEST_EFFORT)
 #: The readers with ``max_rate`` 0 (every message), drained `DRAIN_RATE_HZ` times a second.
 DRAIN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -288,7 +284,7 @@ class LiveView(Node):
             feed = name in self._feeds
             msg_type = self.channels[self._channel(name)][2]
             self._ros_subs[name] = self.reader.create_subscription(
-                msg_type, name, _never_called,
+                msg_type, name, never_called,
                 DRAIN_QOS if self.drain and not feed else POLL_QOS, raw=True)
         watched = self._watched()
         clock = self._resolve(CLOCK_TOPIC)
@@ -311,15 +307,7 @@ class LiveView(Node):
         """The samples of ``name`` DDS holds now (the newest, or all when draining), oldest
         first; none if it is not subscribed (any more)."""
         sub = self._ros_subs.get(name)
-        if sub is None:
-            return []
-        taken = []
-        with sub.handle:
-            while (got := sub.handle.take_message(sub.msg_type, True)) is not None:
-                taken.append(got[0])  # (serialised message, message info)
-                if not self.drain:
-                    break
-        return taken
+        return [] if sub is None else take_serialized(sub, None if self.drain else 1)
 
     def _poll(self) -> None:
         """Forward what the forwarded topics' readers hold (``/clock`` first), with its log
@@ -389,10 +377,6 @@ def _run_timer(timer: Any, run: bool) -> None:
         timer.reset()
     elif not run and not timer.is_canceled():
         timer.cancel()
-
-
-def _never_called(data: bytes) -> None:
-    """The callback of the polled readers, whose node no executor spins."""
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,6 +22,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 from rclpy.task import Future
 
 from .qos import LOOP_WRITER_QOS
@@ -91,6 +92,26 @@ def loop_answer_publisher(node: Node, msg_type: type, topic: str) -> HeldPublish
         node.create_timer(0.02, answer.flush, clock=WALL_CLOCK)
     return answer
 
+
+
+# ----------------------------------------------------------------------------- polled readers
+def never_called(data: bytes) -> None:
+    """The callback of a polled reader: a raw subscription on a node that no executor spins,
+    whose messages its owner takes with `take_serialized`."""
+
+
+def take_serialized(sub: Subscription, limit: int | None = 1) -> list[bytes]:
+    """The messages DDS holds for ``sub`` (raw), oldest first, at most ``limit`` (None: all).
+
+    With `POLL_QOS` (keep-last 1) that is the newest sample, or none if nothing came since
+    the last take.
+    """
+    taken: list[bytes] = []
+    with sub.handle:
+        take, msg_type = sub.handle.take_message, sub.msg_type
+        while (limit is None or len(taken) < limit) and (got := take(msg_type, True)):
+            taken.append(got[0])  # (serialised message, message info)
+    return taken
 
 #: Environment variable that selects the executor of `spin_node`, one of `EXECUTORS`.
 EXECUTOR_ENV = 'PENDUBOT_EXECUTOR'

@@ -24,6 +24,9 @@
 ``VIEW_QOS`` (``view/true_state``, ``view/joint_states``)
     best effort, keep-last 1, volatile: a viewer wants the newest sample, and a best-effort
     writer keeps nothing to resend for it.
+``POLL_QOS`` (readers that no executor spins, `pendubot_msgs_py.node_tools.take_serialized`)
+    best effort, keep-last 1: DDS holds only the newest sample until its reader takes it
+    (the live view, the starter's status line).
 ``DIAGNOSTICS_QOS`` (``/diagnostics``)
     reliable, keep-last 10, volatile, as ``diagnostic_updater`` publishes, so standard tools
     (aggregator, monitors) see the messages.
@@ -89,6 +92,15 @@ STATE_QOS = RECORD_QOS
 #: ``view/true_state`` and ``view/joint_states`` (`pendubot_msgs_py.view_feed`): best effort,
 #: keep-last 1, so a viewer never makes the publisher keep or resend anything.
 VIEW_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Polled readers (no callback, taken when their owner wants the newest sample): best effort
+#: (a reliable writer serves them too), keep-last 1.
+POLL_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
     reliability=ReliabilityPolicy.BEST_EFFORT,

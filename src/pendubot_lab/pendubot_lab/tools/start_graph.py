@@ -22,7 +22,6 @@ it and the valid range, exit status 2.
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 import shlex
 import signal
@@ -32,13 +31,8 @@ import tempfile
 import time
 from typing import IO
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import rclpy
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
 
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
@@ -65,155 +59,13 @@ from pendubot_lab.option_checks import (
     check_ros_args,
     refuse,
 )
+from pendubot_lab.status_monitor import LateWatch, StatusMonitor
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
-from pendubot_msgs_py.controller_state import parse_controller_state
-from pendubot_msgs_py.conversions import parse_true_state
-from pendubot_msgs_py.diagnostics import status_node, status_values
-from pendubot_msgs_py.names import (
-    CONTROLLER_NODE,
-    CONTROLLER_STATE_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    MOTOR_VOLTAGE_TOPIC,
-    SIM_NODE,
-    TRUE_STATE_TOPIC,
-)
+from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 from pendubot_msgs_py.node_tools import SignalStop
-from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
-
-MONITOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-#: Share of late samples in one sim report (1 s) above which the starter warns.
-LATE_WARN_SHARE = 0.01
-#: [s] the warning is repeated at most this often while the machine stays behind.
-LATE_WARN_INTERVAL = 30.0
 
 #: The controller's defaults, which the options default to.
 DEFAULTS = SupervisorSettings()
-#: [s] with a controller of one's own, the monitor lets the sim start only this long after
-#: that controller's motor_voltage publisher has appeared: an answer it sends before its
-#: publisher has matched the sim's subscription would be lost (the lab's nodes hold such an
-#: answer, see node_tools.HeldPublisher; a node of one's own may not).
-OWN_CONTROLLER_SETTLE = 1.0
-
-
-class LateWatch:
-    """Watches the sim's ``late_samples`` and ``step`` counters (its /diagnostics, each
-    second) and says when more than `LATE_WARN_SHARE` of a report's samples came late."""
-
-    def __init__(self, rate: float) -> None:
-        self.rate = rate
-        self._last: tuple[int, int] | None = None
-        self._warned_at: float | None = None
-
-    def update(self, values: dict[str, str]) -> str | None:
-        """The warning to print for this sim report, if any."""
-        try:
-            step, late = int(values['step']), int(values['late_samples'])
-        except (KeyError, ValueError):
-            return None
-        last, self._last = self._last, (step, late)
-        if last is None or step - last[0] < 10:
-            return None
-        share = (late - last[1]) / (step - last[0])
-        now = time.monotonic()
-        if share <= LATE_WARN_SHARE or (self._warned_at is not None
-                                        and now - self._warned_at < LATE_WARN_INTERVAL):
-            return None
-        self._warned_at = now
-        return (f'warning: {100 * share:.1f} % of the last {step - last[0]} samples came late: '
-                f'this machine does not keep {self.rate:g} Hz in real time. Try --clock '
-                'lockstep (as fast as the loop answers, on simulated time) or a lower --rate.')
-
-
-class StatusMonitor(Node):
-    """Keeps the newest controller state and true state for the status line.
-
-    With ``staged``, it subscribes to ``true_state`` only once the controller's
-    ``controller_state`` publisher is matched (call `join` regularly): a lockstep sim that
-    waits for this ``true_state`` subscriber then starts with both topics seen from step 0.
-    With ``own_controller`` (a controller of one's own, which may publish no
-    ``controller_state``) it also takes the voltage from ``motor_voltage``, and staged it
-    waits for that topic's publisher instead, and `OWN_CONTROLLER_SETTLE` more.
-    """
-
-    def __init__(self, staged: bool = False, namespace: str = '',
-                 late_watch: LateWatch | None = None, own_controller: bool = False) -> None:
-        super().__init__('pendubot_status_monitor')
-        self.namespace = namespace
-        self.late_watch = late_watch
-        self.warnings: list[str] = []
-        if late_watch is not None:
-            self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
-                                     DIAGNOSTICS_QOS)
-        self.state: dict | None = None
-        self.voltage = math.nan
-        self.x: tuple[float, ...] | None = None
-        self.first_stamp_ns: int | None = None
-        self.stamp_ns = 0
-        self._state_sub = self.create_subscription(
-            DiagnosticStatus, CONTROLLER_STATE_TOPIC, self._on_state, MONITOR_QOS)
-        self._join_sub = self._state_sub
-        self._join_delay = 0.0
-        if own_controller:
-            self._join_sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC,
-                                                      self._on_voltage, MONITOR_QOS)
-            self._join_delay = OWN_CONTROLLER_SETTLE
-        self._joinable_since: float | None = None
-        self._true_state_sub = None
-        if not staged:
-            self._join_delay = 0.0
-            self.join()
-
-    def join(self) -> None:
-        """Subscribe to true_state, once controller_state (with a controller of one's own:
-        motor_voltage) is matched (no-op after that)."""
-        if self._true_state_sub is not None:
-            return
-        if self._joinable_since is None and self._join_sub.get_publisher_count() > 0:
-            self._joinable_since = time.monotonic()
-        if (self._joinable_since is not None
-                and time.monotonic() - self._joinable_since >= self._join_delay):
-            self._true_state_sub = self.create_subscription(
-                JointState, TRUE_STATE_TOPIC, self._on_true_state, MONITOR_QOS)
-
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if status_node(status, self.namespace) == SIM_NODE:
-                warning = self.late_watch.update(status_values(status))
-                if warning:
-                    self.warnings.append(warning)
-
-    def _on_state(self, msg: DiagnosticStatus) -> None:
-        try:
-            self.state = parse_controller_state(msg)
-        except ValueError:
-            pass
-
-    def _on_voltage(self, msg: Float64) -> None:
-        self.voltage = msg.data
-
-    def _on_true_state(self, msg: JointState) -> None:
-        try:
-            stamp_ns, x = parse_true_state(msg)
-        except ValueError:
-            return
-        if self.first_stamp_ns is None:
-            self.first_stamp_ns = stamp_ns
-        self.stamp_ns = stamp_ns
-        self.x = tuple(x)
-
-    def elapsed(self) -> float:
-        """Simulated seconds since the first sample seen."""
-        return 0.0 if self.first_stamp_ns is None else (self.stamp_ns - self.first_stamp_ns) * 1e-9
-
-    def status_line(self) -> str:
-        if self.x is None:
-            return 'waiting for the graph...'
-        s = self.state or {}
-        sigma = s.get('sigma', math.nan)
-        return (f"t={self.elapsed():7.2f} s  phase={s.get('phase') or '?':9s} "
-                f"mode={s.get('mode') or '?':11s} q1={math.degrees(self.x[0]):7.2f} deg  "
-                f'q2={math.degrees(self.x[2]):7.2f} deg  '
-                f"V={s.get('voltage', self.voltage):6.3f} V  sigma={sigma:7.4f}")
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter,
@@ -393,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         while stopping.why is None:
             rclpy.spin_once(monitor, timeout_sec=0.05)
-            monitor.join()
+            monitor.poll()
             while monitor.warnings:
                 print('\n' + monitor.warnings.pop(0), file=sys.stderr, flush=True)
             if args.restart:  # a node that dies after this look is restarted at the next
