@@ -48,6 +48,12 @@ State = tuple[float, float, float, float]
 
 def finite_state(x: object) -> State:
     """x as a (4,) tuple of floats; ValueError unless it is four finite numbers."""
+    if type(x) is tuple and len(x) == 4:  # the in-process loop's estimate: checked, as is
+        q1, w1, q2, w2 = x
+        if (type(q1) is float and type(w1) is float and type(q2) is float
+                and type(w2) is float and q1 - q1 == 0.0 and w1 - w1 == 0.0
+                and q2 - q2 == 0.0 and w2 - w2 == 0.0):  # x - x is nan for nan and inf
+            return x
     isfinite = math.isfinite
     try:
         q1, w1, q2, w2 = x  # type: ignore[misc]

@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from .kernels import frictionless_accelerations, frictionless_rk4
+
 HANGING = (-math.pi / 2, 0.0)
 THESIS_TARGET_Q1 = math.radians(75.0)
 _PI = math.pi
@@ -172,29 +174,15 @@ def accelerations_of(p: PendubotParams = NOMINAL) -> AccelerationFunction:
 
     The same operations in the same order as `accelerations` (the same bits), with the
     constants of ``p`` (th1 + th2, 2 th3, th4 g0, th5 g0: the products `dynamics_terms`
-    forms first) taken once; with friction it is `accelerations` itself.
+    forms first) taken once (`pendubot_model.kernels`); with friction it is `accelerations`
+    itself.
     """
     if p.viscous != (0.0, 0.0) or p.coulomb != (0.0, 0.0):
         def with_friction(q1: float, q1dot: float, q2: float, q2dot: float,
                           tau: float) -> tuple[float, float]:
             return accelerations(q1, q1dot, q2, q2dot, tau, p)
         return with_friction
-    th12, th3x2, th2, th3 = p.th1 + p.th2, 2.0 * p.th3, p.th2, p.th3
-    g4, g5 = p.th4 * p.g0, p.th5 * p.g0
-    cos, sin = math.cos, math.sin
-
-    def acc(q1: float, q1dot: float, q2: float, q2dot: float,
-            tau: float) -> tuple[float, float]:
-        c2 = cos(q2)
-        s2 = th3 * sin(q2)
-        d11 = th12 + th3x2 * c2
-        d12 = th2 + th3 * c2
-        g12 = g5 * cos(q1 + q2)
-        r1 = tau - -s2 * q2dot * (2.0 * q1dot + q2dot) - g4 * cos(q1) - g12
-        r2 = -(s2 * q1dot * q1dot) - g12
-        det = d11 * th2 - d12 * d12
-        return (th2 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det
-    return acc
+    return frictionless_accelerations((p.th1, p.th2, p.th3, p.th4, p.th5), p.g0)
 
 
 def state_derivative(x: np.ndarray, tau: float, p: PendubotParams = NOMINAL) -> np.ndarray:
@@ -240,8 +228,11 @@ def rk4_stepper(p: PendubotParams, dt: float, substeps: int = 1) -> StepFunction
     tau) -> (q1, q1dot, q2, q2dot) after dt with tau [V] held.
 
     The same operations in the same order as `rk4_step` (the same bits); h / 2 and h / 6
-    are formed once, as `rk4_step` forms them first in each product.
+    are formed once, as `rk4_step` forms them first in each product. Without friction, the
+    accelerations are written out at each stage (`pendubot_model.kernels`).
     """
+    if p.viscous == (0.0, 0.0) and p.coulomb == (0.0, 0.0):
+        return frictionless_rk4((p.th1, p.th2, p.th3, p.th4, p.th5), p.g0, dt, substeps)
     acc = accelerations_of(p)
     h = dt / substeps
     hh = 0.5 * h

@@ -251,6 +251,12 @@ def compare_with_baseline(baseline: Path, duration: float, rate_hz: float,
     for row in rows:
         row['ratio'] = row['real_time_factor'] / rows[1]['real_time_factor']
         row['cpu_ratio'] = rows[1]['cpu_us_per_sample'] / row['cpu_us_per_sample']
+    # each repeat's pair, run one after the other, shares the machine's state of the moment
+    paired = [b['wall_s'] / t['wall_s'] for t, b in zip(runs[THIS_TREE], runs[BASELINE],
+                                                         strict=True)]
+    quartiles = statistics.quantiles(paired, n=4) if len(paired) > 1 else paired * 3
+    rows[0]['paired_ratio'] = statistics.median(paired)
+    rows[0]['paired_ratio_quartiles'] = (quartiles[0], quartiles[-1])
     return rows
 
 
@@ -353,9 +359,11 @@ def run_section(args: argparse.Namespace) -> dict:
             '(less than the workers where other jobs took the cores); CPU per run: 1 worker '
             f"{single['cpu_ms_per_run']:.0f} ms, 2 workers {double['cpu_ms_per_run']:.0f} ms")
     if per_run:
+        low, high = per_run[0]['paired_ratio_quartiles']
         notes.append(f"per run against the baseline: {per_run[0]['ratio']:.2f}x its speed in "
                      f"wall time, {per_run[0]['cpu_ratio']:.2f}x in CPU time per sample (both "
-                     'in fresh interpreters, interleaved)')
+                     "in fresh interpreters, interleaved); median of the repeats' paired "
+                     f"ratios {per_run[0]['paired_ratio']:.3f} (quartiles {low:.3f}-{high:.3f})")
         notes.append(f"ensemble against the baseline: 2 workers {ensembles[1]['runs_per_s']:.2f}"
                      f" runs/s against {ensembles[3]['runs_per_s']:.2f} "
                      f"({ensembles[1]['runs_per_s'] / ensembles[3]['runs_per_s']:.2f}x)")
