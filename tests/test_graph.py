@@ -69,7 +69,7 @@ def test_lockstep_graph_with_rig_effects_equals_the_in_process_loop() -> None:
         run.run_for(2.0, timeout=60)
         t, x = run.trajectory()
     ref = simulate(LoopConfig(duration=2.0, supervisor=SupervisorSettings(
-        integrator_mode='integral', disturbance_voltage=-1.6), **RIG))
+        integrator_mode='integral', disturbance_voltage=-1.6)).with_changes(**RIG))
     n = len(ref.t)
     assert len(t) >= n
     np.testing.assert_array_equal(t[:n], ref.t)
@@ -90,7 +90,8 @@ def test_lockstep_graph_with_the_energy_swing_up_equals_the_in_process_loop() ->
         run.run_for(3.0, timeout=60)
         t, x = run.trajectory()
     ref = simulate(LoopConfig(duration=3.0, supervisor=SupervisorSettings(
-        integrator_mode='integral', disturbance_voltage=-1.6, **controller), **rig))
+        integrator_mode='integral', disturbance_voltage=-1.6, **controller)).with_changes(
+        **rig))
     n = len(ref.t)
     assert ref.catch_time() is not None and ref.catch_time() < 3.0
     np.testing.assert_array_equal(t[:n], ref.t)

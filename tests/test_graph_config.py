@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import fields, replace
+from dataclasses import fields
 import math
 
 import pytest
@@ -18,6 +18,7 @@ from pendubot_model.run_defaults import SAMPLE_RATE_RANGE_HZ, sample_period_ns
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_observer import observer_node
 from pendubot_sim import sim_node
+from pendubot_sim.effects import RigSettings
 
 SPECS = {SIM_NODE: {s.name: s for s in sim_node.PARAMETERS},
          OBSERVER_NODE: {s.name: s for s in observer_node.PARAMETERS},
@@ -27,10 +28,11 @@ SPECS = {SIM_NODE: {s.name: s for s in sim_node.PARAMETERS},
 CHANGED = LoopConfig(
     rate_hz=1000.0, counts_per_rev=5000, epsilon=0.004, hidden_torque=-0.2,
     x0=(-1.5, 0.0, 0.1, 0.0), encoder_zero_offset=(0.001, -0.002),
-    plant=NOMINAL.with_changes(voltage_limit=8.0), viscous=(0.02, 0.01),
-    coulomb=(0.15, 0.0), static_friction=(0.2, 0.0), th_scale=(1.1, 0.9, 1.0, 1.0, 1.05),
-    amplifier_time_constant=0.002, delay_samples=1, dac_bits=12, torque_noise=0.05,
-    pulse_amplitude=1.0, pulse_width=0.1, pulse_interval=3.0, effects_seed=7,
+    plant=NOMINAL.with_changes(voltage_limit=8.0), rig=RigSettings(
+        viscous=(0.02, 0.01), coulomb=(0.15, 0.0), static_friction=(0.2, 0.0),
+        th_scale=(1.1, 0.9, 1.0, 1.0, 1.05), amplifier_time_constant=0.002, delay_samples=1,
+        dac_bits=12, torque_noise=0.05, pulse_amplitude=1.0, pulse_width=0.1,
+        pulse_interval=3.0, effects_seed=7),
     supervisor=SupervisorSettings(integrator_mode='integral', mu=0.15,
                                   disturbance_voltage=-1.6, target_q1=1.2,
                                   gain_source='model', swing_up_method='energy'))
@@ -49,12 +51,12 @@ def test_every_field_of_a_run_reaches_a_node_parameter_of_the_right_type() -> No
         for name, value in params[node].items():
             SPECS[node][name].check(value)  # accepted by the node as it is
     changed = {(n, k) for n in params for k in params[n] if params[n][k] != defaults[n][k]}
-    # every LoopConfig field but the duration, and every supervisor setting changed above;
-    # the rate reaches the sim and the controller
+    # every LoopConfig field but the duration, every rig setting, and every supervisor
+    # setting changed above; the rate reaches the sim and the controller
     assert len(changed) == len([f for f in fields(LoopConfig)
                                 if f.name not in ('duration', 'supervisor', 'plant', 'x0',
-                                                  'encoder_zero_offset', 'controller')]
-               ) + 1 + 2 + 2 + 6 + 1
+                                                  'encoder_zero_offset', 'controller', 'rig')]
+               ) + len(fields(RigSettings)) + 1 + 2 + 2 + 6 + 1
     assert {f.name for f in fields(SupervisorSettings)} - {'law_params'} | {'rate_hz'} == \
         set(params[CONTROLLER_NODE])
 
@@ -74,7 +76,7 @@ def test_a_laws_own_parameters_reach_the_controller_as_law_parameters() -> None:
 ])
 def test_what_only_the_in_process_loop_can_do_is_refused(change, match) -> None:
     with pytest.raises(ValueError, match=match):
-        node_parameters(replace(LoopConfig(), **change))
+        node_parameters(LoopConfig().with_changes(**change))
 
 
 def test_an_experiment_case_starts_its_nodes_with_its_loop_config() -> None:

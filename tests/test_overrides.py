@@ -21,7 +21,7 @@ def test_plant_and_controller_settings_reach_the_loop_config():
         ['target_q1=1.9199', 'gain_source=model', 'disturbance_in_swing_up=true'])
     case = ov.on_case(THESIS_CASES[2])
     config = case.loop_config(2.0)
-    params, effects = config.rig()
+    params, effects = config.true_rig()
     assert params.coulomb == (0.15, 0.0) and params.viscous == (0.02, 0.0)
     assert params.th1 == pytest.approx(0.0308 * 1.1) and params.voltage_limit == 8.0
     assert effects == PlantEffects(delay_samples=1)

@@ -17,6 +17,7 @@ from pendubot_lab.closed_loop import LoopConfig, simulate
 from pendubot_lab.ensemble import lab_executor, map_runs, perturbed
 from pendubot_lab.own_controller import OwnController, command_of
 from pendubot_model.model import upright_error
+from pendubot_sim.effects import RigSettings
 
 EXAMPLE = Path(__file__).resolve().parents[1] / 'docs' / 'examples' / 'own_controller.py'
 EXAMPLE_SPEC = f'{EXAMPLE}:SwingUpBalance'
@@ -108,7 +109,8 @@ def test_the_documented_example_swings_up_and_balances_in_process() -> None:
 def test_the_example_commands_0_v_after_a_fall() -> None:
     """Five samples of delay make its balance unstable: once link 2 is 0.8 rad from
     upright its phase is its own ('fallen', -1 in the trajectory) and its command 0 V."""
-    traj = simulate(LoopConfig(duration=6.0, controller=EXAMPLE_SPEC, delay_samples=5))
+    traj = simulate(LoopConfig(duration=6.0, controller=EXAMPLE_SPEC,
+                               rig=RigSettings(delay_samples=5)))
     balance = np.flatnonzero(traj.phase == BALANCE)
     fallen = balance[-1] + 1
     assert balance[0] > 0 and fallen < len(traj.t)

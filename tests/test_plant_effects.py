@@ -16,6 +16,7 @@ from pendubot_sim.effects import (
     RIG_DEFAULTS,
     FirstOrderLag,
     PlantEffects,
+    RigSettings,
     TorqueDisturbances,
     build_rig,
     dac_output,
@@ -100,7 +101,7 @@ def test_delay_shifts_the_applied_voltage_by_exactly_n_samples(n):
 
 
 def test_delay_in_the_closed_loop_shifts_the_amplifier_output_by_n_samples():
-    traj = simulate(LoopConfig(duration=0.5, delay_samples=2))
+    traj = simulate(LoopConfig(duration=0.5, rig=RigSettings(delay_samples=2)))
     np.testing.assert_array_equal(traj.applied[2:], np.clip(traj.voltage[:-2], -10, 10))
     np.testing.assert_array_equal(traj.applied[:2], [0.0, 0.0])
 
@@ -227,18 +228,18 @@ def test_rig_settings_are_checked():
 
 def test_every_effect_defaults_off_and_the_loop_config_names_them_as_the_sim():
     config = LoopConfig()
-    assert config.rig() == (NOMINAL, NO_EFFECTS)
+    assert config.true_rig() == (NOMINAL, NO_EFFECTS)
     for name, default in RIG_DEFAULTS.items():
-        assert getattr(config, name) == default
+        assert config.setting(name) == getattr(config.rig, name) == default
     sim = {s.name: s.default for s in PARAMETERS}
     assert {name: sim[name] for name in RIG_DEFAULTS} == RIG_DEFAULTS
 
 
 def test_effects_in_the_closed_loop_repeat_exactly():
-    config = LoopConfig(duration=1.0, coulomb=(0.1, 0.01), torque_noise=0.05,
-                        pulse_amplitude=0.5, pulse_interval=0.3, dac_bits=12,
-                        amplifier_time_constant=0.002, delay_samples=1,
-                        th_scale=(1.05, 0.95, 1.0, 1.02, 0.98),
+    config = LoopConfig(duration=1.0, rig=RigSettings(
+                            coulomb=(0.1, 0.01), torque_noise=0.05, pulse_amplitude=0.5,
+                            pulse_interval=0.3, dac_bits=12, amplifier_time_constant=0.002,
+                            delay_samples=1, th_scale=(1.05, 0.95, 1.0, 1.02, 0.98)),
                         supervisor=SupervisorSettings(disturbance_voltage=-1.6))
     a, b = simulate(config), simulate(config)
     np.testing.assert_array_equal(a.x, b.x)

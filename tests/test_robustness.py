@@ -24,10 +24,10 @@ def test_the_criteria_are_the_benchmark_s_and_each_varies_a_rig_setting():
     for c in CRITERIA:
         assert len(c.levels) == len(c.labels)
         config = condition_config(c, len(c.levels) - 1, 'integral', 1, 10.0)
-        assert getattr(config, c.field) == c.levels[-1]
+        assert config.setting(c.field) == c.levels[-1]
         assert config.supervisor.disturbance_voltage == -1.6
         assert config.supervisor.swing_up_method == 'energy'
-        config.rig()  # a valid rig
+        config.true_rig()  # a valid rig
 
 
 def test_a_small_grid_succeeds_and_writes_a_figure_and_a_table(tmp_path):

@@ -49,7 +49,7 @@ def test_caught_within_5_s_and_balanced_from_any_of_a_few_starts(target_deg, rig
     # Three ensemble members (start and encoder zero moved within a count): success is
     # asserted for each, catch times and balance quality only far from their spread.
     config = LoopConfig(duration=7.0, supervisor=energy_settings(
-        target_deg, disturbance_in_swing_up=True), **RIGS[rig])
+        target_deg, disturbance_in_swing_up=True)).with_changes(**RIGS[rig])
     for run in range(3):
         traj = simulate(perturbed(config, run))
         caught = traj.catch_time()
@@ -70,8 +70,9 @@ def test_caught_within_5_s_and_balanced_from_any_of_a_few_starts(target_deg, rig
 def test_link_2_parameters_off_by_10_percent_are_caught_within_5_s(th_scale, target_deg):
     # Link 2's own pendulum (th5 g0 / th2) 10 % off the model: without the estimate of it
     # from the swings these were never caught in time (docs/swing-up.md).
-    config = LoopConfig(duration=7.0, th_scale=th_scale, supervisor=energy_settings(
-        target_deg, disturbance_in_swing_up=True), **FRICTION_DELAY)
+    config = LoopConfig(duration=7.0, supervisor=energy_settings(
+        target_deg, disturbance_in_swing_up=True)).with_changes(th_scale=th_scale,
+                                                                **FRICTION_DELAY)
     for run in range(3):
         traj = simulate(perturbed(config, run))
         caught = traj.catch_time()
@@ -95,8 +96,8 @@ def test_the_th2_and_th5_cases_that_fell_or_were_never_caught_now_balance(
     # with the elliptical catch (a catch of link 2 0.3 rad off and turning back, then a
     # fall; or no catch in 7 s): caught within 5 s and balanced to the end.
     extra = FRICTION_DELAY if rig == 'friction+delay' else {}
-    config = LoopConfig(duration=7.0, th_scale=th_scale, supervisor=energy_settings(
-        target_deg, disturbance_in_swing_up=True), **extra)
+    config = LoopConfig(duration=7.0, supervisor=energy_settings(
+        target_deg, disturbance_in_swing_up=True)).with_changes(th_scale=th_scale, **extra)
     for run in runs:
         traj = simulate(perturbed(config, run))
         caught = traj.catch_time()
@@ -106,7 +107,8 @@ def test_the_th2_and_th5_cases_that_fell_or_were_never_caught_now_balance(
 
 
 def test_the_disturbance_in_balance_only_is_caught_as_well():
-    config = LoopConfig(duration=6.0, supervisor=energy_settings(75.0), **FRICTION_DELAY)
+    config = LoopConfig(duration=6.0, supervisor=energy_settings(75.0)).with_changes(
+        **FRICTION_DELAY)
     for run in range(2):
         traj = simulate(perturbed(config, run))
         assert traj.catch_time() is not None and traj.catch_time() < 5.0

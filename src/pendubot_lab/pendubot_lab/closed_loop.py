@@ -14,7 +14,7 @@ same trajectory; it is deterministic and many times faster than real time.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import hashlib
 import math
 import warnings
@@ -26,7 +26,7 @@ from pendubot_lab.own_controller import OwnController
 from pendubot_model.model import HANGING, NOMINAL, PendubotParams
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver
-from pendubot_sim.effects import RIG_DEFAULTS, PlantEffects, build_rig
+from pendubot_sim.effects import RIG_DEFAULTS, PlantEffects, RigSettings, build_rig
 from pendubot_sim.encoders import Encoders
 from pendubot_sim.plant import Plant
 
@@ -44,11 +44,12 @@ class LoopConfig:
     state); hidden_torque: plant-side disturbance [V] unknown to everything else;
     encoder_zero_offset: (2,) the encoders' zero relative to x0's angles [rad] (the angle
     read as zero counts is x0 angle + offset).
-    The rig effects are named, defaulted and ranged as the sim's parameters (declared once,
-    in pendubot_sim.effects.RIG_SPECS; all off): viscous, coulomb, static_friction (2,) per
-    joint, th_scale (5,) on the plant's th_i (the controller and observer keep the nominal
-    model), amplifier_time_constant [s], delay_samples, dac_bits, torque_noise [V],
-    pulse_amplitude [V], pulse_width [s], pulse_interval [s], effects_seed.
+    rig: the rig effects (`RigSettings`, named, defaulted and ranged as the sim's parameters,
+    declared once in pendubot_sim.effects.RIG_SPECS; all off): viscous, coulomb,
+    static_friction (2,) per joint, th_scale (5,) on the plant's th_i (the controller and
+    observer keep the nominal model), amplifier_time_constant [s], delay_samples, dac_bits,
+    torque_noise [V], pulse_amplitude [V], pulse_width [s], pulse_interval [s],
+    effects_seed; ``with_changes`` sets them by name.
     controller: None for the lab's supervisor (``supervisor``), or the spec of a whole
     controller of one's own that replaces it (`own_controller`: an entry-point name of
     ``pendubot_controller.controllers``, ``package.module:attr`` or ``path/file.py:attr``,
@@ -65,23 +66,25 @@ class LoopConfig:
     epsilon: float | None = DEFAULT_EPSILON
     hidden_torque: float = 0.0
     encoder_zero_offset: tuple[float, float] = (0.0, 0.0)
-    viscous: tuple[float, float] = RIG_DEFAULTS['viscous']
-    coulomb: tuple[float, float] = RIG_DEFAULTS['coulomb']
-    static_friction: tuple[float, float] = RIG_DEFAULTS['static_friction']
-    th_scale: tuple[float, float, float, float, float] = RIG_DEFAULTS['th_scale']
-    amplifier_time_constant: float = RIG_DEFAULTS['amplifier_time_constant']
-    delay_samples: int = RIG_DEFAULTS['delay_samples']
-    dac_bits: int = RIG_DEFAULTS['dac_bits']
-    torque_noise: float = RIG_DEFAULTS['torque_noise']
-    pulse_amplitude: float = RIG_DEFAULTS['pulse_amplitude']
-    pulse_width: float = RIG_DEFAULTS['pulse_width']
-    pulse_interval: float = RIG_DEFAULTS['pulse_interval']
-    effects_seed: int = RIG_DEFAULTS['effects_seed']
+    rig: RigSettings = RigSettings()
     controller: str | None = None
 
-    def rig(self) -> tuple[PendubotParams, PlantEffects]:
-        """The true arm (plant with the friction and th_scale fields) and its effects."""
-        return build_rig(self.plant, {name: getattr(self, name) for name in RIG_DEFAULTS})
+    def true_rig(self) -> tuple[PendubotParams, PlantEffects]:
+        """The true arm (plant with the rig's friction and th_scale) and its effects;
+        ValueError if a rig setting is out of the sim's range."""
+        return build_rig(self.plant, asdict(self.rig))
+
+    def setting(self, name: str) -> object:
+        """A setting by name: a rig setting's (`RIG_SPECS`) from ``rig``, any other field."""
+        return getattr(self.rig if name in RIG_DEFAULTS else self, name)
+
+    def with_changes(self, **changes: object) -> LoopConfig:
+        """This run with settings changed by name: a rig setting's name (``delay_samples``,
+        ``viscous``, ... as `RIG_SPECS`) changes ``rig``, any other a field of its own."""
+        rig = {name: changes.pop(name) for name in list(changes) if name in RIG_DEFAULTS}
+        if rig:
+            changes['rig'] = replace(self.rig, **rig)
+        return replace(self, **changes) if changes else self
 
 
 @dataclass
@@ -144,7 +147,7 @@ def simulate(config: LoopConfig = LoopConfig(),
     dt_ns = sample_period_ns(config.rate_hz)
     dt = dt_ns * 1e-9
     n = int(round(config.duration / dt)) + 1
-    true_params, effects = config.rig()
+    true_params, effects = config.true_rig()
     plant = Plant(true_params, config.x0, config.hidden_torque, effects)
     zero = (config.x0[0] + config.encoder_zero_offset[0],
             config.x0[2] + config.encoder_zero_offset[1])

@@ -15,7 +15,6 @@ from pendubot_controller.settings import LAW_PREFIX
 from pendubot_lab.closed_loop import LoopConfig
 from pendubot_model.model import NOMINAL
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
-from pendubot_sim.effects import RIG_DEFAULTS
 
 NodeParameters = dict[str, dict[str, object]]
 
@@ -52,7 +51,7 @@ def node_parameters(config: LoopConfig) -> NodeParameters:
         'encoder_zero_offset_q2': float(config.encoder_zero_offset[1]),
         'voltage_limit': float(config.plant.voltage_limit),
         'hidden_torque': float(config.hidden_torque),
-        **{name: getattr(config, name) for name in RIG_DEFAULTS},
+        **asdict(config.rig),
     }
     controller = asdict(config.supervisor)
     controller.update({LAW_PREFIX + name: value for name, value in controller.pop('law_params')})

@@ -81,7 +81,7 @@ class Overrides:
         rig and supervisor (ValueError with the reason if not)."""
         ov = cls(parse_settings(plant, PLANT_DEFAULTS, 'plant'),
                  parse_settings(controller, CONTROLLER_DEFAULTS, 'controller'))
-        ov.loop_config(LoopConfig()).rig()
+        ov.loop_config(LoopConfig()).true_rig()
         return ov
 
     def settings(self, base: SupervisorSettings) -> SupervisorSettings:
@@ -98,7 +98,7 @@ class Overrides:
             changes['plant'] = config.plant.with_changes(voltage_limit=plant['voltage_limit'])
         if self.controller:
             changes['supervisor'] = self.settings(config.supervisor)
-        return replace(config, **changes) if changes else config
+        return config.with_changes(**changes)
 
     def on_case(self, case: T) -> T:
         """An experiment case (any dataclass with an ``overrides`` field) with these."""

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from concurrent.futures import Executor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 import json
 import math
 from pathlib import Path
@@ -93,8 +93,8 @@ def base_config(law: str, duration: float, laws: Mapping[str, LawSetting] = LAWS
 def condition_config(criterion: Criterion, level: int, law: str, run: int,
                      duration: float, laws: Mapping[str, LawSetting] = LAWS) -> LoopConfig:
     """Run ``run`` of ``law`` (a key of ``laws``) at level index ``level`` of ``criterion``."""
-    config = replace(base_config(law, duration, laws),
-                     **{criterion.field: criterion.levels[level]}, effects_seed=run)
+    config = base_config(law, duration, laws).with_changes(
+        **{criterion.field: criterion.levels[level]}, effects_seed=run)
     return perturbed(config, run)
 
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, make_dataclass
 import math
 import random
 
@@ -71,6 +71,13 @@ RIG_SPECS: tuple[ParamSpec, ...] = (
 RIG_SPEC_BY_NAME = {spec.name: spec for spec in RIG_SPECS}
 #: Every rig setting by name with its default (the thesis model).
 RIG_DEFAULTS: dict[str, object] = {spec.name: spec.default for spec in RIG_SPECS}
+#: Every rig setting as one frozen value (``RigSettings(delay_samples=2)``): a field per
+#: `RIG_SPECS` entry, named and defaulted as there (the in-process loop's
+#: ``LoopConfig.rig``). Checked by `build_rig`, with the sim's ranges.
+RigSettings = make_dataclass(
+    'RigSettings', [(spec.name, type(spec.default), spec.default) for spec in RIG_SPECS],
+    frozen=True, namespace={'__doc__': "Rig settings by name, as the sim's parameters "
+                                       '(RIG_SPECS).', '__module__': __name__})
 #: The friction and model-mismatch settings (the arm's, not the motor path's).
 FRICTION_DEFAULTS: dict[str, tuple[float, ...]] = {
     name: RIG_DEFAULTS[name] for name in ('viscous', 'coulomb', 'static_friction', 'th_scale')}
