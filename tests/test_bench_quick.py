@@ -87,8 +87,18 @@ def test_lockstep_compares_the_graph_with_the_ring_per_executor(bench: dict) -> 
 
 
 def test_realtime_reports_rate_late_samples_latency_and_cpu(bench: dict) -> None:
-    rows = bench['sections']['realtime']['rows']
+    all_rows = bench['sections']['realtime']['rows']
+    rows = [row for row in all_rows if row['nodes'] != 'bare ring']
     assert sorted(row['rate_hz'] for row in rows) == [500.0, 1000.0]
+    # beside the graph, the bare ring paced at the same rates: what DDS alone loses
+    rings = [row for row in all_rows if row['nodes'] == 'bare ring']
+    assert sorted(row['rate_hz'] for row in rings) == [500.0, 1000.0]
+    for ring in rings:
+        assert ring['failed_runs'] == 0, ring['runs']
+        assert 0 <= ring['late_percent'] <= 100
+        run = ring['runs'][0]
+        assert run['steps'] == round(3.0 * ring['rate_hz']) and 0 <= run['late'] <= run['steps']
+        assert 0 < ring['latency_us_median'] <= ring['latency_us_p99']
     for row in rows:
         assert row['failed_runs'] == 0, row['runs']
         assert 0 < row['achieved_hz'] <= 1.05 * row['rate_hz']

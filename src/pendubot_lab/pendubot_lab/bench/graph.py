@@ -40,6 +40,7 @@ from rclpy.node import Node
 
 from pendubot_lab.bench import ring as bench_ring
 from pendubot_lab.bench.lateness import cause_summary, lateness_by_cause
+from pendubot_lab.bench.ring_paced import paced_ring_row, run_paced_ring
 from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
@@ -503,7 +504,7 @@ REALTIME_COLUMNS = [
     ('failed_runs', 'failed runs'), ('late_by_cause', 'late by cause (with a recorder)'),
 ]
 #: Goals: share of late samples [%] per rate [Hz].
-LATE_GOALS = {500.0: 0.5, 1000.0: 2.0}
+LATE_GOALS = {500.0: 0.2, 1000.0: 1.0}
 
 
 def add_realtime_arguments(parser: argparse.ArgumentParser) -> None:
@@ -521,6 +522,7 @@ def run_realtime(args: argparse.Namespace) -> dict[str, Any]:
     domain_id = prepare_domain()
     configs = [(rate, nodes) for rate in args.rates for nodes in node_sets(args, [EXECUTORS[0]])]
     runs: list[list[dict]] = [[] for _ in configs]
+    ring_runs: dict[float, list[dict]] = {rate: [] for rate in args.rates}
     loads = []
     for repeat in range(repeats):
         for (rate, nodes), config_runs in zip(configs, runs, strict=True):
@@ -531,6 +533,11 @@ def run_realtime(args: argparse.Namespace) -> dict[str, Any]:
                      if run['completed'] else 'FAILED')
             progress('realtime', f'run {repeat + 1}/{repeats} {rate:g} Hz {nodes.label} '
                                  f'{nodes.executor}: {state}')
+        for rate in args.rates:
+            run = run_paced_ring(rate, seconds, warmup, localhost_only_env(domain_id))
+            ring_runs[rate].append(run)
+            state = f"{100 * run['late_share']:.2f} % late" if run['completed'] else 'FAILED'
+            progress('realtime', f'run {repeat + 1}/{repeats} {rate:g} Hz bare ring: {state}')
     rows = [realtime_row(rate, nodes, config_runs)
             for (rate, nodes), config_runs in zip(configs, runs, strict=True)]
     for row, (rate, nodes) in zip(rows, configs, strict=True):
@@ -542,6 +549,7 @@ def run_realtime(args: argparse.Namespace) -> dict[str, Any]:
         row['lateness'] = run.get('lateness') or run.get('error')
         progress('realtime', f'{rate:g} Hz with a recorder, late by cause: '
                              f"{row['late_by_cause']}")
+    rows += [paced_ring_row(rate, ring) for rate, ring in ring_runs.items()]
     notes = [
         f'{repeats} run(s) per row of {seconds:g} s after a {warmup:g} s warm-up (the thesis '
         'run: swing-up, then balance); late: a sample due before any command answered the '
@@ -554,6 +562,9 @@ def run_realtime(args: argparse.Namespace) -> dict[str, Any]:
         'after its sample) is put down to the part that took longest: the sim (its tick '
         'behind the sample time), the observer or the controller; over the whole run, '
         'swing-up included (pendubot_lab.bench.lateness).',
+        "bare ring: the three bare processes of 'bench.py ring' on the nodes' message path, "
+        "QoS and executor, the sim's sends paced by a wall-clock timer at the rate: what "
+        'scheduling and DDS alone lose on this machine (pendubot_lab.bench.ring_paced).',
         load_note(loads),
     ]
     notes += failure_notes(rows, 'nodes')

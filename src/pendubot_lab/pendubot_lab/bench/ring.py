@@ -174,12 +174,16 @@ class RingSim(Node):
         if self.done.done():
             return
         if self._k < 0:
-            if self._pub.get_subscription_count() > 0 and self._sub.get_publisher_count() > 0:
-                self._t_first_send_ns = time.perf_counter_ns()
-                self._send(0)
+            self._start_if_matched()
         elif time.perf_counter_ns() - self._sent_ns > self._retry_timeout_ns:
             self.retries += self._k >= self._warmup
             self._send(self._k)
+
+    def _start_if_matched(self) -> None:
+        """Send step 0 once both loop ends are matched."""
+        if self._pub.get_subscription_count() > 0 and self._sub.get_publisher_count() > 0:
+            self._t_first_send_ns = time.perf_counter_ns()
+            self._send(0)
 
     def _on_voltage(self, msg: Float64 | bytes) -> None:
         now_ns = time.perf_counter_ns()
@@ -330,17 +334,25 @@ def run_ring(config: dict[str, Any], steps: int, warmup: int, env: dict[str, str
     """
     base = role_command(config)
     run_timeout = 30.0 + steps / 100.0
+    return run_with_peers(
+        config, base + ['--role', 'sim', '--steps', str(steps), '--warmup', str(warmup),
+                        '--run-timeout', str(run_timeout)], env, run_timeout + 30.0)
+
+
+def run_with_peers(config: dict[str, Any], sim_command: list[str], env: dict[str, str],
+                   timeout: float) -> dict:
+    """The observer and controller roles of ``config``, then ``sim_command`` until it ends
+    (at most ``timeout`` s); the JSON summary it printed last (``completed: False`` and an
+    ``error`` with the roles' stderr on failure)."""
+    base = role_command(config)
     with tempfile.TemporaryFile('w+') as err:
         peers = [
             start_child(base + ['--role', role], env, stdout=subprocess.DEVNULL, stderr=err)
             for role in ('observer', 'controller')
         ]
         try:
-            sim = subprocess.run(
-                base + ['--role', 'sim', '--steps', str(steps), '--warmup', str(warmup),
-                        '--run-timeout', str(run_timeout)],
-                env=env, capture_output=True, text=True, timeout=run_timeout + 30.0,
-            )
+            sim = subprocess.run(sim_command, env=env, capture_output=True, text=True,
+                                 timeout=timeout)
         except subprocess.TimeoutExpired:
             sim = None
         finally:
