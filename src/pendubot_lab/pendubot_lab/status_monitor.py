@@ -18,6 +18,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -116,7 +117,7 @@ class StatusMonitor(Node):
             self._join_delay = 0.0
             self.join()
 
-    def _poll_reader(self, msg_type: type, topic: str):
+    def _poll_reader(self, msg_type: type, topic: str) -> Subscription:
         return self.reader.create_subscription(msg_type, topic, never_called, POLL_QOS,
                                                raw=True)
 
