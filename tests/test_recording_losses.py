@@ -32,6 +32,9 @@ STAMPED = ('encoders', 'joint_states', 'true_state')
 #: [s] wall clock for the recorder to join the rig (its gate takes about 3.5 s once the
 #: graph is discovered, which on a loaded machine takes seconds more).
 JOIN_TIMEOUT = 60.0
+#: [s] the recorder is frozen this long: 7500 samples at 500 Hz, more than three times what
+#: the deepest publisher history keeps (RECORD_DEPTH, 2000).
+FREEZE = 15.0
 
 
 def read_lines(proc: subprocess.Popen) -> tuple[list[str], threading.Thread]:
@@ -68,10 +71,12 @@ def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None
         while not recording(lines) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert recording(lines), ''.join(lines)  # joined and recording every topic
+        joined = time.monotonic()
         os.kill(recorder.pid, signal.SIGSTOP)
-        time.sleep(10.0)  # up to 5000 samples: more than the loop topics' publishers keep
+        time.sleep(FREEZE)  # more samples than the loop topics' publishers keep
         os.kill(recorder.pid, signal.SIGCONT)
         time.sleep(3.0)
+        stopped = time.monotonic()
         recorder.send_signal(signal.SIGINT)
         recorder.wait(timeout=120)
         reader.join(timeout=10)
@@ -83,8 +88,14 @@ def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None
     custom = yaml.safe_load((bag / 'metadata.yaml').read_text())[
         'rosbag2_bagfile_information']['custom_data']
     lost = {t: int(custom[metadata_key(t)]) for t in (*STAMPED, 'motor_voltage')}
+    stamps_true = [header_stamp_ns(m.data) for c, _s, m in read_messages(bag)
+                   if c.topic.endswith('/true_state')]
+    # the loop did not wait for the frozen recorder: its sample time ran on meanwhile
+    # (a real-time sample time follows the wall clock)
+    span = (max(stamps_true) - min(stamps_true)) * 1e-9
+    assert span > stopped - joined - 2.0, (span, stopped - joined)
     # which topics lose how much depends on how much DDS still holds after the freeze;
-    # 10 s of 500 Hz is more than any history keeps, so some topic loses samples
+    # FREEZE s of 500 Hz is more than any history keeps, so some topic loses samples
     assert sum(lost.values()) > 500, lost
     summary = out.strip().splitlines()
     assert any(f'{t} {n}' in line for line in summary for t, n in lost.items()), out
