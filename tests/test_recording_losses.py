@@ -88,18 +88,6 @@ def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None
     custom = yaml.safe_load((bag / 'metadata.yaml').read_text())[
         'rosbag2_bagfile_information']['custom_data']
     lost = {t: int(custom[metadata_key(t)]) for t in (*STAMPED, 'motor_voltage')}
-    stamps_true = [header_stamp_ns(m.data) for c, _s, m in read_messages(bag)
-                   if c.topic.endswith('/true_state')]
-    # the loop did not wait for the frozen recorder: its sample time ran on meanwhile
-    # (a real-time sample time follows the wall clock)
-    span = (max(stamps_true) - min(stamps_true)) * 1e-9
-    assert span > stopped - joined - 2.0, (span, stopped - joined)
-    # which topics lose how much depends on how much DDS still holds after the freeze;
-    # FREEZE s of 500 Hz is more than any history keeps, so some topic loses samples
-    assert sum(lost.values()) > 500, lost
-    summary = out.strip().splitlines()
-    assert any(f'{t} {n}' in line for line in summary for t, n in lost.items()), out
-
     stamps: dict[str, list[int]] = {t: [] for t in STAMPED}
     warned = []
     for channel, _schema, msg in read_messages(bag):
@@ -110,6 +98,16 @@ def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None
             for status in deserialize_message(msg.data, DiagnosticArray).status:
                 if status.name.endswith(': recording') and status.level == DiagnosticStatus.WARN:
                     warned.append(status_values(status, typed=True))
+    # the loop did not wait for the frozen recorder: its sample time ran on meanwhile
+    # (a real-time sample time follows the wall clock)
+    span = (max(stamps['true_state']) - min(stamps['true_state'])) * 1e-9
+    assert span > stopped - joined - 2.0, (span, stopped - joined)
+    # which topics lose how much depends on how much DDS still holds after the freeze;
+    # FREEZE s of 500 Hz is more than any history keeps, so some topic loses samples
+    assert sum(lost.values()) > 500, lost
+    summary = out.strip().splitlines()
+    assert any(f'{t} {n}' in line for line in summary for t, n in lost.items()), out
+
     for topic, values in stamps.items():
         steps = np.diff(np.array(values))
         missing = int(np.sum(steps // int(np.median(steps)) - 1))

@@ -52,7 +52,6 @@ class _ChunkMessages:
     ``add_message`` does, without its per-message objects and calls."""
 
     def __init__(self, writer: Writer, chunk_size: int) -> None:
-        self.writer = writer
         self.chunk: ChunkBuilder = writer._Writer__chunk_builder
         self.statistics = writer._Writer__statistics
         self.chunk_size = chunk_size

@@ -93,7 +93,6 @@ def loop_answer_publisher(node: Node, msg_type: type, topic: str) -> HeldPublish
     return answer
 
 
-
 # ----------------------------------------------------------------------------- polled readers
 def never_called(data: bytes) -> None:
     """The callback of a polled reader: a raw subscription on a node that no executor spins,
@@ -112,6 +111,7 @@ def take_serialized(sub: Subscription, limit: int | None = 1) -> list[bytes]:
         while (limit is None or len(taken) < limit) and (got := take(msg_type, True)):
             taken.append(got[0])  # (serialised message, message info)
     return taken
+
 
 #: Environment variable that selects the executor of `spin_node`, one of `EXECUTORS`.
 EXECUTOR_ENV = 'PENDUBOT_EXECUTOR'

@@ -98,11 +98,6 @@ VIEW_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: Polled readers (no callback, taken when their owner wants the newest sample): best effort
-#: (a reliable writer serves them too), keep-last 1.
-POLL_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    durability=DurabilityPolicy.VOLATILE,
-)
+#: Polled readers (no callback, taken when their owner wants the newest sample): the viewers'
+#: profile, best effort (a reliable writer serves them too), keep-last 1.
+POLL_QOS = VIEW_QOS

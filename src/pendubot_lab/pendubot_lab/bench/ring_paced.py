@@ -39,8 +39,8 @@ class PacedRingSim(RingSim):
     """Sends a step every 1 / ``rate_hz`` s (wall clock); counts the late answers."""
 
     def __init__(self, context: Context, rate_hz: float, steps: int, warmup: int) -> None:
-        super().__init__(ring_qos(LOOP_DEPTH, 'reliable'), context, steps, warmup,
-                         retry_timeout=1e9, wire=True)
+        super().__init__(ring_qos(CONFIG['depth'], CONFIG['reliability']), context, steps,
+                         warmup, retry_timeout=1e9, wire=CONFIG['wire'])
         self.late = 0
         self._answered = True
         self.create_timer(1.0 / rate_hz, self._tick)
@@ -93,8 +93,9 @@ def run_paced_ring(rate_hz: float, seconds: float, warmup_s: float, env: dict[st
 def paced_ring_row(rate_hz: float, runs: list[dict]) -> dict[str, Any]:
     """The realtime table's row of the bare ring at ``rate_hz`` (medians over its runs)."""
     done = [r for r in runs if r.get('completed')]
-    row: dict[str, Any] = {'rate_hz': rate_hz, 'nodes': 'bare ring', 'executor': 'events',
-                           'failed_runs': len(runs) - len(done), 'runs': runs}
+    row: dict[str, Any] = {'rate_hz': rate_hz, 'nodes': 'bare ring',
+                           'executor': CONFIG['executor'], 'failed_runs': len(runs) - len(done),
+                           'runs': runs}
     for key, column, scale in (('late_share', 'late_percent', 100.0),
                                ('round_trip_us_median', 'latency_us_median', 1.0),
                                ('round_trip_us_p99', 'latency_us_p99', 1.0)):
