@@ -1,7 +1,8 @@
 """A real-time recorder never slows the loop and counts every message it loses.
 
 The recorder tool is frozen (SIGSTOP) for longer than the loop topics' publishers keep
-messages, as a recorder starved of CPU would be; afterwards its summary line, the
+messages, as a recorder starved of CPU would be; it must take up again at once (its sample
+time jumps past the freeze), and afterwards its summary line, the
 recording's metadata, the CSV and its WARN diagnostic must all tell the same losses, and
 the stamps that are missing must be exactly as many as it counted."""
 
@@ -35,6 +36,9 @@ JOIN_TIMEOUT = 60.0
 #: [s] the recorder is frozen this long: 7500 samples at 500 Hz, more than three times what
 #: the deepest publisher history keeps (RECORD_DEPTH, 2000).
 FREEZE = 15.0
+#: [s] wall clock for the recorder to take up again after the freeze (it prints its status
+#: every 2 s; over UDP it took up within one status period in each of 4 runs).
+RESUME_TIMEOUT = 20.0
 
 
 def read_lines(proc: subprocess.Popen) -> tuple[list[str], threading.Thread]:
@@ -50,9 +54,10 @@ def read_lines(proc: subprocess.Popen) -> tuple[list[str], threading.Thread]:
     return lines, thread
 
 
-def recording(lines: list[str]) -> bool:
-    """Whether the recorder's status lines show recorded sample time (it has joined)."""
-    return any(float(m.group(1)) > 0 for line in list(lines)
+def recording(lines: list[str], after: float = 0.0) -> bool:
+    """Whether the recorder's status lines show more than ``after`` s of recorded sample time
+    (0: it has joined)."""
+    return any(float(m.group(1)) > after for line in list(lines)
                if (m := re.match(r't=\s*([0-9.]+) s', line)))
 
 
@@ -75,7 +80,13 @@ def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None
         os.kill(recorder.pid, signal.SIGSTOP)
         time.sleep(FREEZE)  # more samples than the loop topics' publishers keep
         os.kill(recorder.pid, signal.SIGCONT)
-        time.sleep(3.0)
+        resumed = time.monotonic() + RESUME_TIMEOUT
+        seen = len(lines)
+        while not recording(lines[seen:], after=FREEZE - 1.0) and time.monotonic() < resumed:
+            time.sleep(0.1)
+        # it takes up again: its sample time has jumped past the freeze
+        assert recording(lines[seen:], after=FREEZE - 1.0), ''.join(lines)
+        time.sleep(1.0)
         stopped = time.monotonic()
         recorder.send_signal(signal.SIGINT)
         recorder.wait(timeout=120)

@@ -13,7 +13,8 @@ of a recorder (the recording is complete however slow the recorder), and one sta
 step 0. In real time a message the recorder loses is counted per topic: in the summary
 line, its /diagnostics (WARN) and the recording's metadata (``lost_messages.<topic>``). A
 bad option value or an output that cannot be written is refused before anything starts
-(one line, exit status 2).
+(one line, exit status 2). The recorder's DDS traffic goes over UDP, not shared memory, so
+a recorder that stalls takes up again as soon as it runs (pendubot_lab.dds_transport).
 
     scripts/record.py --output out/run --duration 60 --namespace rig2 --sim-time
 """
@@ -30,6 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from pendubot_lab.bag import csv_path_for
 from pendubot_lab.bag_writer import open_writer
+from pendubot_lab.dds_transport import use_udp_transport
 from pendubot_lab.option_checks import (
     LabArgumentParser,
     check_domain_id,
@@ -85,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     stop = SignalStop()
     watch = watch_parent(stop, ORPHAN_GRACE)  # started by a starter: stops when it is gone
+    use_udp_transport()  # a recorder that stalls takes up again (module docstring)
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     writer = open_writer(args.output, metadata={'namespace': args.namespace})
     topics = tuple(tm for tm in RECORDED_TOPICS
