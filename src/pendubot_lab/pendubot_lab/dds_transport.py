@@ -26,50 +26,36 @@ import os
 from pathlib import Path
 import tempfile
 
+_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>{name}</transport_id>
+      <type>UDPv4</type>{transport}
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="{name}" is_default_profile="true">
+    <rtps>{builtin}
+      <userTransports><transport_id>{name}</transport_id></userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+    </rtps>
+  </participant>
+</profiles>
+"""
+_LOOPBACK = '<locator><udpv4><address>127.0.0.1</address></udpv4></locator>'
 #: The Fast DDS XML profile of a participant on UDP over the loopback interface only.
-LOOPBACK_UDP_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>pendubot_loopback_udp</transport_id>
-      <type>UDPv4</type>
+LOOPBACK_UDP_PROFILE = _PROFILE.format(
+    name='pendubot_loopback_udp',
+    transport="""
       <maxInitialPeersRange>32</maxInitialPeersRange>
-      <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
-    </transport_descriptor>
-  </transport_descriptors>
-  <participant profile_name="pendubot_loopback_udp" is_default_profile="true">
-    <rtps>
+      <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>""",
+    builtin=f"""
       <builtin>
-        <metatrafficUnicastLocatorList>
-          <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
-        </metatrafficUnicastLocatorList>
-        <initialPeersList>
-          <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
-        </initialPeersList>
-      </builtin>
-      <userTransports><transport_id>pendubot_loopback_udp</transport_id></userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports>
-    </rtps>
-  </participant>
-</profiles>
-"""
+        <metatrafficUnicastLocatorList>{_LOOPBACK}</metatrafficUnicastLocatorList>
+        <initialPeersList>{_LOOPBACK}</initialPeersList>
+      </builtin>""")
 #: The same on every interface, discovery as Fast DDS's default (``SUBNET``).
-UDP_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>pendubot_udp</transport_id>
-      <type>UDPv4</type>
-    </transport_descriptor>
-  </transport_descriptors>
-  <participant profile_name="pendubot_udp" is_default_profile="true">
-    <rtps>
-      <userTransports><transport_id>pendubot_udp</transport_id></userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports>
-    </rtps>
-  </participant>
-</profiles>
-"""
+UDP_PROFILE = _PROFILE.format(name='pendubot_udp', transport='', builtin='')
 #: Variables through which a user configures Fast DDS; if any is set, it is left alone.
 USER_CONFIG_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
                          'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY')
@@ -77,7 +63,7 @@ USER_CONFIG_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROF
 
 def profile_file(profile: str, directory: Path | None = None) -> Path:
     """The file holding ``profile`` (XML text), written once under ``directory`` (default: a
-    ``pendubot-fastdds`` folder in the temporary directory); its name is the text's hash."""
+    ``pendubot-fastdds-<uid>`` folder in the temporary directory), named by its hash."""
     directory = directory or Path(tempfile.gettempdir()) / f'pendubot-fastdds-{os.getuid()}'
     path = directory / f'{hashlib.sha256(profile.encode()).hexdigest()[:16]}.xml'
     if not path.is_file() or path.read_text() != profile:
