@@ -5,10 +5,10 @@ processes of one machine through shared-memory ports. A process that stops takin
 for longer than the transport's health-check timeout (1 s), as a recorder frozen or starved
 of CPU does, gets its port marked broken by the processes writing to it, and Fast DDS 2.14
 does not always mend it. In 4 runs with a 15 s freeze of the recorder, one recorder never
-received again and in another one the observer's messages never reached it; over UDP all 4
-took up within 2 s (the recorder's status period). Over UDP a
-stalled reader loses only what overflows its socket buffer, which the recorder counts, and
-takes up again as soon as it runs.
+received again, one took 4 s and in one a loop topic never came back; over UDP all 4 took up
+within 2 s (the recorder's status period). Over UDP a stalled reader loses only what
+overflows its socket buffer, which the recorder counts, and takes up again as soon as it
+runs.
 
 `udp_transport_env` says how to run one process on UDP alone; `use_udp_transport` applies it
 to this process, before ``rclpy.init``. ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` makes
