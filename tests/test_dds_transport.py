@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
 import textwrap
@@ -99,7 +100,7 @@ def test_a_udp_process_hears_a_localhost_graph_without_shared_memory() -> None:
         reader = subprocess.run([sys.executable, '-c', SUBSCRIBER], env=env, timeout=60,
                                 capture_output=True, text=True, check=True)
     finally:
-        publisher.send_signal(2)
+        publisher.send_signal(signal.SIGINT)
         publisher.wait(timeout=20)
     count, shm = reader.stdout.split(' ', 1)
     assert int(count) >= 5, reader.stdout + reader.stderr

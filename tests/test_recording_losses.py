@@ -8,6 +8,7 @@ the stamps that are missing must be exactly as many as it counted."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import os
 from pathlib import Path
 import re
@@ -61,6 +62,15 @@ def recording(lines: list[str], after: float = 0.0) -> bool:
                if (m := re.match(r't=\s*([0-9.]+) s', line)))
 
 
+def wait_until(done: Callable[[], bool], timeout: float) -> bool:
+    """Poll ``done`` every 0.1 s until it holds or ``timeout`` s (wall clock) have passed;
+    whether it holds."""
+    deadline = time.monotonic() + timeout
+    while not done() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return done()
+
+
 def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None:
     bag = tmp_path / 'rt'
     graph = GraphProcesses(GraphOptions(namespace='rt', domain_id=domain_id()),
@@ -72,20 +82,16 @@ def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None
              '--namespace', '/rt'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             text=True, start_new_session=True)
         lines, reader = read_lines(recorder)
-        deadline = time.monotonic() + JOIN_TIMEOUT
-        while not recording(lines) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert recording(lines), ''.join(lines)  # joined and recording every topic
+        # joined and recording every topic
+        assert wait_until(lambda: recording(lines), JOIN_TIMEOUT), ''.join(lines)
         joined = time.monotonic()
         os.kill(recorder.pid, signal.SIGSTOP)
         time.sleep(FREEZE)  # more samples than the loop topics' publishers keep
         os.kill(recorder.pid, signal.SIGCONT)
-        resumed = time.monotonic() + RESUME_TIMEOUT
         seen = len(lines)
-        while not recording(lines[seen:], after=FREEZE - 1.0) and time.monotonic() < resumed:
-            time.sleep(0.1)
         # it takes up again: its sample time has jumped past the freeze
-        assert recording(lines[seen:], after=FREEZE - 1.0), ''.join(lines)
+        assert wait_until(lambda: recording(lines[seen:], after=FREEZE - 1.0),
+                          RESUME_TIMEOUT), ''.join(lines)
         time.sleep(1.0)
         stopped = time.monotonic()
         recorder.send_signal(signal.SIGINT)
