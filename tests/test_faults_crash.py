@@ -48,6 +48,18 @@ def caught_again(phases: list[str]) -> bool:
     return 'swing_up' in phases and 'balance' in phases[phases.index('swing_up'):]
 
 
+def seen_since(run: FaultRun, t0_ns: int) -> str:
+    """What the probe took from stamp ``t0_ns`` on, for a failure's message: samples per
+    topic, the controller's phases, each node's newest diagnostics and the log's end."""
+    lines = [f'since the restart: true_state {sum(t >= t0_ns for t, _ in run.states)}, '
+             f'encoders {sum(t >= t0_ns for t, _ in run.encoders)}, '
+             f'controller_state {sum(c["stamp_ns"] >= t0_ns for c in run.controller)}; '
+             f'phases {phases_after(run, t0_ns)}']
+    lines += [f'{node}: {run.status(node).message if run.status(node) else None} '
+              f'{run.diag(node)}' for node in NODES]
+    return '\n'.join(lines + ['log:', *run.log().splitlines()[-30:]])
+
+
 @pytest.mark.parametrize('victim', NODES)
 def test_kill_9_one_node_while_balancing_and_restart_it(victim: str, tmp_path: Path) -> None:
     with FaultRun(realtime(), tmp_path / 'nodes.log', record_loop=True) as run:
@@ -62,8 +74,11 @@ def test_kill_9_one_node_while_balancing_and_restart_it(victim: str, tmp_path: P
         restart_ns = run.states[-1][0]
         restarted_at = time.monotonic()
         run.restart(victim)
-        run.spin_until(lambda: caught_again(phases_after(run, restart_ns)), 120,
-                       'balance again')
+        try:
+            run.spin_until(lambda: caught_again(phases_after(run, restart_ns)), 120,
+                           'balance again')
+        except RuntimeError as err:
+            raise AssertionError(f'{err}\n{seen_since(run, restart_ns)}') from None
         recovery = time.monotonic() - restarted_at
         wait_balanced(run, restart_ns, 2.0, 120)
         assert upright_error(run.states[-1][1]) < 0.2
