@@ -156,6 +156,33 @@ def test_a_swing_up_not_caught_in_time_settles_and_retries_with_another_energy()
     assert traj_upright_error(traj)[-500:].max() < 0.2
 
 
+def test_a_thesis_throw_that_misses_is_given_up_settled_and_thrown_again():
+    # The first throw is spoiled: -4 V on the motor while it lasts, as a push or commands
+    # stalled on a busy machine would. Link 1 held at the target keeps link 2 swinging, so
+    # without a timeout the arm would never be caught; after swing_up_timeout it settles,
+    # and the next throw (the thesis's -1.6 V on the motor during balance only) catches.
+    seen = {'timeouts': []}
+
+    def spoil_the_first_throw(k, supervisor):
+        if k == 0:
+            supervisor.configure(disturbance_voltage=-4.0, disturbance_in_swing_up=True)
+        elif supervisor.timeouts == 1 and supervisor.settings.disturbance_in_swing_up:
+            supervisor.configure(disturbance_voltage=THESIS_D, disturbance_in_swing_up=False)
+        seen['timeouts'].append(supervisor.timeouts)
+
+    settings = SupervisorSettings(integrator_mode='conditional', disturbance_voltage=THESIS_D)
+    assert (settings.swing_up_method, settings.swing_up_timeout) == ('pfl', 3.0)
+    traj = simulate(LoopConfig(duration=20.0, supervisor=settings),
+                    on_sample=spoil_the_first_throw)
+    settles = np.flatnonzero(traj.phase == PHASES.index('settle'))
+    assert settles.size, 'the missed throw was never given up'
+    first_settle = settles[0]
+    assert traj.t[first_settle] == pytest.approx(3.0, abs=0.01)
+    assert max(seen['timeouts']) == 1
+    assert traj.catch_time() is not None and traj.catch_time() > traj.t[first_settle]
+    assert traj_upright_error(traj)[-500:].max() < 0.2
+
+
 # -------------------------------------------------------------------------------- parts
 def test_the_input_error_observer_follows_a_constant_error_with_its_time_constant():
     dt, L, d = 0.002, 30.0, -72.0

@@ -87,7 +87,7 @@ class SupervisorSettings:
         150.0, 'energy swing-up: largest pumping acceleration of link 1 [rad/s^2]',
         float_range=(1e-3, 1e4))
     swing_up_timeout: float = setting(
-        3.0, 'energy swing-up: not caught within this long, settle and try again [s]',
+        3.0, 'a swing-up not caught within this long settles and tries again [s]',
         float_range=(1e-3, 600.0))
     catch_rate: float = setting(
         1.2, "energy swing-up: catch only with link 2's unstable mode (q1dot + q2dot) + "

@@ -5,7 +5,8 @@ the arm is ready to swing, when a swing-up is caught or has taken too long, the 
 while swinging up and while settling, and what holds the arm right after the catch.
 
 - `PflStrategy` (``swing_up_method = 'pfl'``): the thesis's partial feedback linearisation
-  of link 1 towards the target, caught in the angle window, settled by a PD on link 1.
+  of link 1 towards the target, caught in the angle window, settled by a PD on link 1,
+  thrown again after a timeout.
 - `EnergyStrategy` (``'energy'``, docs/swing-up.md): energy pumping of link 2 with an
   input-error observer on link 1 and an estimate of link 2, caught in the capture law's
   basin, held by the capture law for ``capture_time``, retried with another energy target
@@ -49,7 +50,7 @@ class PflStrategy:
     """
 
     advances = False
-    timeout: float | None = None
+    timeout: float | None
 
     def __init__(self, settings: SupervisorSettings, q1_ref: float,
                  params: PendubotParams) -> None:
@@ -58,8 +59,11 @@ class PflStrategy:
         self.reconfigure(settings, q1_ref, 0)
 
     def reconfigure(self, settings: SupervisorSettings, q1_ref: float, attempts: int) -> None:
-        """New settings or target; ``attempts``: swing-ups that timed out so far."""
+        """New settings or target; ``attempts``: swing-ups that timed out so far. A throw
+        that misses the catch (link 2 goes over the top, or falls short, and link 1 held at
+        the target keeps it swinging) is given up after the settings' swing_up_timeout."""
         self.settings, self.q1_ref = settings, q1_ref
+        self.timeout = settings.swing_up_timeout
 
     def advance(self, x: State, dt: float) -> None:
         """Every sample, before anything else."""
