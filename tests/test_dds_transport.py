@@ -1,4 +1,4 @@
-"""The lab's DDS transport: UDP alone, on this machine only, and still discovered."""
+"""The recorder's DDS transport: UDP alone, on this machine only, and still discovered."""
 
 from __future__ import annotations
 
@@ -9,11 +9,9 @@ import subprocess
 import sys
 import textwrap
 
-from graph_harness import GraphRun
 from test_recording_complete import domain_id
 
-from pendubot_lab.launcher import GraphOptions
-from pendubot_msgs_py.dds_transport import (
+from pendubot_lab.dds_transport import (
     LOOPBACK_UDP_PROFILE,
     UDP_PROFILE,
     profile_file,
@@ -63,7 +61,7 @@ SUBSCRIBER = textwrap.dedent("""
     import time
     import rclpy
     from std_msgs.msg import String
-    from pendubot_msgs_py.dds_transport import use_udp_transport
+    from pendubot_lab.dds_transport import use_udp_transport
     use_udp_transport()
     rclpy.init()
     node = rclpy.create_node('udp_reader')
@@ -107,20 +105,3 @@ def test_a_udp_process_hears_a_localhost_graph_without_shared_memory() -> None:
     count, shm = reader.stdout.split(' ', 1)
     assert int(count) >= 5, reader.stdout + reader.stderr
     assert shm.strip() == '[]', shm  # no shared-memory segment or port of Fast DDS mapped
-
-
-def fastdds_shared_memory(pid: int) -> list[str]:
-    """The Fast DDS shared-memory files (segments, ports) process ``pid`` maps."""
-    maps = Path(f'/proc/{pid}/maps').read_text().splitlines()
-    return sorted({line.split('/dev/shm/')[1] for line in maps if '/dev/shm/fastrtps' in line})
-
-
-def test_the_lab_nodes_talk_udp_and_a_localhost_probe_hears_them() -> None:
-    """A killed node leaves nothing in shared memory that its restart or the others depend
-    on: the nodes map no Fast DDS shared memory, while the probe here, a LOCALHOST process
-    with Fast DDS's own transports, follows the loop."""
-    with GraphRun(GraphOptions(clock='realtime')) as run:
-        run.spin_until(lambda: len(run.states) > 100 and len(run.controller) > 100, 60,
-                       'true_state and controller_state')
-        assert {node: fastdds_shared_memory(pid) for node, pid in run.graph.pids().items()} \
-            == {node: [] for node in run.graph.pids()}

@@ -25,7 +25,6 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.task import Future
 
-from .dds_transport import use_udp_transport
 from .qos import LOOP_WRITER_QOS
 from .validation import MessageError
 
@@ -301,11 +300,9 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     EventsExecutor), so they are not used. A node started by a starter ends when the starter
     does (`watch_parent`). A start-up parameter the node refuses (a value out of range, a
     balance law that does not load) ends it with one line naming the reason, exit status 2.
-    The node talks DDS over UDP alone (`use_udp_transport`).
     """
     stop = SignalStop()
     watch = watch_parent(stop)
-    use_udp_transport()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = None

@@ -14,7 +14,7 @@ step 0. In real time a message the recorder loses is counted per topic: in the s
 line, its /diagnostics (WARN) and the recording's metadata (``lost_messages.<topic>``). A
 bad option value or an output that cannot be written is refused before anything starts
 (one line, exit status 2). The recorder's DDS traffic goes over UDP, not shared memory, so
-a recorder that stalls takes up again as soon as it runs (pendubot_msgs_py.dds_transport).
+a recorder that stalls takes up again as soon as it runs (pendubot_lab.dds_transport).
 
     scripts/record.py --output out/run --duration 60 --namespace rig2 --sim-time
 """
@@ -31,6 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from pendubot_lab.bag import csv_path_for
 from pendubot_lab.bag_writer import open_writer
+from pendubot_lab.dds_transport import use_udp_transport
 from pendubot_lab.option_checks import (
     LabArgumentParser,
     check_domain_id,
@@ -40,7 +41,6 @@ from pendubot_lab.option_checks import (
 )
 from pendubot_lab.recorder import RECORDED_TOPICS, Recorder
 from pendubot_lab.recording import export_csv
-from pendubot_msgs_py.dds_transport import use_udp_transport
 from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC
 from pendubot_msgs_py.node_tools import (
     SignalStop,

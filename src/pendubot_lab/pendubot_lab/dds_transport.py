@@ -1,30 +1,21 @@
-"""A lab process's DDS transport: UDP on this machine, never shared memory.
+"""A recorder's DDS transport: UDP on this machine, never shared memory.
 
 Fast DDS (``rmw_fastrtps_cpp``, the RMW of the pinned wheels) carries messages between the
-processes of one machine through shared-memory ports, and 2.14 does not always mend them:
-
-* A process that takes nothing for longer than the transport's health-check timeout (1 s),
-  as a recorder frozen or starved of CPU does, gets its port marked broken by the processes
-  writing to it. In 4 runs with a 15 s freeze of the recorder, one recorder never received
-  again, one took 4 s and in one a loop topic never came back; over UDP all 4 took up within
-  2 s (the recorder's status period).
-* A process killed with -9 leaves its ports behind, and a process started again in its place
-  may never hear some of the others (eProsima/Fast-DDS#5053, #5469). On shared memory the
-  lab's crash test once saw a restarted controller not bring the rig back to balance in
-  120 s.
-
-Over UDP a stalled reader loses only what overflows its socket buffer, which the recorder
-counts, and a restarted node starts on sockets of its own, with nothing left in shared
-memory by the one killed. So the lab's nodes
-(``node_tools.spin_node``) and its recorder run on UDP alone.
+processes of one machine through shared-memory ports. A process that stops taking messages
+for longer than the transport's health-check timeout (1 s), as a recorder frozen or starved
+of CPU does, gets its port marked broken by the processes writing to it, and Fast DDS 2.14
+does not always mend it. In 4 runs with a 15 s freeze of the recorder, one recorder never
+received again, one took 4 s and in one a loop topic never came back; over UDP all 4 took up
+within 2 s (the recorder's status period). Over UDP a stalled reader loses only what
+overflows its socket buffer, which the recorder counts, and takes up again as soon as it
+runs.
 
 `udp_transport_env` says how to run one process on UDP alone; `use_udp_transport` applies it
 to this process, before ``rclpy.init``. ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` makes
 ``rmw_fastrtps`` add a shared-memory transport of its own, so there the profile does what
 LOCALHOST does (loopback interface only, no multicast, 127.0.0.1 as the initial peer, up to
 32 participants) and the range becomes ``SYSTEM_DEFAULT``: the process still discovers and
-is discovered on this machine only. Other processes (``ros2`` tools, a node of one's own)
-keep their transports and reach the lab's over UDP.
+is discovered on this machine only.
 """
 
 from __future__ import annotations
