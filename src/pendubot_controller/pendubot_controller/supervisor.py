@@ -7,9 +7,10 @@ Phases:
   below ``catch_window``, wrapped) the balance law (law_api.py) takes over.
 - ``balance``: the balance law; the disturbance is added to its output
   (``V = u_law + d``). Link 2 leaving upright by more than ``fall_angle`` is a fall.
-- ``settle``: after a fall, a loss of estimates or a failed balance law, a PD loop on link
-  1 holds it hanging and damps the arm; once the strategy finds it ready (both links near
-  hanging and nearly still) for ``settle_time`` the supervisor swings up again.
+- ``settle``: after a fall, a swing-up not caught within ``swing_up_timeout``, a loss of
+  estimates or a failed balance law, a PD loop on link 1 holds it hanging and damps the
+  arm; once the strategy finds it ready (both links near hanging and nearly still) for
+  ``settle_time`` the supervisor swings up again.
 
 The first sample decides where to begin: an arm hanging still (or already in the catch
 window) is swung up (caught) at once; any other state, e.g. a controller restarted while
@@ -251,9 +252,7 @@ class Supervisor:
             self._enter_settle()
         if self.phase == SETTLE and self._settled(t, x):
             self._start_swing_up(t)
-        timeout = swing_up.timeout
-        if (self.phase == SWING_UP and timeout is not None
-                and t - self._swing_started > timeout):
+        if self.phase == SWING_UP and t - self._swing_started > s.swing_up_timeout:
             self.timeouts += 1
             self.attempts += 1
             self._enter_settle()  # not caught in time: settle, then try again, changed

@@ -1,12 +1,12 @@
 """The supervisor's two swing-ups as strategies: what differs between them, in one place.
 
-The supervisor (supervisor.py) runs the phases; a strategy says, for its swing-up, when
-the arm is ready to swing, when a swing-up is caught or has taken too long, the voltage
-while swinging up and while settling, and what holds the arm right after the catch.
+The supervisor (supervisor.py) runs the phases; it settles the arm and swings up again when
+a swing-up is not caught within ``swing_up_timeout``, whichever the strategy. A strategy
+says, for its swing-up, when the arm is ready to swing, when a swing-up is caught, the
+voltage while swinging up and while settling, and what holds the arm right after the catch.
 
 - `PflStrategy` (``swing_up_method = 'pfl'``): the thesis's partial feedback linearisation
-  of link 1 towards the target, caught in the angle window, settled by a PD on link 1,
-  thrown again after a timeout.
+  of link 1 towards the target, caught in the angle window, settled by a PD on link 1.
 - `EnergyStrategy` (``'energy'``, docs/swing-up.md): energy pumping of link 2 with an
   input-error observer on link 1 and an estimate of link 2, caught in the capture law's
   basin, held by the capture law for ``capture_time``, retried with another energy target
@@ -45,12 +45,11 @@ def hanging_still(x: State) -> bool:
 class PflStrategy:
     """The thesis's PD swing-up (partial feedback linearisation of link 1).
 
-    ``advances``: whether `advance` needs calling every sample; ``timeout``: the swing-up
-    is given up after this long [s] (None: never). Plain attributes, read once a sample.
+    ``advances``: whether `advance` needs calling every sample (a plain attribute, read
+    once a sample).
     """
 
     advances = False
-    timeout: float | None
 
     def __init__(self, settings: SupervisorSettings, q1_ref: float,
                  params: PendubotParams) -> None:
@@ -59,11 +58,8 @@ class PflStrategy:
         self.reconfigure(settings, q1_ref, 0)
 
     def reconfigure(self, settings: SupervisorSettings, q1_ref: float, attempts: int) -> None:
-        """New settings or target; ``attempts``: swing-ups that timed out so far. A throw
-        that misses the catch (link 2 goes over the top, or falls short, and link 1 held at
-        the target keeps it swinging) is given up after the settings' swing_up_timeout."""
+        """New settings or target; ``attempts``: swing-ups that timed out so far."""
         self.settings, self.q1_ref = settings, q1_ref
-        self.timeout = settings.swing_up_timeout
 
     def advance(self, x: State, dt: float) -> None:
         """Every sample, before anything else."""
@@ -99,11 +95,9 @@ class PflStrategy:
 
 
 class EnergyStrategy:
-    """Energy pumping with retries and a capture law (docs/swing-up.md); ``timeout``
-    is the settings' swing_up_timeout [s]."""
+    """Energy pumping with retries and a capture law (docs/swing-up.md)."""
 
     advances = True
-    timeout: float
 
     def __init__(self, settings: SupervisorSettings, q1_ref: float,
                  params: PendubotParams) -> None:
@@ -116,7 +110,6 @@ class EnergyStrategy:
 
     def reconfigure(self, settings: SupervisorSettings, q1_ref: float, attempts: int) -> None:
         self.settings, self.q1_ref = settings, q1_ref
-        self.timeout = settings.swing_up_timeout
         self.dob.bandwidth = settings.swing_up_dob
         self.pump = self._make_pump(attempts)
 
