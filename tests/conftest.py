@@ -12,7 +12,7 @@ import os
 import process_guard
 import pytest
 
-from pendubot_lab.isolation import claim_free_domain_id
+from pendubot_lab.rig.isolation import claim_free_domain_id
 
 
 def pytest_configure(config: pytest.Config) -> None:

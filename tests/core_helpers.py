@@ -18,10 +18,10 @@ from scipy.optimize import brentq
 
 from pendubot_controller.gains import BalanceGains
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, Trajectory, simulate
-from pendubot_lab.ensemble import lab_executor, map_runs
-from pendubot_lab.experiment import THESIS_CASES
-from pendubot_lab.thesis import THESIS_DISTURBANCE
+from pendubot_lab.loop.closed_loop import LoopConfig, Trajectory, simulate
+from pendubot_lab.loop.ensemble import lab_executor, map_runs
+from pendubot_lab.studies.experiment import THESIS_CASES
+from pendubot_lab.studies.thesis import THESIS_DISTURBANCE
 
 TARGET_Q1 = math.radians(75.0)
 RATE_HZ = 500.0

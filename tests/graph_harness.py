@@ -18,7 +18,7 @@ from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
-from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_model.model import upright_error as model_upright_error
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, SIM_NODE, TRUE_STATE_TOPIC

@@ -7,8 +7,8 @@ from pathlib import Path
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-from pendubot_lab.bag_writer import McapRecordWriter
 from pendubot_lab.bench.lateness import cause_summary, lateness_by_cause
+from pendubot_lab.recording.bag_writer import McapRecordWriter
 from pendubot_msgs_py.wire import encode_encoders, encode_joint_states
 
 MS = 1_000_000

@@ -24,7 +24,7 @@ import pytest
 from pendubot_controller.gains import thesis_gains
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.bench import inprocess as bench
-from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import sample_period_ns
 

@@ -11,7 +11,7 @@ import textwrap
 
 from test_recording_complete import domain_id
 
-from pendubot_lab.dds_transport import (
+from pendubot_lab.rig.dds_transport import (
     LOOPBACK_UDP_PROFILE,
     UDP_PROFILE,
     profile_file,
@@ -61,7 +61,7 @@ SUBSCRIBER = textwrap.dedent("""
     import time
     import rclpy
     from std_msgs.msg import String
-    from pendubot_lab.dds_transport import use_udp_transport
+    from pendubot_lab.rig.dds_transport import use_udp_transport
     use_udp_transport()
     rclpy.init()
     node = rclpy.create_node('udp_reader')

@@ -11,7 +11,7 @@ from process_guard import spawn
 import pytest
 
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = (ROOT / 'docs' / 'controllers.md').read_text()

@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.ensemble import (
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.ensemble import (
     distribution,
     lab_executor,
     map_runs,
@@ -18,8 +18,8 @@ from pendubot_lab.ensemble import (
     perturbation,
     perturbed,
 )
-from pendubot_lab.experiment import THESIS_CASES
-from pendubot_lab.experiment_runs import members, run_member
+from pendubot_lab.studies.experiment import THESIS_CASES
+from pendubot_lab.studies.experiment_runs import members, run_member
 from pendubot_model.model import HANGING
 from pendubot_sim.encoders import Encoders
 

@@ -19,8 +19,8 @@ from pendubot_controller.law_registry import load_object, registered_names
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import PHASES, Supervisor, SupervisorSettings
 from pendubot_example_laws.lqr_integral import LqrIntegralLaw
-from pendubot_lab.closed_loop import LoopConfig, Trajectory, simulate
-from pendubot_lab.launcher import GraphOptions
+from pendubot_lab.loop.closed_loop import LoopConfig, Trajectory, simulate
+from pendubot_lab.rig.launcher import GraphOptions
 from pendubot_lab.tools import scorecard as scorecard_tool
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import CONTROLLER_NODE

@@ -129,7 +129,7 @@ DESIGN_AND_RUN = """
 import json
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_example_laws.lqr_integral import lqr_integral_design
-from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_model.model import NOMINAL, THESIS_TARGET_Q1
 from pendubot_model.portable_linalg import solve_lyapunov
 design = lqr_integral_design(THESIS_TARGET_Q1, NOMINAL, 1.0, 0.0, 100.0, 1.0)

@@ -13,8 +13,10 @@ from core_helpers import thesis_ensemble
 import numpy as np
 import pytest
 
-from pendubot_lab import experiment_runs
-from pendubot_lab.experiment import (
+from pendubot_lab.recording.reading import read_csv, write_csv
+from pendubot_lab.rig.isolation import claim_free_domain_id
+from pendubot_lab.studies import experiment_runs
+from pendubot_lab.studies.experiment import (
     FIGURES,
     THESIS_CASES,
     case_metrics,
@@ -26,7 +28,7 @@ from pendubot_lab.experiment import (
     table_from_trajectory,
     trajectory_from_table,
 )
-from pendubot_lab.experiment_runs import (
+from pendubot_lab.studies.experiment_runs import (
     CaseEnsemble,
     graph_members,
     graph_note,
@@ -34,8 +36,6 @@ from pendubot_lab.experiment_runs import (
     run_experiment,
     run_sweep,
 )
-from pendubot_lab.isolation import claim_free_domain_id
-from pendubot_lab.recording import read_csv, write_csv
 from pendubot_lab.tools import experiment as experiment_tool
 
 CASES = {c.key: c for c in THESIS_CASES}

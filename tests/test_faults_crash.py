@@ -25,7 +25,7 @@ from test_faults_harness import (
 )
 from test_starter import alive, node_pids, read_until, start
 
-from pendubot_lab.launcher import NODES, GraphOptions
+from pendubot_lab.rig.launcher import NODES, GraphOptions
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
 

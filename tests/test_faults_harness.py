@@ -22,8 +22,8 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from pendubot_lab.closed_loop import Trajectory
-from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_lab.loop.closed_loop import Trajectory
+from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import (
     DIAGNOSTICS_TOPIC,

@@ -24,8 +24,8 @@ from test_faults_harness import (
 )
 
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.launcher import GraphOptions
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.rig.launcher import GraphOptions
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
 #: (node, parameter, refused value, words of the reason) beyond test_graph_parameters.

@@ -20,7 +20,7 @@ from mcap.reader import make_reader
 import pytest
 from test_starter import SCRIPT, alive, node_pids, read_until
 
-from pendubot_lab.recording import read_messages, sample_table
+from pendubot_lab.recording.reading import read_messages, sample_table
 
 RECORD_SCRIPT = SCRIPT.with_name('record.py')
 

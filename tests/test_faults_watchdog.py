@@ -28,7 +28,7 @@ from test_faults_harness import (
     realtime,
 )
 
-from pendubot_lab.launcher import GraphOptions
+from pendubot_lab.rig.launcher import GraphOptions
 from pendubot_model.model import HANGING, NOMINAL
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,

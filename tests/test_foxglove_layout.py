@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 import re
 
-from pendubot_lab.recorder import RECORDED_TOPICS
-from pendubot_lab.recording import resolve as resolve_topic
+from pendubot_lab.recording.reading import resolve as resolve_topic
+from pendubot_lab.recording.recorder import RECORDED_TOPICS
 from pendubot_lab.tools.foxglove_layout import layout_json
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parents[1] / 'docs' / 'foxglove_layout.json'

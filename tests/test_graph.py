@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.launcher import NODES, GraphOptions
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.rig.launcher import NODES, GraphOptions
 from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 
 THESIS_Q1 = math.radians(75.0)

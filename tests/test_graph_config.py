@@ -9,10 +9,10 @@ import pytest
 
 from pendubot_controller import controller_node
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig
-from pendubot_lab.experiment import THESIS_CASES
-from pendubot_lab.graph_config import node_parameters
-from pendubot_lab.launcher import GraphOptions, node_commands
+from pendubot_lab.loop.closed_loop import LoopConfig
+from pendubot_lab.loop.graph_config import node_parameters
+from pendubot_lab.rig.launcher import GraphOptions, node_commands
+from pendubot_lab.studies.experiment import THESIS_CASES
 from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import SAMPLE_RATE_RANGE_HZ, sample_period_ns
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE

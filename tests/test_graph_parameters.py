@@ -8,7 +8,7 @@ from graph_harness import GraphRun, upright_error
 import numpy as np
 import pytest
 
-from pendubot_lab.launcher import GraphOptions
+from pendubot_lab.rig.launcher import GraphOptions
 
 THESIS_Q1 = math.radians(75.0)
 

@@ -21,9 +21,9 @@ from rclpy.node import Node
 from test_faults_harness import FaultRun, assert_diagnostics_follow, assert_follows
 
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.isolation import DOMAIN_ID_RANGE, LOCK_DIR
-from pendubot_lab.launcher import GraphOptions, GraphProcesses
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.rig.isolation import DOMAIN_ID_RANGE, LOCK_DIR
+from pendubot_lab.rig.launcher import GraphOptions, GraphProcesses
 from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, ENCODERS_TOPIC, SIM_NODE
 
 SECONDS = 4.0

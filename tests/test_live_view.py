@@ -29,8 +29,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from test_recorder import TYPES
 
-from pendubot_lab.bag import message_definition
-from pendubot_lab.view_client import SUBPROTOCOL, FoxgloveClient
+from pendubot_lab.recording.bag import message_definition
+from pendubot_lab.view.client import SUBPROTOCOL, FoxgloveClient
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.qos import VIEW_QOS
 from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ, ViewFeed

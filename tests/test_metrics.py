@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pendubot_lab.metrics import (
+from pendubot_lab.studies.metrics import (
     balance_metrics,
     composite_score,
     effort_metrics,

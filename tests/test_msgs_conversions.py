@@ -13,7 +13,7 @@ from rclpy.qos import HistoryPolicy, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from pendubot_lab.isolation import (
+from pendubot_lab.rig.isolation import (
     claim_free_domain_id,
     localhost_only_env,
     release_domain_id,
@@ -273,7 +273,7 @@ def test_claimed_domain_ids_are_distinct_and_stable(tmp_path):
     first = claim_free_domain_id(tmp_path)
     assert claim_free_domain_id(tmp_path) == first  # same process, same id
     other = subprocess.run(
-        [sys.executable, '-c', 'import sys; from pendubot_lab.isolation import '
+        [sys.executable, '-c', 'import sys; from pendubot_lab.rig.isolation import '
          'claim_free_domain_id; print(claim_free_domain_id(sys.argv[1]))', str(tmp_path)],
         capture_output=True, text=True, check=True,
     )
@@ -281,7 +281,7 @@ def test_claimed_domain_ids_are_distinct_and_stable(tmp_path):
     assert int(other.stdout) != first  # held by this process while the child runs
     release_domain_id(tmp_path)
     again = subprocess.run(
-        [sys.executable, '-c', 'import sys; from pendubot_lab.isolation import '
+        [sys.executable, '-c', 'import sys; from pendubot_lab.rig.isolation import '
          'claim_free_domain_id; print(claim_free_domain_id(sys.argv[1]))', str(tmp_path)],
         capture_output=True, text=True, check=True,
     )

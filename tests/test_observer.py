@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_model.model import NOMINAL, mass_matrix, upright_equilibrium
 from pendubot_observer.high_gain_observer import (
     DEFAULT_ALPHA,

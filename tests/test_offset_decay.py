@@ -10,8 +10,8 @@ import pytest
 import scipy.linalg
 
 from pendubot_controller.gains import linearised_at, thesis_gains
-from pendubot_lab.experiment import SWEEP_BASE, case_metrics, run_in_process
-from pendubot_lab.offset_decay import (
+from pendubot_lab.studies.experiment import SWEEP_BASE, case_metrics, run_in_process
+from pendubot_lab.studies.offset_decay import (
     fitted_offset_time_constant,
     linear_offset_time_constant,
 )

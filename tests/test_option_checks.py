@@ -1,6 +1,6 @@
 """Bad values are refused before anything starts: the starter, the recorder, the view, the
 experiment, the robustness and the scorecard tools check their options against the ranges
-the nodes declare (`pendubot_lab.option_checks`), print one line naming the option, the
+the nodes declare (`pendubot_lab.cli.option_checks`), print one line naming the option, the
 value and what is valid, exit with status 2 and start no process."""
 
 from __future__ import annotations
@@ -13,9 +13,8 @@ import sys
 import pytest
 
 from pendubot_controller import controller_node
-from pendubot_lab import launcher, option_checks
-from pendubot_lab.experiment import SWEEPABLE
-from pendubot_lab.option_checks import (
+from pendubot_lab.cli import option_checks
+from pendubot_lab.cli.option_checks import (
     LabArgumentParser,
     check_recording_output,
     check_ros_args,
@@ -25,6 +24,8 @@ from pendubot_lab.option_checks import (
     spec_refusal,
     spec_unit,
 )
+from pendubot_lab.rig import launcher
+from pendubot_lab.studies.experiment import SWEEPABLE
 from pendubot_lab.tools import experiment, record, robustness, scorecard, start_graph, view
 from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 from pendubot_sim import sim_node

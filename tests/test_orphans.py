@@ -2,7 +2,7 @@
 
 The nodes and the live view of ``scripts/start_graph.py`` stop within 2 s of the starter
 being killed with SIGKILL, in real time and in lockstep, also while they are still
-starting (`pendubot_lab.die_with_parent`, ``node_tools.watch_parent``); a recorder a
+starting (`pendubot_lab.rig.die_with_parent`, ``node_tools.watch_parent``); a recorder a
 starter started closes its recording and ends too. The end-of-session
 check of `process_guard` finds a project process this session left running, and only that.
 """
@@ -30,8 +30,8 @@ from process_guard import (
 import pytest
 from test_starter import SCRIPT, node_pids, read_until
 
-from pendubot_lab.die_with_parent import NOT_STARTED
-from pendubot_lab.launcher import DIE_WITH_PARENT
+from pendubot_lab.rig.die_with_parent import NOT_STARTED
+from pendubot_lab.rig.launcher import DIE_WITH_PARENT
 from pendubot_msgs_py.node_tools import PARENT_PID_ENV
 
 #: [s] every process of a killed starter is gone within this.
@@ -125,7 +125,7 @@ def test_nodes_still_starting_when_the_starter_is_killed_stop_too() -> None:
 
 STARTS_A_RECORDER = textwrap.dedent("""
     import sys, time
-    from pendubot_lab.launcher import start_child
+    from pendubot_lab.rig.launcher import start_child
     recorder = start_child([sys.executable, sys.argv[1], '--output', sys.argv[2]])
     print(recorder.pid, flush=True)
     time.sleep(60)

@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from pendubot_lab.closed_loop import LoopConfig
-from pendubot_lab.experiment import THESIS_CASES
-from pendubot_lab.launcher import node_commands
-from pendubot_lab.overrides import Overrides
+from pendubot_lab.loop.closed_loop import LoopConfig
+from pendubot_lab.loop.overrides import Overrides
+from pendubot_lab.rig.launcher import node_commands
+from pendubot_lab.studies.experiment import THESIS_CASES
 from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 from pendubot_sim.effects import PlantEffects
 

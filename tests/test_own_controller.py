@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from pendubot_controller.law_registry import LawSpecError
+from pendubot_controller.own_controller import OwnController, command_of
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.ensemble import lab_executor, map_runs, perturbed
-from pendubot_lab.own_controller import OwnController, command_of
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.ensemble import lab_executor, map_runs, perturbed
 from pendubot_model.model import upright_error
 from pendubot_sim.effects import RigSettings
 

@@ -25,11 +25,11 @@ from test_orphans import BUDGET, describe, drain, gone_within
 from test_starter import SCRIPT, node_pids, read_until, start
 
 from pendubot_controller.supervisor import PHASES
-from pendubot_lab.bag import csv_path_for
-from pendubot_lab.closed_loop import simulate
-from pendubot_lab.experiment import run_on_graph
-from pendubot_lab.experiment_command import COMMAND_CASES
-from pendubot_lab.recording import read_csv
+from pendubot_lab.loop.closed_loop import simulate
+from pendubot_lab.recording.bag import csv_path_for
+from pendubot_lab.recording.reading import read_csv
+from pendubot_lab.studies.experiment import run_on_graph
+from pendubot_lab.studies.experiment_command import COMMAND_CASES
 from pendubot_model.model import upright_error
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -204,8 +204,9 @@ def test_the_host_node_gives_the_in_process_bits(tmp_path: Path) -> None:
     spec = f'{EXAMPLE}:SwingUpBalance'
     case = replace(COMMAND_CASES[1], run=1)  # d = -1.6 V, a perturbed start
     duration = 3.0
+    host = [sys.executable, '-m', 'pendubot_controller.controller_host', spec]
     graph = run_on_graph(case, duration, tmp_path / 'host', int(os.environ['ROS_DOMAIN_ID']),
-                         command=[sys.executable, '-m', 'pendubot_lab.controller_host', spec])
+                         command=host)
     twin = simulate(replace(case.loop_config(duration), controller=spec))
     for name in ('t', 'x', 'y', 'xhat', 'voltage'):
         np.testing.assert_array_equal(getattr(graph, name), getattr(twin, name), err_msg=name)

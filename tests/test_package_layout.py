@@ -2,9 +2,10 @@
 
 The interface (pendubot_msgs_py) and the nominal model (pendubot_model) are at the bottom;
 the three nodes' packages use only those; pendubot_lab, which runs and analyses the lab,
-stands on all of them, and nothing imports it. Each package.xml names a rosdep key for
-every package its modules import, so that ``rosdep install`` on a Jazzy machine brings
-what ``colcon build`` and ``ros2 run`` need.
+stands on all of them, and nothing imports it. Inside pendubot_lab the wings (rig,
+recording, loop, cli, view, studies, bench, tools) import one way too, with no circle. Each
+package.xml names a rosdep key for every package its modules import, so that ``rosdep
+install`` on a Jazzy machine brings what ``colcon build`` and ``ros2 run`` need.
 """
 
 from __future__ import annotations
@@ -107,3 +108,76 @@ def test_the_example_package_needs_only_the_controller_and_the_model() -> None:
     modules = imported_modules(package, EXAMPLES) - {package}
     assert modules == {'pendubot_controller', 'pendubot_model'}, sorted(modules)
     assert exec_depends(package, EXAMPLES) == modules
+
+
+#: pendubot_lab's wings, from the top down, and which of the others each may import.
+LAB = SRC / 'pendubot_lab' / 'pendubot_lab'
+WINGS = {
+    'tools': {'bench', 'studies', 'view', 'cli', 'loop', 'recording', 'rig'},
+    'bench': {'studies', 'view', 'cli', 'loop', 'recording', 'rig'},
+    'studies': {'loop', 'recording', 'rig'},
+    'view': {'recording', 'rig'},
+    'cli': {'recording', 'rig'},
+    'loop': set(),
+    'recording': set(),
+    'rig': set(),
+}
+#: A wing with more modules than this should be split.
+MAX_MODULES_PER_FOLDER = 15
+
+
+def lab_module(path: Path) -> str:
+    return '.'.join(('pendubot_lab', *path.relative_to(LAB).with_suffix('').parts))
+
+
+def lab_imports(path: Path) -> set[str]:
+    """The pendubot_lab modules (dotted, or a wing) that the file at ``path`` imports."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names if a.name.startswith('pendubot_lab.')}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            assert node.level == 0, f'{path}: a relative import; the wings import absolutely'
+            if node.module.startswith('pendubot_lab'):
+                names |= {f'{node.module}.{a.name}' for a in node.names}
+    return names
+
+
+def test_pendubot_lab_is_all_wings_each_saying_what_it_may_import() -> None:
+    loose = sorted(p.name for p in LAB.glob('*.py') if p.name != '__init__.py')
+    assert not loose, f'modules outside the wings: {loose}'
+    assert sorted(p.parent.name for p in LAB.glob('*/__init__.py')) == sorted(WINGS)
+    for wing in WINGS:
+        doc = ast.get_docstring(ast.parse((LAB / wing / '__init__.py').read_text()))
+        assert doc and 'May import' in doc, f'{wing}/__init__.py does not say what it may import'
+        modules = [p for p in (LAB / wing).glob('*.py') if p.name != '__init__.py']
+        assert len(modules) <= MAX_MODULES_PER_FOLDER, f'{wing} holds {len(modules)} modules'
+
+
+@pytest.mark.parametrize('wing', sorted(WINGS))
+def test_a_wing_imports_only_the_wings_below_it(wing: str) -> None:
+    for path in sorted((LAB / wing).rglob('*.py')):
+        used = {name.split('.')[1] for name in lab_imports(path)} - {wing}
+        assert used <= WINGS[wing], f'{lab_module(path)} imports {sorted(used - WINGS[wing])}'
+
+
+def test_the_lab_modules_import_no_circle() -> None:
+    modules = {lab_module(p): p for p in LAB.rglob('*.py')}
+    edges = {name: {m for m in modules
+                    if any(i == m or i.startswith(m + '.') for i in lab_imports(path))
+                    and m != name and not m.endswith('__init__')}
+             for name, path in modules.items()}
+    done: set[str] = set()
+
+    def visit(name: str, path: tuple[str, ...]) -> None:
+        if name in path:
+            raise AssertionError('import circle: ' + ' -> '.join(path[path.index(name):]
+                                                                 + (name,)))
+        if name in done:
+            return
+        for other in sorted(edges[name]):
+            visit(other, (*path, name))
+        done.add(name)
+
+    for name in sorted(modules):
+        visit(name, ())

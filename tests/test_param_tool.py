@@ -13,7 +13,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from pendubot_lab.param_client import (
+from pendubot_lab.rig.param_client import (
     TYPE_NAMES,
     NodeNotFoundError,
     ParamClient,

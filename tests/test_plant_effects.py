@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_model.model import HANGING, NOMINAL, energy, upright_equilibrium
 from pendubot_sim.effects import (
     NO_EFFECTS,

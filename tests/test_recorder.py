@@ -18,13 +18,13 @@ import pytest
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-from pendubot_lab.bag import message_definition, type_name
-from pendubot_lab.bag_writer import McapRecordWriter
-from pendubot_lab.experiment import THESIS_CASES, record_case
-from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
-from pendubot_lab.launcher import GraphOptions, GraphProcesses
-from pendubot_lab.recorder import RECORDED_TOPICS
-from pendubot_lab.recording import read_messages, sample_table
+from pendubot_lab.recording.bag import message_definition, type_name
+from pendubot_lab.recording.bag_writer import McapRecordWriter
+from pendubot_lab.recording.reading import read_messages, sample_table
+from pendubot_lab.recording.recorder import RECORDED_TOPICS
+from pendubot_lab.rig.isolation import claim_free_domain_id, localhost_only_env
+from pendubot_lab.rig.launcher import GraphOptions, GraphProcesses
+from pendubot_lab.studies.experiment import THESIS_CASES, record_case
 from pendubot_msgs_py.controller_state import make_controller_state
 from pendubot_msgs_py.conversions import make_encoders, make_true_state
 from pendubot_msgs_py.wire import header_stamp_ns

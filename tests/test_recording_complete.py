@@ -22,11 +22,11 @@ import numpy as np
 import pytest
 import yaml
 
-from pendubot_lab.experiment import THESIS_CASES, run_in_process, run_on_graph
-from pendubot_lab.isolation import claim_free_domain_id
-from pendubot_lab.launcher import GraphProcesses
-from pendubot_lab.recorder import metadata_key
-from pendubot_lab.recording import read_messages, sample_table
+from pendubot_lab.recording.reading import read_messages, sample_table
+from pendubot_lab.recording.recorder import metadata_key
+from pendubot_lab.rig.isolation import claim_free_domain_id
+from pendubot_lab.rig.launcher import GraphProcesses
+from pendubot_lab.studies.experiment import THESIS_CASES, run_in_process, run_on_graph
 from pendubot_msgs_py.names import SIM_NODE
 from pendubot_msgs_py.wire import header_stamp_ns
 

@@ -24,9 +24,9 @@ from rclpy.serialization import deserialize_message
 from test_recording_complete import REPO_ROOT, domain_id
 import yaml
 
-from pendubot_lab.launcher import GraphOptions, GraphProcesses
-from pendubot_lab.recorder import metadata_key
-from pendubot_lab.recording import read_csv, read_messages
+from pendubot_lab.recording.reading import read_csv, read_messages
+from pendubot_lab.recording.recorder import metadata_key
+from pendubot_lab.rig.launcher import GraphOptions, GraphProcesses
 from pendubot_msgs_py.diagnostics import status_values
 from pendubot_msgs_py.wire import header_stamp_ns
 

@@ -26,13 +26,13 @@ from numpy._core import _multiarray_umath as multiarray
 import pytest
 
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 
 RUN = """
 import ctypes, glob, json, os, sys
 import numpy as np
 from numpy._core import _multiarray_umath as multiarray
-from pendubot_lab.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
 
 def blas_core() -> str:

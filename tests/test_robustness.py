@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from pendubot_lab.robustness import (
+from pendubot_lab.studies.robustness import (
     CRITERIA,
     CRITERIA_BY_KEY,
     LAWS,

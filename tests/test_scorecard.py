@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from pendubot_lab.experiment import run_in_process
-from pendubot_lab.robustness import CRITERIA_BY_KEY
-from pendubot_lab.scorecard import (
+from pendubot_lab.studies.experiment import run_in_process
+from pendubot_lab.studies.robustness import CRITERIA_BY_KEY
+from pendubot_lab.studies.scorecard import (
     METRICS,
     SCORE_TERMS,
     THESIS_LAWS,
@@ -19,7 +19,7 @@ from pendubot_lab.scorecard import (
     run_metrics,
     run_scorecard,
 )
-from pendubot_lab.scorecard_report import write_scorecard
+from pendubot_lab.studies.scorecard_report import write_scorecard
 from pendubot_lab.tools import scorecard as scorecard_tool
 
 SHORT = dict(duration=30.0, runs=3, robustness_runs=1, robustness_duration=8.0)

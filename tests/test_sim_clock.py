@@ -8,8 +8,8 @@ from inprocess_nodes import rclpy_context
 import pytest
 from rclpy.parameter import Parameter
 
-from pendubot_lab.isolation import localhost_only_env
-from pendubot_lab.launcher import executable
+from pendubot_lab.rig.isolation import localhost_only_env
+from pendubot_lab.rig.launcher import executable
 from pendubot_sim.sim_node import PendubotSim, SimTimeError
 
 

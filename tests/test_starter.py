@@ -13,7 +13,7 @@ import time
 from process_guard import alive, spawn
 import pytest
 
-from pendubot_lab.status_monitor import LATE_WARN_INTERVAL, LateWatch
+from pendubot_lab.rig.status_monitor import LATE_WARN_INTERVAL, LateWatch
 
 SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'start_graph.py'
 

@@ -19,8 +19,8 @@ from pendubot_controller.swing_up import (
     PflCapture,
     link2_energy,
 )
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.ensemble import perturbed
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.ensemble import perturbed
 from pendubot_model.model import NOMINAL, upright_error, wrap_angle
 
 THESIS_D = -1.6

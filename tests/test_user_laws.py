@@ -14,8 +14,8 @@ from pendubot_controller.law_api import LawSpecError, law_factory
 from pendubot_controller.law_registry import LAW_GROUP, load_object, registered_names
 from pendubot_controller.laws import MODES, ConditionalLaw, IntegralLaw, LinearLaw
 from pendubot_controller.supervisor import BALANCE, SETTLE, Supervisor, SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.ensemble import lab_executor, map_runs
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.ensemble import lab_executor, map_runs
 
 LAWS = Path(__file__).resolve().parent / 'laws' / 'user_laws.py'
 

@@ -17,8 +17,8 @@ import pytest
 
 from pendubot_controller.controller_node import PendubotController
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.launcher import GraphOptions
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.rig.launcher import GraphOptions
 from pendubot_msgs_py.names import CONTROLLER_NODE
 from pendubot_msgs_py.wire import encode_joint_states
 

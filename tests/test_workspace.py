@@ -94,7 +94,7 @@ def test_every_node_and_tool_is_where_ros2_run_looks(workspace: Path) -> None:
 
 def test_sourced_install_space_finds_its_own_packages_and_nodes(workspace: Path) -> None:
     probe = sourced(workspace, 'python -c "import pendubot_lab, pendubot_sim; '
-                    'from pendubot_lab.launcher import executable; '
+                    'from pendubot_lab.rig.launcher import executable; '
                     'print(pendubot_lab.__file__); print(pendubot_sim.__file__); '
                     "print(executable('pendubot_sim', 'pendubot_sim')); "
                     "print(executable('view', 'pendubot_lab'))\"")

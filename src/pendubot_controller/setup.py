@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'pendubot_controller = pendubot_controller.controller_node:main',
+            'controller_host = pendubot_controller.controller_host:main',
         ],
         # The balance laws, found by name (docs/controllers.md); a user's package
         # registers its own in the same group.

@@ -27,7 +27,7 @@ setup(
             'record = pendubot_lab.tools.record:main',
             'experiment = pendubot_lab.tools.experiment:main',
             'bench = pendubot_lab.bench.cli:main',
-            'view = pendubot_lab.live_view:main',
+            'view = pendubot_lab.tools.view:main',
             'soak = pendubot_lab.tools.soak:main',
             'robustness = pendubot_lab.tools.robustness:main',
             'scorecard = pendubot_lab.tools.scorecard:main',

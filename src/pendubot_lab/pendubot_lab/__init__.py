@@ -1,3 +1,11 @@
-"""Running, recording, viewing and analysing the Pendubot lab: graph starter, parameter tool,
-recorder, live view, in-process loop, experiment, figures, benchmarks, soak and robustness.
+"""Running, recording, viewing and studying the Pendubot lab, in wings by job.
+
+From the top down; a wing imports only wings below it (tests/test_package_layout.py checks):
+
+- `tools`: the console entry points, thin;
+- `bench`: the benchmarks;
+- `studies`: the thesis experiment, robustness, the scorecard, metrics and figures;
+- `view`: the live view (Foxglove); `cli`: the options and refusals the tools share;
+- `loop`: the in-process loop and ensembles; `recording`: recorder, bags, reading them;
+  `rig`: starting and watching the node processes.
 """

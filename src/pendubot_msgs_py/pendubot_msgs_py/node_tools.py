@@ -176,7 +176,7 @@ def spin_slice(executor: Executor, timeout_sec: float) -> None:
 
 
 #: Environment variable with the pid of the process that started this one and that it must
-#: not outlive (a starter sets it, see ``pendubot_lab.launcher.start_child``).
+#: not outlive (a starter sets it, see ``pendubot_lab.rig.launcher.start_child``).
 PARENT_PID_ENV = 'PENDUBOT_PARENT_PID'
 #: [s] `watch_parent` looks at the parent this often.
 PARENT_CHECK_INTERVAL = 0.1

@@ -20,7 +20,7 @@ from rclpy.node import Node
 from .qos import VIEW_QOS
 
 #: [Hz] a feed sends at most this many samples per wall-clock second: what the live view
-#: polls its plots at (``pendubot_lab.live_view.DEFAULT_MAX_RATE``).
+#: polls its plots at (``pendubot_lab.view.live_view.DEFAULT_MAX_RATE``).
 VIEW_FEED_RATE_HZ = 200.0
 
 

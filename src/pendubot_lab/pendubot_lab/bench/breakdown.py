@@ -43,8 +43,8 @@ from pendubot_lab.bench.graph import (
     progress,
     span_summary,
 )
-from pendubot_lab.isolation import localhost_only_env
-from pendubot_lab.launcher import GraphOptions, start_child
+from pendubot_lab.rig.isolation import localhost_only_env
+from pendubot_lab.rig.launcher import GraphOptions, start_child
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_msgs_py.node_tools import EXECUTORS
 from pendubot_msgs_py.qos import LOOP_DEPTH

@@ -41,8 +41,8 @@ from rclpy.node import Node
 from pendubot_lab.bench import ring as bench_ring
 from pendubot_lab.bench.lateness import cause_summary, lateness_by_cause
 from pendubot_lab.bench.ring_paced import paced_ring_row, run_paced_ring
-from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
-from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
+from pendubot_lab.rig.isolation import claim_free_domain_id, localhost_only_env
+from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import DIAGNOSTICS_TOPIC, SIM_NODE
@@ -238,7 +238,8 @@ def stop_recorder(recorder: subprocess.Popen) -> None:
 #: The name under which a run's summary has the recorder's CPU share (``cpu_recorder``).
 RECORDER_CPU = 'recorder'
 #: [s] after the first step, a graph run with the recorder attached is measured from this
-#: on at the earliest: by then the recorder has joined (`pendubot_lab.recorder.Recorder`).
+#: on at the earliest: by then the recorder has joined
+#: (`pendubot_lab.recording.recorder.Recorder`).
 RECORDER_JOIN_S = 5.0
 
 

@@ -1,6 +1,6 @@
 """In-process benchmark: how much faster than real time the closed loop runs without ROS.
 
-Times `pendubot_lab.closed_loop.simulate` (plant, encoders, observer and supervisor in
+Times `pendubot_lab.loop.closed_loop.simulate` (plant, encoders, observer and supervisor in
 one process, the lockstep graph's exact sample sequence) for the thesis experiment: swing-up
 from hanging, then balance in conditional mode with the -1.6 V disturbance, 1250-count
 encoders and the eps = 8 ms observer. The figure of merit is the real-time factor, simulated
@@ -33,8 +33,8 @@ import time
 
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.launcher import checkout_pythonpath
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.rig.launcher import checkout_pythonpath
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 
 DEFAULT_JSON = Path('out') / 'bench_inprocess.json'
@@ -157,7 +157,7 @@ import json, sys, time
 try:  # a tree from before the lab's tools had a package of their own
     from pendubot_controller.closed_loop import LoopConfig, simulate
 except ImportError:
-    from pendubot_lab.closed_loop import LoopConfig, simulate
+    from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
 duration, rate = float(sys.argv[1]), float(sys.argv[2])
 settings = SupervisorSettings(integrator_mode='conditional', disturbance_voltage=-1.6)
@@ -175,9 +175,9 @@ print(json.dumps({'wall_s': time.perf_counter() - t0, 'cpu_s': time.process_time
 ENSEMBLE_RUN = """
 import json, os, sys, time
 
-from pendubot_lab.ensemble import lab_executor, map_runs
-from pendubot_lab.experiment import THESIS_CASES
-from pendubot_lab.experiment_runs import members, run_member
+from pendubot_lab.loop.ensemble import lab_executor, map_runs
+from pendubot_lab.studies.experiment import THESIS_CASES
+from pendubot_lab.studies.experiment_runs import members, run_member
 
 
 def warm(job):

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from pendubot_lab.recording import read_messages
+from pendubot_lab.recording.reading import read_messages
 from pendubot_msgs_py.names import ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC
 from pendubot_msgs_py.wire import header_stamp_ns
 

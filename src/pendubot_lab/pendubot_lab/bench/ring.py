@@ -47,8 +47,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
-from pendubot_lab.launcher import start_child
+from pendubot_lab.rig.isolation import claim_free_domain_id, localhost_only_env
+from pendubot_lab.rig.launcher import start_child
 from pendubot_msgs_py.conversions import (
     make_encoders,
     make_joint_states,

@@ -25,7 +25,7 @@ import rclpy
 from rclpy.context import Context
 
 from pendubot_lab.bench.ring import RingSim, ring_qos, run_with_peers
-from pendubot_lab.isolation import claim_free_domain_id, localhost_only_env
+from pendubot_lab.rig.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_msgs_py.node_tools import make_executor
 from pendubot_msgs_py.qos import LOOP_DEPTH
 from pendubot_msgs_py.wire import decode_voltage

@@ -54,10 +54,10 @@ from pendubot_lab.bench.graph import (
     progress,
     span_summary,
 )
-from pendubot_lab.isolation import localhost_only_env
-from pendubot_lab.launcher import GraphOptions, checkout_pythonpath, executable, start_child
-from pendubot_lab.live_view import DEFAULT_MAX_RATE
-from pendubot_lab.view_client import FoxgloveClient
+from pendubot_lab.rig.isolation import localhost_only_env
+from pendubot_lab.rig.launcher import GraphOptions, checkout_pythonpath, executable, start_child
+from pendubot_lab.view.client import FoxgloveClient
+from pendubot_lab.view.live_view import DEFAULT_MAX_RATE
 from pendubot_msgs_py.node_tools import EXECUTORS
 
 HELP = ('lockstep steps/s and real-time late samples with the live view, with and without a '
@@ -130,15 +130,24 @@ def baseline_kind(kind: str) -> str:
     return kind.replace('+ view', f'+ {BASELINE_LABEL}')
 
 
+def view_module(src: Path) -> str:
+    """The module whose ``main`` starts the view in the checkout ``src``: the view's console
+    entry point has lived in three places."""
+    homes = [('pendubot_lab', 'tools/view.py', 'pendubot_lab.tools.view'),
+             ('pendubot_msgs_py', 'live_view.py', 'pendubot_msgs_py.live_view')]
+    for package, path, module in homes:
+        if (src / 'src' / package / package / path).exists():
+            return module
+    return 'pendubot_lab.live_view'
+
+
 def start_view(domain_id: int, src: Path | None = None) -> tuple[subprocess.Popen, str]:
     """This tree's view, or that of the checkout ``src``, on a free port; and its URL."""
     env = localhost_only_env(domain_id)
     command = [executable('view', 'pendubot_lab')]
     if src is not None:
         env['PYTHONPATH'] = checkout_pythonpath(src, env.get('PYTHONPATH', ''))
-        old_home = src / 'src' / 'pendubot_msgs_py' / 'pendubot_msgs_py' / 'live_view.py'
-        module = 'pendubot_msgs_py' if old_home.exists() else 'pendubot_lab'
-        command = [sys.executable, '-c', f'import sys; from {module}.live_view import main; '
+        command = [sys.executable, '-c', f'import sys; from {view_module(src)} import main; '
                    'sys.exit(main())']
     view = start_child(command + ['--port', '0', '--domain-id', str(domain_id)], env,
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

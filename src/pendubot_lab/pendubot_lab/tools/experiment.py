@@ -32,7 +32,7 @@ Dask distributed cluster (--dask-scheduler); the results are the same bits eithe
 controller (any executable, see start_graph): the two cases that reach it, own (no
 disturbance) and own_dist (d = -1.6 V, passed to it as -p disturbance_voltage:=-1.6, which
 it must declare), every run on the lockstep graph (no in-process twin exists for it);
-figures fig_own_q1.png, fig_own_q2.png (pendubot_lab.experiment_command).
+figures fig_own_q1.png, fig_own_q2.png (pendubot_lab.studies.experiment_command).
 A bad option value (a sweep value, a --plant or --controller setting the node would refuse,
 an unknown case) or an --output that cannot be written is refused before anything starts:
 one line naming it and what is valid, exit status 2.
@@ -47,11 +47,7 @@ import shlex
 import sys
 import time
 
-from pendubot_lab.ensemble import lab_executor
-from pendubot_lab.experiment import SWEEP_BASE, THESIS_CASES, law_case, parse_sweep
-from pendubot_lab.experiment_command import COMMAND_CASES, command_cases, run_command_experiment
-from pendubot_lab.experiment_runs import run_experiment, run_sweep
-from pendubot_lab.option_checks import (
+from pendubot_lab.cli.option_checks import (
     LabArgumentParser,
     check_command,
     check_law,
@@ -63,12 +59,20 @@ from pendubot_lab.option_checks import (
     shown,
     spec_refusal,
 )
-from pendubot_lab.overrides import (
+from pendubot_lab.loop.ensemble import lab_executor
+from pendubot_lab.loop.overrides import (
     CONTROLLER_DEFAULTS,
     PLANT_DEFAULTS,
     Overrides,
     parse_settings,
 )
+from pendubot_lab.studies.experiment import SWEEP_BASE, THESIS_CASES, law_case, parse_sweep
+from pendubot_lab.studies.experiment_command import (
+    COMMAND_CASES,
+    command_cases,
+    run_command_experiment,
+)
+from pendubot_lab.studies.experiment_runs import run_experiment, run_sweep
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
 #: The node parameter each sweepable setting (experiment.SWEEPABLE) becomes on the graph

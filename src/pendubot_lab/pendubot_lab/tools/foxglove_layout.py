@@ -20,7 +20,7 @@ import sys
 
 import foxglove.layouts as fl
 
-from pendubot_lab.view_scene import SCENE_FRAME
+from pendubot_lab.view.scene import SCENE_FRAME
 from pendubot_msgs_py.controller_state import STATE_PREFIX
 
 DEFAULT_OUTPUT = Path('docs') / 'foxglove_layout.json'

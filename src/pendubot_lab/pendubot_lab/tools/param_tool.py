@@ -25,7 +25,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 
-from pendubot_lab.param_client import (
+from pendubot_lab.rig.param_client import (
     TYPE_NAMES,
     NoAnswerError,
     NodeNotFoundError,

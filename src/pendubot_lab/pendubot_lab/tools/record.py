@@ -3,7 +3,7 @@
 Records encoders, joint_states, motor_voltage, true_state, controller_state and
 /diagnostics with the recording QoS until --duration seconds of the sim's time have been
 recorded (0: until Ctrl-C or SIGTERM), then closes the recording properly and writes the
-CSV of the time series beside it (one row per sample, see pendubot_lab.recorder.COLUMNS).
+CSV of the time series beside it (one row per sample, see pendubot_lab.recording.recorder.COLUMNS).
 The recording is a bag directory as ``ros2 bag record -s mcap`` writes it (metadata.yaml and
 one .mcap; ``ros2 bag info/play`` and Foxglove open it); an --output ending in .mcap writes
 that one MCAP file instead. With --sim-time (a lockstep rig) the log times are the rig's
@@ -14,7 +14,7 @@ step 0. In real time a message the recorder loses is counted per topic: in the s
 line, its /diagnostics (WARN) and the recording's metadata (``lost_messages.<topic>``). A
 bad option value or an output that cannot be written is refused before anything starts
 (one line, exit status 2). The recorder's DDS traffic goes over UDP, not shared memory, so
-a recorder that stalls takes up again as soon as it runs (pendubot_lab.dds_transport).
+a recorder that stalls takes up again as soon as it runs (pendubot_lab.rig.dds_transport).
 
     scripts/record.py --output out/run --duration 60 --namespace rig2 --sim-time
 """
@@ -29,18 +29,18 @@ import time
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from pendubot_lab.bag import csv_path_for
-from pendubot_lab.bag_writer import open_writer
-from pendubot_lab.dds_transport import use_udp_transport
-from pendubot_lab.option_checks import (
+from pendubot_lab.cli.option_checks import (
     LabArgumentParser,
     check_domain_id,
     check_namespace,
     check_range,
     check_recording_output,
 )
-from pendubot_lab.recorder import RECORDED_TOPICS, Recorder
-from pendubot_lab.recording import export_csv
+from pendubot_lab.recording.bag import csv_path_for
+from pendubot_lab.recording.bag_writer import open_writer
+from pendubot_lab.recording.reading import export_csv
+from pendubot_lab.recording.recorder import RECORDED_TOPICS, Recorder
+from pendubot_lab.rig.dds_transport import use_udp_transport
 from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC
 from pendubot_msgs_py.node_tools import (
     SignalStop,

@@ -21,15 +21,15 @@ from pathlib import Path
 import sys
 import time
 
-from pendubot_lab.ensemble import lab_executor
-from pendubot_lab.option_checks import (
+from pendubot_lab.cli.option_checks import (
     LabArgumentParser,
     check_law,
     check_output,
     check_range,
     refuse,
 )
-from pendubot_lab.robustness import (
+from pendubot_lab.loop.ensemble import lab_executor
+from pendubot_lab.studies.robustness import (
     CRITERIA,
     CRITERIA_BY_KEY,
     LAWS,

@@ -26,17 +26,17 @@ from pathlib import Path
 import sys
 import time
 
-from pendubot_lab.ensemble import lab_executor
-from pendubot_lab.option_checks import (
+from pendubot_lab.cli.option_checks import (
     LabArgumentParser,
     check_law,
     check_output,
     check_range,
     refuse,
 )
-from pendubot_lab.robustness import CRITERIA, CRITERIA_BY_KEY
-from pendubot_lab.scorecard import run_scorecard
-from pendubot_lab.scorecard_report import write_scorecard
+from pendubot_lab.loop.ensemble import lab_executor
+from pendubot_lab.studies.robustness import CRITERIA, CRITERIA_BY_KEY
+from pendubot_lab.studies.scorecard import run_scorecard
+from pendubot_lab.studies.scorecard_report import write_scorecard
 from pendubot_lab.tools.robustness import MIN_DURATION
 
 

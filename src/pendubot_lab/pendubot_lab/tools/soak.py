@@ -41,7 +41,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from pendubot_lab.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_model.model import upright_error
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.diagnostics import status_node, status_values

@@ -36,17 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.isolation import localhost_only_env
-from pendubot_lab.launcher import (
-    NICE_RANGE,
-    GraphOptions,
-    GraphProcesses,
-    executable,
-    namespace_remap,
-    node_parameter_values,
-    start_child,
-)
-from pendubot_lab.option_checks import (
+from pendubot_lab.cli.option_checks import (
     LabArgumentParser,
     check_command,
     check_domain_id,
@@ -59,7 +49,17 @@ from pendubot_lab.option_checks import (
     check_ros_args,
     refuse,
 )
-from pendubot_lab.status_monitor import LateWatch, StatusMonitor
+from pendubot_lab.rig.isolation import localhost_only_env
+from pendubot_lab.rig.launcher import (
+    NICE_RANGE,
+    GraphOptions,
+    GraphProcesses,
+    executable,
+    namespace_remap,
+    node_parameter_values,
+    start_child,
+)
+from pendubot_lab.rig.status_monitor import LateWatch, StatusMonitor
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 from pendubot_msgs_py.node_tools import SignalStop

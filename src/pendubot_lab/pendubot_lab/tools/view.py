@@ -1,6 +1,6 @@
 """``view``: serve a running rig to Foxglove over its WebSocket protocol (see --help).
 
-The live view is `pendubot_lab.live_view.LiveView`; this is its command line. A bad option
+The live view is `pendubot_lab.view.live_view.LiveView`; this is its command line. A bad option
 value is refused before anything starts (one line, exit status 2). Started by a starter
 (``scripts/start_graph.py --view``), it ends when the starter does.
 """
@@ -14,15 +14,15 @@ import sys
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from pendubot_lab.live_view import DEFAULT_MAX_RATE, VIEW_NICENESS, LiveView
-from pendubot_lab.option_checks import (
+from pendubot_lab.cli.option_checks import (
     LabArgumentParser,
     check_domain_id,
     check_namespace,
     check_port,
     check_range,
 )
-from pendubot_lab.view_params import rig_prefix
+from pendubot_lab.view.live_view import DEFAULT_MAX_RATE, VIEW_NICENESS, LiveView
+from pendubot_lab.view.rig_parameters import rig_prefix
 from pendubot_msgs_py.node_tools import (
     SignalStop,
     make_executor,

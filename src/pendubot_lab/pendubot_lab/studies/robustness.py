@@ -11,7 +11,7 @@ zero within a count; noise and pulses also drawn with the run's seed).
 Per condition: the success rate (caught within 5 s and in balance to the end, link 2
 within 0.3 rad of upright over the last second) and, over the successful runs, median and
 p5-p95 of the q1 steady-state error |e_ss| [deg], the q1 IAE [rad s] and the voltage RMS
-[V] after the catch (pendubot_lab.metrics). Runs go through an executor
+[V] after the catch (pendubot_lab.studies.metrics). Runs go through an executor
 (`ensemble.lab_executor`: a local process pool or a Dask cluster).
 """
 
@@ -29,10 +29,10 @@ from matplotlib.figure import Figure
 import numpy as np
 
 from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig, simulate
-from pendubot_lab.ensemble import distribution, map_runs, perturbed
-from pendubot_lab.metrics import balance_metrics
-from pendubot_lab.thesis import THESIS_DISTURBANCE, THESIS_LAWS
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.loop.ensemble import distribution, map_runs, perturbed
+from pendubot_lab.studies.metrics import balance_metrics
+from pendubot_lab.studies.thesis import THESIS_DISTURBANCE, THESIS_LAWS
 from pendubot_model.model import wrap_angle
 
 #: (integrator mode, mu) of a law.

@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields, replace
 from typing import TypeVar
 
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.closed_loop import LoopConfig
+from pendubot_lab.loop.closed_loop import LoopConfig
 from pendubot_sim.effects import RIG_DEFAULTS
 
 #: Plant settings by name with their defaults (their types are the values' types).

@@ -25,10 +25,12 @@ import shutil
 import numpy as np
 
 from pendubot_controller.gains import gains_for
-from pendubot_lab.bag import csv_path_for
-from pendubot_lab.closed_loop import Trajectory
-from pendubot_lab.ensemble import distribution, map_runs, median_run
-from pendubot_lab.experiment import (
+from pendubot_lab.loop.closed_loop import Trajectory
+from pendubot_lab.loop.ensemble import distribution, map_runs, median_run
+from pendubot_lab.recording.bag import csv_path_for
+from pendubot_lab.recording.reading import write_csv
+from pendubot_lab.rig.isolation import claim_free_domain_id
+from pendubot_lab.studies.experiment import (
     FIGURES,
     SWEEP_BASE,
     THESIS_CASES,
@@ -39,13 +41,11 @@ from pendubot_lab.experiment import (
     run_on_graph,
     table_from_trajectory,
 )
-from pendubot_lab.figures import Band, plot_cases, plot_sweep, write_report
-from pendubot_lab.isolation import claim_free_domain_id
-from pendubot_lab.offset_decay import (
+from pendubot_lab.studies.figures import Band, plot_cases, plot_sweep, write_report
+from pendubot_lab.studies.offset_decay import (
     plot_offset_time_constants,
     predicted_offset_time_constants,
 )
-from pendubot_lab.recording import write_csv
 
 #: The metric that picks an ensemble's median run for the figures.
 MEDIAN_BY = 'q1_iae_rad_s'

@@ -37,13 +37,18 @@ import numpy as np
 from rclpy.node import Node
 
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.bag import csv_path_for
-from pendubot_lab.experiment import THESIS_DISTURBANCE, Case, ProgressBar, run_on_graph
-from pendubot_lab.experiment_runs import CaseEnsemble, RunOutcome, comparable_digest, members
-from pendubot_lab.figures import plot_cases, write_report
-from pendubot_lab.isolation import claim_free_domain_id
-from pendubot_lab.param_client import ParamClient, ParamClientError
-from pendubot_lab.recorder import Recorder
+from pendubot_lab.recording.bag import csv_path_for
+from pendubot_lab.recording.recorder import Recorder
+from pendubot_lab.rig.isolation import claim_free_domain_id
+from pendubot_lab.rig.param_client import ParamClient, ParamClientError
+from pendubot_lab.studies.experiment import THESIS_DISTURBANCE, Case, ProgressBar, run_on_graph
+from pendubot_lab.studies.experiment_runs import (
+    CaseEnsemble,
+    RunOutcome,
+    comparable_digest,
+    members,
+)
+from pendubot_lab.studies.figures import plot_cases, write_report
 from pendubot_model.model import link2_tilt, wrap_angle
 from pendubot_msgs_py.names import MOTOR_VOLTAGE_TOPIC
 

@@ -8,7 +8,7 @@ never send it: the process has been handed to another parent already) and then e
 COMMAND in its place. The pid, the session and the parent-death signal stay across the exec
 (but for a set-user-ID program), so COMMAND is signalled however its parent ends, SIGKILL
 included, and also while it is still starting. Standard library only, so that it starts in a
-few milliseconds with ``-I -S``; `pendubot_lab.launcher.start_child` runs it.
+few milliseconds with ``-I -S``; `pendubot_lab.rig.launcher.start_child` runs it.
 
 Linux sends the signal when the *thread* that forked this process ends: the parent must
 start it from a thread that lives as long as the parent (its main thread).

@@ -30,7 +30,7 @@ from typing import Any, TypeVar
 from distributed import Client
 import numpy as np
 
-from pendubot_lab.closed_loop import LoopConfig
+from pendubot_lab.loop.closed_loop import LoopConfig
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV
 
 #: Seed of the ensembles' perturbations (the thesis's year).

@@ -34,9 +34,9 @@ import yaml
 from pendubot_controller import controller_node
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import Supervisor, SupervisorSettings
-from pendubot_lab.bag import METADATA_FILE
-from pendubot_lab.isolation import ROS_DOMAIN_ID_RANGE
-from pendubot_lab.launcher import command_executable
+from pendubot_lab.recording.bag import METADATA_FILE
+from pendubot_lab.rig.isolation import ROS_DOMAIN_ID_RANGE
+from pendubot_lab.rig.launcher import command_executable
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_msgs_py.node_params import ParamSpec
 from pendubot_observer import observer_node

@@ -21,8 +21,8 @@ import warnings
 
 import numpy as np
 
+from pendubot_controller.own_controller import OwnController
 from pendubot_controller.supervisor import PHASES, Supervisor, SupervisorSettings
-from pendubot_lab.own_controller import OwnController
 from pendubot_model.model import HANGING, NOMINAL, PendubotParams
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON, HighGainObserver

@@ -1,4 +1,4 @@
-"""The recorder node: the lab's topics into a `pendubot_lab.bag_writer` writer.
+"""The recorder node: the lab's topics into a `pendubot_lab.recording.bag_writer` writer.
 
 `Recorder` is the node: it subscribes to `RECORDED_TOPICS` with ``RECORD_QOS`` as raw
 (serialised) messages, so nothing is decoded while recording. The recorder joins in stages
@@ -13,7 +13,7 @@ the gaps in its writer's sequence numbers) in ``lost``, in its ``/diagnostics`` 
 and in the recording's metadata (``lost_messages.<topic>``). With ``sim_time`` (lockstep)
 the log times are simulated time, so a replay runs at the recorded pace.
 
-Reading a recording back and its CSV export are `pendubot_lab.recording`.
+Reading a recording back and its CSV export are `pendubot_lab.recording.reading`.
 """
 
 
@@ -32,6 +32,9 @@ from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
+from pendubot_lab.recording.bag import type_name
+from pendubot_lab.recording.bag_writer import McapRecordWriter
+from pendubot_lab.recording.reading import SAMPLE_TOPICS
 from pendubot_msgs_py.diagnostics import Diagnostics
 from pendubot_msgs_py.names import (
     CONTROLLER_STATE_TOPIC,
@@ -50,10 +53,6 @@ from pendubot_msgs_py.qos import (
 )
 from pendubot_msgs_py.stamps import split_stamp_ns
 from pendubot_msgs_py.wire import encode_header, header_stamp_ns
-
-from .bag import type_name
-from .bag_writer import McapRecordWriter
-from .recording import SAMPLE_TOPICS
 
 #: (topic, message type) recorded by default; ``true_state`` last (see the module docstring).
 RECORDED_TOPICS: tuple[tuple[str, type], ...] = (

@@ -18,7 +18,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 import numpy as np
 
-from pendubot_lab import metrics
+from pendubot_lab.studies import metrics
 
 STYLES = ('-', '--', ':', '-.', (0, (5, 1, 1, 1)))
 COLOURS = ('tab:blue', 'tab:red', 'tab:green', 'tab:purple', 'tab:orange')

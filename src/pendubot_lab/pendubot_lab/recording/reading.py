@@ -1,6 +1,6 @@
 """Reading a recording back: messages in file order, one row per sample, CSV.
 
-A recording is a rosbag2 bag directory or a single MCAP file (see `pendubot_lab.bag`).
+A recording is a rosbag2 bag directory or a single MCAP file (see `pendubot_lab.recording.bag`).
 `read_messages` reads it in file order, also a file cut short by a crash (up to its last
 complete record); `sample_table` joins the per-sample topics into one row per sample and
 `write_csv` / `export_csv` write that table as CSV (`read_csv` reads it).
@@ -22,6 +22,7 @@ from mcap.stream_reader import StreamReader
 import numpy as np
 from rclpy.serialization import deserialize_message
 
+from pendubot_lab.recording.bag import recording_files
 from pendubot_msgs_py.controller_state import STATE_PREFIX, parse_controller_state
 from pendubot_msgs_py.names import (
     CONTROLLER_STATE_TOPIC,
@@ -31,8 +32,6 @@ from pendubot_msgs_py.names import (
     TRUE_STATE_TOPIC,
 )
 from pendubot_msgs_py.wire import decode_encoders, decode_joint_states, decode_voltage
-
-from .bag import recording_files
 
 #: Topics with one message per loop sample in lockstep.
 SAMPLE_TOPICS = (TRUE_STATE_TOPIC, ENCODERS_TOPIC, JOINT_STATES_TOPIC, MOTOR_VOLTAGE_TOPIC,
@@ -55,7 +54,7 @@ def read_messages(path: str | Path,
                   ) -> Iterator[tuple[Channel, Schema | None, Message]]:
     """Yield ``(channel, schema, message)`` in file order.
 
-    path: a bag directory or an MCAP file (`pendubot_lab.bag.recording_files`).
+    path: a bag directory or an MCAP file (`pendubot_lab.recording.bag.recording_files`).
 
     Reads sequentially, so it also reads a file without summary or footer (its writer was
     killed): it stops at the first incomplete record and calls ``on_truncated(error)``.

@@ -17,9 +17,9 @@ from typing import Any
 from matplotlib.figure import Figure
 import numpy as np
 
-from pendubot_lab.figures import markdown_table, plot_cases
-from pendubot_lab.robustness import table, write_outputs
-from pendubot_lab.scorecard import METRICS, SCORE_TERMS, Scorecard
+from pendubot_lab.studies.figures import markdown_table, plot_cases
+from pendubot_lab.studies.robustness import table, write_outputs
+from pendubot_lab.studies.scorecard import METRICS, SCORE_TERMS, Scorecard
 
 #: The laws of figure 4.4 (the thesis's integrators), drawn beside the scored law.
 FIGURE_LAWS = ('integral', 'conditional_mu0.25', 'conditional_mu0.15')

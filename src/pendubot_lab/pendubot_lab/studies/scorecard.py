@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 
 from pendubot_controller.supervisor import BALANCE, PHASES
-from pendubot_lab.closed_loop import Trajectory
-from pendubot_lab.ensemble import distribution, map_runs
-from pendubot_lab.experiment import (
+from pendubot_lab.loop.closed_loop import Trajectory
+from pendubot_lab.loop.ensemble import distribution, map_runs
+from pendubot_lab.studies.experiment import (
     THESIS_CASES,
     Case,
     ProgressBar,
@@ -41,9 +41,9 @@ from pendubot_lab.experiment import (
     law_case,
     run_in_process,
 )
-from pendubot_lab.experiment_runs import CaseEnsemble, RunOutcome, members, outcome_of
-from pendubot_lab.metrics import composite_score, effort_metrics, score_terms
-from pendubot_lab.robustness import CRITERIA, Criterion, LawSetting, run_benchmark
+from pendubot_lab.studies.experiment_runs import CaseEnsemble, RunOutcome, members, outcome_of
+from pendubot_lab.studies.metrics import composite_score, effort_metrics, score_terms
+from pendubot_lab.studies.robustness import CRITERIA, Criterion, LawSetting, run_benchmark
 from pendubot_model.run_defaults import sample_period_ns
 
 _CASES = {c.key: c for c in THESIS_CASES}

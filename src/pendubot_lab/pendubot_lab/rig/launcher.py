@@ -31,11 +31,10 @@ from rclpy.executors import Executor
 from rclpy.task import Future
 
 from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.rig.isolation import localhost_only_env
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_msgs_py.node_tools import PARENT_PID_ENV
-
-from .isolation import localhost_only_env
 
 NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)
 #: Niceness values Linux allows (inclusive), for `GraphOptions.nice`.

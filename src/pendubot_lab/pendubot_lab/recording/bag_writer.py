@@ -1,7 +1,7 @@
 """Writing a recording: a rosbag2 bag directory (or one MCAP file) of serialised messages.
 
 `BagWriter` writes a bag directory as ``ros2 bag record -s mcap`` does (``metadata.yaml``
-and one ``.mcap``, see `pendubot_lab.bag`); `McapRecordWriter` writes the MCAP file
+and one ``.mcap``, see `pendubot_lab.recording.bag`); `McapRecordWriter` writes the MCAP file
 alone (the earlier layout; `open_writer` picks by the path). The MCAP file has the ``ros2``
 profile: one ``ros2msg`` schema per message type (the ``.msg`` text with its dependencies
 appended, as ``ros2 bag`` writes it), one ``cdr`` channel per topic with the metadata
@@ -32,7 +32,7 @@ from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 from rclpy.qos import QoSProfile
 
-from .bag import (
+from pendubot_lab.recording.bag import (
     METADATA_FILE,
     bag_file_name,
     channel_metadata,

@@ -1,8 +1,8 @@
 """A controller of one's own (a spec, see `own_controller`) as the rig's controller node.
 
-    python -m pendubot_lab.controller_host SPEC [--ros-args ...]
+    python -m pendubot_controller.controller_host SPEC [--ros-args ...]
     start_graph --clock lockstep \\
-        --controller-command 'python -m pendubot_lab.controller_host my_pkg.lqr:Lqr'
+        --controller-command 'python -m pendubot_controller.controller_host my_pkg.lqr:Lqr'
 
 Runs the object that SPEC makes through `own_controller.OwnController`, as the in-process
 loop does (`closed_loop.LoopConfig.controller`), so the same spec gives the same bits
@@ -30,7 +30,7 @@ from std_msgs.msg import Float64
 
 from pendubot_controller.controller_node import SUPERVISOR_PARAMETERS
 from pendubot_controller.law_registry import LawSpecError
-from pendubot_lab.own_controller import OwnController
+from pendubot_controller.own_controller import OwnController
 from pendubot_msgs_py.controller_state import make_controller_state
 from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import (
@@ -111,7 +111,7 @@ def main(args: list[str] | None = None) -> int:
     argv = sys.argv if args is None else args
     plain = remove_ros_args(argv)[1:]
     if len(plain) != 1:
-        print('usage: python -m pendubot_lab.controller_host SPEC [--ros-args ...]',
+        print('usage: python -m pendubot_controller.controller_host SPEC [--ros-args ...]',
               file=sys.stderr)
         return BAD_SPEC
     try:

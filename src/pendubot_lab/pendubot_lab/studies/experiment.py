@@ -29,18 +29,18 @@ from rclpy.context import Context
 from pendubot_controller.gains import gains_for
 from pendubot_controller.law_api import law_parameters
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
-from pendubot_lab.bag import csv_path_for
-from pendubot_lab.bag_writer import open_writer
-from pendubot_lab.closed_loop import LoopConfig, Trajectory, simulate
-from pendubot_lab.ensemble import perturbed
-from pendubot_lab.graph_config import node_parameters
-from pendubot_lab.launcher import GraphOptions, GraphProcesses
-from pendubot_lab.metrics import balance_metrics
-from pendubot_lab.offset_decay import fitted_offset_time_constant
-from pendubot_lab.overrides import NO_OVERRIDES, Overrides
-from pendubot_lab.recorder import RECORDED_TOPICS, Recorder
-from pendubot_lab.recording import STATE_COLUMN, sample_table, with_commands, write_csv
-from pendubot_lab.thesis import THESIS_DISTURBANCE, THESIS_LAWS
+from pendubot_lab.loop.closed_loop import LoopConfig, Trajectory, simulate
+from pendubot_lab.loop.ensemble import perturbed
+from pendubot_lab.loop.graph_config import node_parameters
+from pendubot_lab.loop.overrides import NO_OVERRIDES, Overrides
+from pendubot_lab.recording.bag import csv_path_for
+from pendubot_lab.recording.bag_writer import open_writer
+from pendubot_lab.recording.reading import STATE_COLUMN, sample_table, with_commands, write_csv
+from pendubot_lab.recording.recorder import RECORDED_TOPICS, Recorder
+from pendubot_lab.rig.launcher import GraphOptions, GraphProcesses
+from pendubot_lab.studies.metrics import balance_metrics
+from pendubot_lab.studies.offset_decay import fitted_offset_time_constant
+from pendubot_lab.studies.thesis import THESIS_DISTURBANCE, THESIS_LAWS
 from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import (
@@ -147,7 +147,7 @@ SWEEPABLE = ('mu', 'gamma', 'disturbance', 'rate', 'counts', 'epsilon')
 
 # ------------------------------------------------------------------------ trajectories
 def trajectory_from_table(table: dict[str, np.ndarray]) -> Trajectory:
-    """A `Trajectory` from a `pendubot_lab.recording.sample_table` (phase -1 where the
+    """A `Trajectory` from a `pendubot_lab.recording.reading.sample_table` (phase -1 where the
     recording has no controller_state of the sample)."""
     def stack(*keys: str) -> np.ndarray:
         return np.column_stack([table[k] for k in keys])

@@ -5,12 +5,12 @@
 
 - one channel per rig topic (`VIEW_TOPICS`, names fully qualified as the recorder writes
   them), ``cdr`` encoding and a ``ros2msg`` schema with the text the recorder writes
-  (`pendubot_lab.bag.message_definition`): the messages are forwarded as the bytes that
+  (`pendubot_lab.recording.bag.message_definition`): the messages are forwarded as the bytes that
   were published (raw subscriptions), never decoded or encoded again;
 - the 3D scene ``<namespace>/scene`` (foxglove ``SceneUpdate``), drawn `SCENE_RATE_HZ` times
   a second (wall clock): the arm from the true state and, beside it, from the estimate, read
   from the viewers' feeds ``view/true_state`` and ``view/joint_states`` (`SCENE_FEEDS`); see
-  `pendubot_lab.view_scene`;
+  `pendubot_lab.view.scene`;
 - the parameters capability: the three nodes' parameters as ``<node>.<parameter>`` (e.g.
   ``pendubot_controller.integrator_mode``), read and set through each node's parameter
   services (`RigParameters`); a refused value stays as it was and the node's reason comes
@@ -60,6 +60,10 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
+from pendubot_lab.recording.bag import message_definition, type_hash, type_name
+from pendubot_lab.recording.recorder import RECORDED_TOPICS
+from pendubot_lab.view.rig_parameters import RigParameters, rig_prefix
+from pendubot_lab.view.scene import ESTIMATE_COLOR, ESTIMATE_OFFSET, TRUE_COLOR, arm_entity
 from pendubot_msgs_py.diagnostics import status_node
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
@@ -79,11 +83,6 @@ from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, POLL_QOS
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ
 from pendubot_msgs_py.wire import decode_joint_states, header_stamp_ns
-
-from .bag import message_definition, type_hash, type_name
-from .recorder import RECORDED_TOPICS
-from .view_params import RigParameters, rig_prefix
-from .view_scene import ESTIMATE_COLOR, ESTIMATE_OFFSET, TRUE_COLOR, arm_entity
 
 #: Rig topics served as channels: the recorded ones and ``/clock``.
 VIEW_TOPICS: tuple[tuple[str, type], ...] = (*RECORDED_TOPICS, (CLOCK_TOPIC, Clock))
@@ -378,9 +377,3 @@ def _run_timer(timer: Any, run: bool) -> None:
     elif not run and not timer.is_canceled():
         timer.cancel()
 
-
-def main(argv: list[str] | None = None) -> int:
-    """``view``: the command line of `pendubot_lab.tools.view` (the console script's entry
-    point stays here)."""
-    from pendubot_lab.tools.view import main as view_main  # it imports this module
-    return view_main(argv)

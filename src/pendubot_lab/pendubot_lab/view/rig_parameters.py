@@ -8,9 +8,8 @@ from typing import Any
 from foxglove import Parameter, ParameterType
 from rclpy.node import Node
 
+from pendubot_lab.rig.param_client import ParamClient, ParamClientError
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
-
-from .param_client import ParamClient, ParamClientError
 
 RIG_NODES = (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)
 

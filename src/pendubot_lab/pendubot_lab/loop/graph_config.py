@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import asdict, replace
 
 from pendubot_controller.settings import LAW_PREFIX
-from pendubot_lab.closed_loop import LoopConfig
+from pendubot_lab.loop.closed_loop import LoopConfig
 from pendubot_model.model import NOMINAL
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
