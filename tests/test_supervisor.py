@@ -15,7 +15,7 @@ import pytest
 
 from pendubot_controller.laws import ConditionalLaw, IntegralLaw
 from pendubot_controller.supervisor import Supervisor, SupervisorSettings
-from pendubot_controller.swing_up import SwingUpGains, pfl_voltage
+from pendubot_controller.swing_up.pfl import SwingUpGains, pfl_voltage
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.loop.ensemble import perturbed
 from pendubot_model.model import upright_equilibrium

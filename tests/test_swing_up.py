@@ -8,17 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from pendubot_controller.capture import CATCH_TILT, in_capture_basin, unstable_mode
 from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
-from pendubot_controller.swing_up import (
+from pendubot_controller.swing_up.capture import (
     CAPTURE_POLES,
-    EnergyGains,
-    EnergySwingUp,
-    LinkOneDisturbance,
-    LinkTwoEstimate,
+    CATCH_TILT,
     PflCapture,
-    link2_energy,
+    in_capture_basin,
+    unstable_mode,
 )
+from pendubot_controller.swing_up.energy import EnergyGains, EnergySwingUp, LinkTwoEstimate
+from pendubot_controller.swing_up.shared import LinkOneDisturbance, link2_energy
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.loop.ensemble import perturbed
 from pendubot_model.model import NOMINAL, upright_error, wrap_angle

@@ -1,7 +1,7 @@
 """Swing-up/balance supervisor: the lab's state machine, free of ROS.
 
 Phases:
-- ``swing_up``: the ``swing_up_method``'s strategy (swing_up_strategies.py: the thesis's
+- ``swing_up``: the ``swing_up_method``'s strategy (the swing_up package: the thesis's
   partial feedback linearisation of link 1, or energy pumping) swings the arm up; when it
   says the state is caught (for the thesis's, |q1 - q1_ref| and |q1 + q2 - pi/2| both
   below ``catch_window``, wrapped) the balance law (law_api.py) takes over.
@@ -32,8 +32,9 @@ from typing import Any
 from pendubot_controller.gains import BalanceGains, gains_for
 from pendubot_controller.law_api import build_law, finite_output, make_context
 from pendubot_controller.settings import SWING_UP_METHODS, SupervisorSettings
-from pendubot_controller.swing_up import PflCapture
-from pendubot_controller.swing_up_strategies import STRATEGIES, SwingUpStrategy, hanging_still
+from pendubot_controller.swing_up import STRATEGIES, SwingUpStrategy
+from pendubot_controller.swing_up.capture import PflCapture
+from pendubot_controller.swing_up.shared import hanging_still
 from pendubot_model.model import NOMINAL, PendubotParams, upright_error, wrap_angle
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 
@@ -155,7 +156,7 @@ class Supervisor:
 
     @property
     def swing_up(self) -> SwingUpStrategy:
-        """The strategy of the settings' swing_up_method (swing_up_strategies.py)."""
+        """The strategy of the settings' swing_up_method (the swing_up package)."""
         return self._strategies[self.settings.swing_up_method]
 
     def _start_swing_up(self, t: float) -> None:

@@ -1,15 +1,13 @@
-"""Swing-up by partial feedback linearisation of link 1 (docs/design.md).
+"""The energy swing-up (``swing_up_method = 'energy'``, docs/swing-up.md): for a rig that
+is not ideal.
 
-    tau = d11bar v + h1bar + phi1bar,     v = kp (q1_ref - q1) - kd q1dot
-    d11bar = d11 - d12^2 / d22,  h1bar = h1 - d12 h2 / d22,  phi1bar = phi1 - d12 phi2 / d22
-
-with h = C(q, qdot) qdot and phi = g(q) of the nominal model. Link 1 then follows a
-second-order reference response and link 2 swings freely; the supervisor switches to a
-balance law when the state enters the catch window (`pfl_voltage`, the thesis method).
-
-For a rig that is not ideal (docs/swing-up.md): `LinkOneDisturbance` (input-error observer
-on the linearised link 1), `EnergySwingUp` (link-2 energy pumping and the settle brake)
-and `PflCapture` (the catch law on the linearised arm). Plain floats per sample.
+Link 1 is feedback-linearised (shared.py) and held on the target by a PD while link 2's
+energy is pumped towards upright; the input-error observer on link 1 (shared.py) removes
+what the nominal model misses, `LinkTwoEstimate` learns link 2 from its swings, and the
+catch (capture.py) is made in the capture law's basin and held by the capture law for
+``capture_time``. A swing-up not caught within ``swing_up_timeout`` settles (a brake on
+link 1) and is retried with another energy target. States x: (4,) [q1, q1dot, q2, q2dot]
+in rad, rad/s; times t, dt in s; voltages in V. Plain floats per sample.
 """
 
 from __future__ import annotations
@@ -17,115 +15,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
+from pendubot_controller.settings import SupervisorSettings
+from pendubot_controller.swing_up.capture import PflCapture, in_capture_basin
+from pendubot_controller.swing_up.shared import (
+    LinkOneDisturbance,
+    State,
+    link2_energy,
+    pfl_terms,
+)
 from pendubot_model.model import (
     NOMINAL,
     PendubotParams,
-    dynamics_terms,
     link2_pendulum,
     link2_tilt,
     upright_error,
     wrap_angle,
 )
-from pendubot_model.portable_linalg import place_single_input
-
-
-@dataclass(frozen=True)
-class SwingUpGains:
-    """kp [1/s^2], kd [1/s] of the link-1 reference response (both > 0)."""
-
-    kp: float = 60.0
-    kd: float = 9.0
-
-    def __post_init__(self) -> None:
-        for name in ('kp', 'kd'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'swing-up gain {name} must be positive, got {value!r}')
-
-
-def pfl_voltage(x: tuple[float, float, float, float] | list[float], q1_ref: float,
-                gains: SwingUpGains, params: PendubotParams = NOMINAL) -> float:
-    """Motor voltage [V] that makes link 1 follow q1'' = kp (q1_ref - q1) - kd q1dot.
-
-    x: (4,) [q1, q1dot, q2, q2dot] in rad, rad/s; q1_ref [rad]. The q1 error is wrapped,
-    so link 1 takes the short way round.
-    """
-    d11bar, h1bar, phi1bar = pfl_parts(x, params)
-    v = gains.kp * wrap_angle(q1_ref - x[0]) - gains.kd * x[1]
-    return d11bar * v + h1bar + phi1bar
-
-
-def pfl_parts(x: tuple[float, float, float, float] | list[float],
-              params: PendubotParams = NOMINAL) -> tuple[float, float, float]:
-    """(d11bar, h1bar, phi1bar) of the nominal model at x: (4,) [rad, rad/s]: the motor
-    voltage for link-1 acceleration v is d11bar v + h1bar + phi1bar [V s^2/rad, V, V]."""
-    d11, d12, d22, h1, h2, g1, g12 = dynamics_terms(x[0], x[1], x[2], x[3], params)
-    phi1 = g1 + g12
-    phi2 = g12
-    r = d12 / d22
-    return d11 - d12 * r, h1 - r * h2, phi1 - r * phi2
-
-
-def pfl_terms(x: tuple[float, float, float, float] | list[float],
-              params: PendubotParams = NOMINAL) -> tuple[float, float]:
-    """(d11bar, h1bar + phi1bar) at x: the motor voltage for link-1 acceleration v is
-    d11bar v + (h1bar + phi1bar) (nominal model) [V s^2/rad, V]."""
-    d11bar, h1bar, phi1bar = pfl_parts(x, params)
-    return d11bar, h1bar + phi1bar
-
-
-def pfl_torque(x: tuple[float, float, float, float] | list[float], v: float,
-               params: PendubotParams = NOMINAL) -> float:
-    """Motor voltage [V] that gives link 1 the acceleration v [rad/s^2] (nominal model)."""
-    gain, rest = pfl_terms(x, params)
-    return gain * v + rest
-
-
-class LinkOneDisturbance:
-    """Input-error observer on the feedback-linearised link 1 [rad/s^2].
-
-    With q1'' = v + d (d: what the nominal model misses, e.g. a disturbance voltage,
-    friction or wrong parameters, divided by d11bar), xi' = v + d_hat and
-    d_hat = L (q1dot - xi) give d_hat' = L (d - d_hat): d_hat follows d with time
-    constant 1/L [s]. `command` applies v - d_hat, so link 1 sees the v asked for.
-    """
-
-    def __init__(self, bandwidth: float = 30.0) -> None:
-        self.bandwidth = bandwidth
-        self.xi: float | None = None
-        self.d_hat = 0.0
-        self.v_last = 0.0
-
-    def advance(self, q1dot: float, dt: float) -> float:
-        """Advance by dt [s] to the estimate q1dot [rad/s]; return d_hat [rad/s^2]."""
-        if self.xi is None:
-            self.xi = q1dot
-        else:
-            self.xi += (self.v_last + self.d_hat) * dt
-        self.d_hat = self.bandwidth * (q1dot - self.xi)
-        return self.d_hat
-
-    def command(self, x: tuple[float, float, float, float] | list[float], v: float,
-                params: PendubotParams, limit: float) -> float:
-        """Voltage [V] for link-1 acceleration v [rad/s^2] with d_hat removed, |V| <= limit."""
-        voltage, self.v_last = limited_pfl(x, v - self.d_hat, params, limit)
-        return voltage
-
-
-def limited_pfl(x: tuple[float, float, float, float] | list[float], v: float,
-                params: PendubotParams, limit: float) -> tuple[float, float]:
-    """(voltage [V], applied v [rad/s^2]): v clipped so that |voltage| <= limit."""
-    gain, rest = pfl_terms(x, params)
-    v = min(max(v, (-limit - rest) / gain), (limit - rest) / gain)
-    return gain * v + rest, v
-
-
-def link2_energy(x: tuple[float, float, float, float] | list[float],
-                 params: PendubotParams = NOMINAL) -> float:
-    """Energy of link 2 as a pendulum about the elbow [V rad]: th2 (q1dot + q2dot)^2 / 2
-    + th5 g0 sin(q1 + q2); th5 g0 upright and at rest, -th5 g0 hanging at rest."""
-    w = x[1] + x[3]
-    return 0.5 * params.th2 * w * w + params.th5 * params.g0 * math.sin(x[0] + x[2])
 
 
 def _dead_zone(value: float, nominal: float, dead_zone: float) -> float:
@@ -303,50 +208,74 @@ class EnergySwingUp:
                                 0.9 * self.params.voltage_limit)
 
 
-#: Closed-loop poles [1/s] of the capture law (link-1 error, its rate, link-2 tilt, its
-#: rate, link-1 error integral).
-CAPTURE_POLES = (-2.0, -3.0, -6.0, -9.0, -12.0)
+class EnergyStrategy:
+    """Energy pumping with retries and a capture law (docs/swing-up.md)."""
 
+    advances = True
 
-class PflCapture:
-    """Catch law on the feedback-linearised arm: a large basin for the moment of the catch.
-
-    With link 1 collocated (q1'' = v, pfl_torque), the link-2 tilt from upright
-    phi = q1 + q2 - pi/2 obeys phi'' = -(th3/th2) cos(q2) v - (th3/th2) sin(q2) q1dot^2
-    + (th5 g0/th2) sin(phi). Linearised at the target this is, with z' = e1,
-
-        d/dt [e1, q1dot, phi, phidot, z] = A [..] + [0, 1, 0, b, 0] v,
-        b = -(th3/th2) cos(q2_ref),  A: e1' = q1dot, phi'' = (th5 g0/th2) phi, z' = e1
-
-    and v = -K [e1, q1dot, phi, phidot, z] places CAPTURE_POLES (Ackermann, at set-up).
-    Only the upright tilt is linearised (link 1 is exact), and the integral removes a
-    constant input error, so it holds states the linear balance laws at the voltage limit
-    lose; the supervisor hands over to the selected balance law once it has settled.
-    """
-
-    def __init__(self, q1_ref: float, params: PendubotParams = NOMINAL,
-                 poles: tuple[float, ...] = CAPTURE_POLES,
-                 dob: LinkOneDisturbance | None = None,
-                 link2: tuple[float, float] | None = None) -> None:
-        """link2: (a, b) = (th5 g0 / th2 [1/s^2], th3 / th2) to design for, e.g. from
-        LinkTwoEstimate; the nominal model's if None."""
-        p = params
-        self.dob = dob if dob is not None else LinkOneDisturbance()
-        self.q1_ref = q1_ref
+    def __init__(self, settings: SupervisorSettings, q1_ref: float,
+                 params: PendubotParams) -> None:
         self.params = params
-        q2_ref = math.pi / 2 - q1_ref
-        a, b2 = link2 if link2 is not None else (link2_pendulum(p), p.th3 / p.th2)
-        b = -b2 * math.cos(q2_ref)
-        A = [[0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0],
-             [0.0, 0.0, a, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0, 0.0]]
-        self.K = tuple(place_single_input(A, [0.0, 1.0, 0.0, b, 0.0], poles))
-        self.z = 0.0
+        self.dob = LinkOneDisturbance(settings.swing_up_dob)
+        self.estimate = LinkTwoEstimate(link2_pendulum(params), params.th3 / params.th2,
+                                        dead_zone=0.01)
+        self.pump: EnergySwingUp | None = None
+        self.reconfigure(settings, q1_ref, 0)
 
-    def voltage(self, x: tuple[float, float, float, float] | list[float], dt: float) -> float:
-        """Motor voltage [V] for estimate x: (4,) after a step dt [s] (0 on the first)."""
-        e1 = wrap_angle(x[0] - self.q1_ref)
-        self.z += e1 * dt
-        s = (e1, x[1], link2_tilt(x[0], x[2]), x[1] + x[3], self.z)
-        K = self.K
-        v = -(K[0] * s[0] + K[1] * s[1] + K[2] * s[2] + K[3] * s[3] + K[4] * s[4])
-        return self.dob.command(x, v, self.params, 0.9 * self.params.voltage_limit)
+    def reconfigure(self, settings: SupervisorSettings, q1_ref: float, attempts: int) -> None:
+        self.settings, self.q1_ref = settings, q1_ref
+        self.dob.bandwidth = settings.swing_up_dob
+        self.pump = self._make_pump(attempts)
+
+    def _make_pump(self, attempt: int) -> EnergySwingUp:
+        """The pump of attempt ``attempt`` (0 first): its energy target is swing_up_energy
+        times th5 g0, then +step, -step, +2 step, -2 step, ... (a retry that failed may
+        have had too little energy or too much)."""
+        s = self.settings
+        k = (attempt + 1) // 2
+        offset = k * s.retry_energy_step * (1.0 if attempt % 2 else -1.0)
+        pump = EnergySwingUp(self.q1_ref, EnergyGains(
+            s.swing_up_kp, s.swing_up_kd, s.swing_up_ke, s.swing_up_a_max,
+            max(s.swing_up_energy + offset, 0.1), s.swing_up_coast, s.swing_up_apex_gain),
+            self.params, self.dob)
+        if self.pump is not None:
+            pump.trim = self.pump.trim
+        if s.swing_up_estimate:
+            pump.estimate = self.estimate
+        return pump
+
+    def advance(self, x: State, dt: float) -> None:
+        self.dob.advance(x[1], dt)
+
+    def start(self, attempts: int) -> None:
+        self.pump = self._make_pump(attempts)
+
+    def ready_to_swing(self, x: State) -> bool:
+        """Link 1 hanging still with link 2 at most gently swinging (E2 below -0.8 th5 g0,
+        about 37 deg): pumping starts from there as well."""
+        p = self.params
+        return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(x[1]) < 0.3
+                and link2_energy(x, p) < -0.8 * p.th5 * p.g0)
+
+    def in_catch_window(self, x: State) -> bool:
+        """Link 2's unstable mode small enough for the capture law (capture.py)."""
+        s = self.settings
+        a = self.estimate.a if s.swing_up_estimate else link2_pendulum(self.params)
+        return in_capture_basin(x, self.q1_ref, a, s.catch_rate, s.catch_window,
+                                s.catch_rate_link1)
+
+    def capture(self, t: float) -> tuple[PflCapture, float] | None:
+        s = self.settings
+        if s.capture_time <= 0.0:
+            return None
+        link2 = (self.estimate.a, self.estimate.b) if s.swing_up_estimate else None
+        return (PflCapture(self.q1_ref, self.params, dob=self.dob, link2=link2),
+                t + s.capture_time)
+
+    def voltage(self, x: State, dt: float) -> float:
+        self.estimate.advance(x, self.dob.v_last + self.dob.d_hat, dt)
+        return self.pump.voltage(x)
+
+    def settle_voltage(self, x: State) -> float:
+        s = self.settings
+        return self.pump.settle_voltage(x, s.settle_kp, s.settle_kd)

@@ -1,0 +1,30 @@
+"""The supervisor's swing-ups, one strategy a module, and what they share.
+
+The supervisor (supervisor.py) runs the phases; it settles the arm and swings up again when
+a swing-up is not caught within ``swing_up_timeout``, whichever the strategy. A strategy
+says, for its swing-up, when the arm is ready to swing, when a swing-up is caught, the
+voltage while swinging up and while settling, and what holds the arm right after the catch.
+
+- ``pfl``: `PflStrategy` (``swing_up_method = 'pfl'``), the thesis's partial feedback
+  linearisation of link 1 towards the target (`pfl_voltage`, `SwingUpGains`), caught in
+  the angle window, settled by a PD on link 1.
+- ``energy``: `EnergyStrategy` (``'energy'``, docs/swing-up.md), energy pumping of link 2
+  (`EnergySwingUp`, `EnergyGains`) with an estimate of link 2 (`LinkTwoEstimate`), caught
+  in the capture law's basin, held by the capture law for ``capture_time``, retried with
+  another energy target after a timeout.
+- ``capture``: the energy swing-up's catch test (`in_capture_basin`) and the capture law
+  (`PflCapture`).
+- ``shared``: the feedback linearisation of link 1 (`pfl_terms`, ...), its input-error
+  observer (`LinkOneDisturbance`), link 2's energy and `hanging_still`.
+
+This module holds only `STRATEGIES`, the strategy of each ``swing_up_method``.
+"""
+
+from __future__ import annotations
+
+from pendubot_controller.swing_up.energy import EnergyStrategy
+from pendubot_controller.swing_up.pfl import PflStrategy
+
+#: swing_up_method -> its strategy class.
+STRATEGIES = {'pfl': PflStrategy, 'energy': EnergyStrategy}
+SwingUpStrategy = PflStrategy | EnergyStrategy

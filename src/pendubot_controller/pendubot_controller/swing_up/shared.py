@@ -1,0 +1,99 @@
+"""What the swing-ups share: the feedback linearisation of link 1, its input-error
+observer, link 2's energy and the hanging test (docs/design.md, docs/swing-up.md).
+
+Partial feedback linearisation of link 1 (nominal model):
+
+    tau = d11bar v + h1bar + phi1bar
+    d11bar = d11 - d12^2 / d22,  h1bar = h1 - d12 h2 / d22,  phi1bar = phi1 - d12 phi2 / d22
+
+with h = C(q, qdot) qdot and phi = g(q): link 1 then has the acceleration v [rad/s^2] and
+link 2 swings freely. States x: (4,) [q1, q1dot, q2, q2dot] in rad, rad/s; voltages in V.
+Plain floats per sample.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pendubot_model.model import NOMINAL, PendubotParams, dynamics_terms, wrap_angle
+
+State = tuple[float, float, float, float]
+
+
+def hanging_still(x: State) -> bool:
+    """Both links hanging (within 0.1 rad) and nearly still (0.3 rad/s)."""
+    return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(wrap_angle(x[2])) < 0.1
+            and abs(x[1]) < 0.3 and abs(x[3]) < 0.3)
+
+
+def pfl_parts(x: State | list[float],
+              params: PendubotParams = NOMINAL) -> tuple[float, float, float]:
+    """(d11bar, h1bar, phi1bar) of the nominal model at x: (4,) [rad, rad/s]: the motor voltage for
+    link-1 acceleration v is d11bar v + h1bar + phi1bar [V s^2/rad, V, V]."""
+    d11, d12, d22, h1, h2, g1, g12 = dynamics_terms(x[0], x[1], x[2], x[3], params)
+    phi1 = g1 + g12
+    phi2 = g12
+    r = d12 / d22
+    return d11 - d12 * r, h1 - r * h2, phi1 - r * phi2
+
+
+def pfl_terms(x: State | list[float],
+              params: PendubotParams = NOMINAL) -> tuple[float, float]:
+    """(d11bar, h1bar + phi1bar) at x: the motor voltage for link-1 acceleration v is
+    d11bar v + (h1bar + phi1bar) [V s^2/rad, V]."""
+    d11bar, h1bar, phi1bar = pfl_parts(x, params)
+    return d11bar, h1bar + phi1bar
+
+
+def pfl_torque(x: State | list[float], v: float,
+               params: PendubotParams = NOMINAL) -> float:
+    """Motor voltage [V] that gives link 1 the acceleration v [rad/s^2]."""
+    gain, rest = pfl_terms(x, params)
+    return gain * v + rest
+
+
+def limited_pfl(x: State | list[float], v: float, params: PendubotParams,
+                limit: float) -> tuple[float, float]:
+    """(voltage [V], applied v [rad/s^2]): v clipped so that |voltage| <= limit."""
+    gain, rest = pfl_terms(x, params)
+    v = min(max(v, (-limit - rest) / gain), (limit - rest) / gain)
+    return gain * v + rest, v
+
+
+class LinkOneDisturbance:
+    """Input-error observer on the feedback-linearised link 1 [rad/s^2].
+
+    With q1'' = v + d (d: what the nominal model misses, e.g. a disturbance voltage,
+    friction or wrong parameters, divided by d11bar), xi' = v + d_hat and
+    d_hat = L (q1dot - xi) give d_hat' = L (d - d_hat): d_hat follows d with time
+    constant 1/L [s]. `command` applies v - d_hat, so link 1 sees the v asked for.
+    bandwidth: L [1/s].
+    """
+
+    def __init__(self, bandwidth: float = 30.0) -> None:
+        self.bandwidth = bandwidth
+        self.xi: float | None = None
+        self.d_hat = 0.0
+        self.v_last = 0.0
+
+    def advance(self, q1dot: float, dt: float) -> float:
+        """Advance by dt [s] to the estimate q1dot [rad/s]; return d_hat [rad/s^2]."""
+        if self.xi is None:
+            self.xi = q1dot
+        else:
+            self.xi += (self.v_last + self.d_hat) * dt
+        self.d_hat = self.bandwidth * (q1dot - self.xi)
+        return self.d_hat
+
+    def command(self, x: State | list[float], v: float, params: PendubotParams,
+                limit: float) -> float:
+        """Voltage [V] for link-1 acceleration v [rad/s^2] with d_hat removed, |V| <= limit."""
+        voltage, self.v_last = limited_pfl(x, v - self.d_hat, params, limit)
+        return voltage
+
+
+def link2_energy(x: State | list[float], params: PendubotParams = NOMINAL) -> float:
+    """Energy of link 2 as a pendulum about the elbow [V rad]: th2 (q1dot + q2dot)^2 / 2
+    + th5 g0 sin(q1 + q2); th5 g0 upright and at rest, -th5 g0 hanging at rest."""
+    w = x[1] + x[3]
+    return 0.5 * params.th2 * w * w + params.th5 * params.g0 * math.sin(x[0] + x[2])
