@@ -34,7 +34,7 @@ import time
 from typing import Any
 
 from pendubot_lab.bench import ring as bench_ring
-from pendubot_lab.bench.graph import (
+from pendubot_lab.bench.graph_run import (
     THESIS_RUN,
     GraphProbe,
     NodeSet,

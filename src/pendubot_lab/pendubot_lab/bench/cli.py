@@ -41,8 +41,9 @@ from typing import Any
 import rclpy.utilities
 
 from pendubot_lab.bench import breakdown as bench_breakdown
-from pendubot_lab.bench import graph as bench_graph
 from pendubot_lab.bench import inprocess as bench_inprocess
+from pendubot_lab.bench import lockstep as bench_lockstep
+from pendubot_lab.bench import realtime as bench_realtime
 from pendubot_lab.bench import ring as bench_ring
 from pendubot_lab.bench import view as bench_view
 from pendubot_msgs_py.node_tools import EXECUTOR_ENV, EXECUTORS
@@ -153,10 +154,10 @@ def baseline_tree(baseline: Path | None) -> Iterator[Path | None]:
 def load_sections() -> dict[str, Section]:
     registered = [
         Section('ring', bench_ring.HELP, bench_ring.add_arguments, bench_ring.run),
-        Section('lockstep', bench_graph.LOCKSTEP_HELP, bench_graph.add_lockstep_arguments,
-                bench_graph.run_lockstep),
-        Section('realtime', bench_graph.REALTIME_HELP, bench_graph.add_realtime_arguments,
-                bench_graph.run_realtime),
+        Section('lockstep', bench_lockstep.HELP, bench_lockstep.add_arguments,
+                bench_lockstep.run),
+        Section('realtime', bench_realtime.HELP, bench_realtime.add_arguments,
+                bench_realtime.run),
         Section('inprocess', bench_inprocess.SECTION_HELP,
                 bench_inprocess.add_section_arguments, bench_inprocess.run_section),
         Section('breakdown', bench_breakdown.HELP, bench_breakdown.add_arguments,

@@ -43,13 +43,13 @@ import threading
 import time
 from typing import Any
 
-from pendubot_lab.bench import graph as bench_graph
-from pendubot_lab.bench.graph import (
+from pendubot_lab.bench.graph_run import (
     THESIS_RUN,
     GraphProbe,
     NodeSet,
     cpu_seconds,
     load_note,
+    median_of,
     prepare_domain,
     progress,
     span_summary,
@@ -216,9 +216,9 @@ def summarise(label: str, kind: str, runs: list[dict]) -> dict[str, Any]:
            'steps_per_s': statistics.median(rates) if rates else math.nan,
            'steps_per_s_min': min(rates, default=math.nan),
            'steps_per_s_max': max(rates, default=math.nan),
-           'cpu_us_per_step': bench_graph.median_of(runs, 'cpu_us_per_step'),
-           'cpu_view': bench_graph.median_of(runs, 'cpu_view'),
-           'client_messages_per_s': bench_graph.median_of(runs, 'client_messages_per_s')}
+           'cpu_us_per_step': median_of(runs, 'cpu_us_per_step'),
+           'cpu_view': median_of(runs, 'cpu_view'),
+           'client_messages_per_s': median_of(runs, 'client_messages_per_s')}
     late = [100 * r['late_share'] for r in done if math.isfinite(r.get('late_share', math.nan))]
     if KINDS[kind][0] == 'realtime':
         row['late_percent'] = statistics.median(late) if late else math.nan
