@@ -3,7 +3,7 @@
 The interface (pendubot_msgs_py) and the nominal model (pendubot_model) are at the bottom;
 the three nodes' packages use only those; pendubot_lab, which runs and analyses the lab,
 stands on all of them, and nothing imports it. Inside pendubot_lab the wings (rig,
-recording, loop, cli, view, studies, bench, tools) import one way too, with no circle. Each
+recording, loop, cli, view, studies, course, bench, tools) import one way too, with no circle. Each
 package.xml names a rosdep key for every package its modules import, so that ``rosdep
 install`` on a Jazzy machine brings what ``colcon build`` and ``ros2 run`` need.
 """
@@ -113,8 +113,9 @@ def test_the_example_package_needs_only_the_controller_and_the_model() -> None:
 #: pendubot_lab's wings, from the top down, and which of the others each may import.
 LAB = SRC / 'pendubot_lab' / 'pendubot_lab'
 WINGS = {
-    'tools': {'bench', 'studies', 'view', 'cli', 'loop', 'recording', 'rig'},
+    'tools': {'bench', 'course', 'studies', 'view', 'cli', 'loop', 'recording', 'rig'},
     'bench': {'studies', 'view', 'cli', 'loop', 'recording', 'rig'},
+    'course': {'studies', 'loop', 'recording', 'rig'},
     'studies': {'loop', 'recording', 'rig'},
     'view': {'recording', 'rig'},
     'cli': {'recording', 'rig'},
