@@ -3,9 +3,9 @@
 The interface (pendubot_msgs_py) and the nominal model (pendubot_model) are at the bottom;
 the three nodes' packages use only those; pendubot_lab, which runs and analyses the lab,
 stands on all of them, and nothing imports it. Inside pendubot_lab the wings (rig,
-recording, loop, cli, view, studies, course, bench, tools) import one way too, with no circle. Each
-package.xml names a rosdep key for every package its modules import, so that ``rosdep
-install`` on a Jazzy machine brings what ``colcon build`` and ``ros2 run`` need.
+recording, loop, cli, view, studies, course, bench, tools) import one way too, with no
+circle. Each package.xml names a rosdep key for every package its modules import, so that
+``rosdep install`` on a Jazzy machine brings what ``colcon build`` and ``ros2 run`` need.
 """
 
 from __future__ import annotations
