@@ -133,6 +133,75 @@ class Trajectory:
         return float(self.t[idx[0]]) if idx.size else None
 
 
+class LoopRun:
+    """One run of the closed loop, one sample at a time: what `simulate` runs, and what a
+    caller that decides between samples (an environment that learns) steps itself.
+
+    ``controller`` is the object that turns (t, xhat) into the command: the lab's
+    `Supervisor`, or the `OwnController` of ``config.controller``. ``samples`` is the number
+    of samples of ``config.duration``; `sample` runs the next one.
+    """
+
+    def __init__(self, config: LoopConfig) -> None:
+        self.config = config
+        self._dt_ns = sample_period_ns(config.rate_hz)
+        self.dt = self._dt_ns * 1e-9
+        self.samples = int(round(config.duration / self.dt)) + 1
+        true_params, effects = config.true_rig()
+        self.plant = Plant(true_params, config.x0, config.hidden_torque, effects)
+        zero = (config.x0[0] + config.encoder_zero_offset[0],
+                config.x0[2] + config.encoder_zero_offset[1])
+        self._read = (Encoders(config.counts_per_rev, zero).read if config.counts_per_rev
+                      else None)
+        self._estimate = (HighGainObserver(NOMINAL, config.epsilon).step if config.epsilon
+                          else None)
+        self.own = None if config.controller is None else OwnController(
+            config.controller, config.supervisor.disturbance_voltage,
+            config.supervisor.disturbance_in_swing_up)
+        self.controller: Supervisor | OwnController = (
+            Supervisor(config.supervisor, NOMINAL, sample_period=self.dt) if self.own is None
+            else self.own)
+        self.sample = self._sampler()
+
+    @property
+    def k(self) -> int:
+        """Index of the next sample."""
+        return self._next[0]
+
+    @property
+    def applied(self) -> float:
+        """The voltage applied over the interval after the last sample run [V] (0 before)."""
+        return self._next[1]
+
+    def _sampler(self) -> Callable[[], tuple[float, tuple[float, float, float, float],
+                                             tuple[float, float],
+                                             tuple[float, float, float, float], float, float,
+                                             dict[str, float]]]:
+        """`sample`: sample k (then k + 1 is next) -> (t [s], true state x (4,) at t, encoder
+        angles y (2,), estimate xhat (4,), command V_k [V], law output u_law [V], the law's
+        states by name); the voltage applied over [t_k, t_k+1] is then `applied`. A closure
+        over its parts, as fast as the loop written out."""
+        dt_ns, dt, plant = self._dt_ns, self.dt, self.plant
+        read, estimate, control = self._read, self._estimate, self.controller.step
+        step = plant.step
+        nxt = self._next = [0, 0.0]
+
+        def sample() -> tuple[float, tuple[float, float, float, float], tuple[float, float],
+                              tuple[float, float, float, float], float, float,
+                              dict[str, float]]:
+            k, applied = nxt
+            t = k * dt_ns * 1e-9
+            x = plant.x
+            y = read(x[0], x[2]) if read is not None else (x[0], x[2])
+            xhat = (estimate(t, y, applied) if estimate is not None
+                    else (y[0], x[1], y[1], x[3]))
+            voltage, u_law, _, state = control(t, xhat)
+            nxt[0], nxt[1] = k + 1, step(voltage, dt)
+            return t, x, y, xhat, voltage, u_law, state
+
+        return sample
+
+
 def simulate(config: LoopConfig = LoopConfig(),
              on_sample: Callable[[int, Supervisor], None] | None = None,
              progress: Callable[[int, int], None] | None = None) -> Trajectory:
@@ -144,38 +213,21 @@ def simulate(config: LoopConfig = LoopConfig(),
     faults gets 0 V for the sample (counted in ``controller_faults``; the first fault is
     warned of).
     """
-    dt_ns = sample_period_ns(config.rate_hz)
-    dt = dt_ns * 1e-9
-    n = int(round(config.duration / dt)) + 1
-    true_params, effects = config.true_rig()
-    plant = Plant(true_params, config.x0, config.hidden_torque, effects)
-    zero = (config.x0[0] + config.encoder_zero_offset[0],
-            config.x0[2] + config.encoder_zero_offset[1])
-    read = Encoders(config.counts_per_rev, zero).read if config.counts_per_rev else None
-    estimate = HighGainObserver(NOMINAL, config.epsilon).step if config.epsilon else None
-    own = None if config.controller is None else OwnController(
-        config.controller, config.supervisor.disturbance_voltage,
-        config.supervisor.disturbance_in_swing_up)
-    supervisor = Supervisor(config.supervisor, NOMINAL, sample_period=dt) if own is None \
-        else own
-    control = supervisor.step
+    run = LoopRun(config)
+    n = run.samples
+    own = run.own
+    supervisor = run.controller
+    sample = run.sample
     phase_index = {phase: i for i, phase in enumerate(PHASES)} | {None: -1}
     rows: list[tuple[float, ...]] = []
     append = rows.append
     other_states: dict[str, dict[int, float]] = {}
-    applied_prev = 0.0
     nan = math.nan
     for k in range(n):
         if on_sample is not None:
             on_sample(k, supervisor if own is None else own.controller)
-        t = k * dt_ns * 1e-9
-        x = plant.x
-        y = read(x[0], x[2]) if read is not None else (x[0], x[2])
-        xhat = (estimate(t, y, applied_prev) if estimate is not None
-                else (y[0], x[1], y[1], x[3]))
-        voltage, u_law, _, state = control(t, xhat)
-        applied_prev = plant.step(voltage, dt)
-        append((t, *x, *y, *xhat, voltage, applied_prev, u_law, phase_index[supervisor.phase],
+        t, x, y, xhat, voltage, u_law, state = sample()
+        append((t, *x, *y, *xhat, voltage, run.applied, u_law, phase_index[supervisor.phase],
                 state.get('sigma', nan), state.get('zeta', nan)))
         if len(state) > ('sigma' in state) + ('zeta' in state):
             for name, value in state.items():
