@@ -32,6 +32,15 @@ from pendubot_sim.plant import Plant
 
 #: The states Trajectory keeps in columns of their own (the built-in laws' names).
 BUILT_IN_STATES = ('sigma', 'zeta')
+State = tuple[float, float, float, float]
+#: The first half of a sample: (t [s], x (4,), y (2,), xhat (4,)).
+Observation = tuple[float, State, tuple[float, float], State]
+#: The second half: (V_k [V], u_law [V], the law's states by name).
+Command = tuple[float, float, dict[str, float]]
+#: A whole sample: (t, x, y, xhat, V_k, the voltage applied over [t_k, t_k+1], u_law,
+#: states).
+Sample = tuple[float, State, tuple[float, float], State, float, float, float,
+               dict[str, float]]
 
 
 @dataclass(frozen=True)
@@ -161,7 +170,7 @@ class LoopRun:
         self.controller: Supervisor | OwnController = (
             Supervisor(config.supervisor, NOMINAL, sample_period=self.dt) if self.own is None
             else self.own)
-        self.sample = self._sampler()
+        self.observe, self.command, self.sample = self._sampler()
 
     @property
     def k(self) -> int:
@@ -173,22 +182,36 @@ class LoopRun:
         """The voltage applied over the interval after the last sample run [V] (0 before)."""
         return self._next[1]
 
-    def _sampler(self) -> Callable[[], tuple[float, tuple[float, float, float, float],
-                                             tuple[float, float],
-                                             tuple[float, float, float, float], float, float,
-                                             dict[str, float]]]:
-        """`sample`: sample k (then k + 1 is next) -> (t [s], true state x (4,) at t, encoder
-        angles y (2,), estimate xhat (4,), command V_k [V], law output u_law [V], the law's
-        states by name); the voltage applied over [t_k, t_k+1] is then `applied`. A closure
-        over its parts, as fast as the loop written out."""
+    def _sampler(self) -> tuple[Callable[[], Observation], Callable[[float, State], Command],
+                                Callable[[], Sample]]:
+        """(`observe`, `command`, `sample`), closures over the loop's parts.
+
+        ``observe()``: the first half of sample k: (t [s], true state x (4,) at t, encoder
+        angles y (2,), the observer's estimate xhat (4,)). ``command(t, xhat)``: its second
+        half: the controller's (command V_k [V], law output u_law [V], the law's states by
+        name), V_k applied over [t_k, t_k+1] (`applied`); then k + 1 is next. ``sample()``:
+        both, ``(t, x, y, xhat, V_k, applied, u_law, states)``.
+        """
         dt_ns, dt, plant = self._dt_ns, self.dt, self.plant
         read, estimate, control = self._read, self._estimate, self.controller.step
         step = plant.step
         nxt = self._next = [0, 0.0]
 
-        def sample() -> tuple[float, tuple[float, float, float, float], tuple[float, float],
-                              tuple[float, float, float, float], float, float,
-                              dict[str, float]]:
+        def observe() -> Observation:
+            k, applied = nxt
+            t = k * dt_ns * 1e-9
+            x = plant.x
+            y = read(x[0], x[2]) if read is not None else (x[0], x[2])
+            xhat = (estimate(t, y, applied) if estimate is not None
+                    else (y[0], x[1], y[1], x[3]))
+            return t, x, y, xhat
+
+        def command(t: float, xhat: State) -> Command:
+            voltage, u_law, _, state = control(t, xhat)
+            nxt[0], nxt[1] = nxt[0] + 1, step(voltage, dt)
+            return voltage, u_law, state
+
+        def sample() -> Sample:  # observe() and command() written out: the hot path
             k, applied = nxt
             t = k * dt_ns * 1e-9
             x = plant.x
@@ -196,10 +219,11 @@ class LoopRun:
             xhat = (estimate(t, y, applied) if estimate is not None
                     else (y[0], x[1], y[1], x[3]))
             voltage, u_law, _, state = control(t, xhat)
-            nxt[0], nxt[1] = k + 1, step(voltage, dt)
-            return t, x, y, xhat, voltage, u_law, state
+            nxt[0] = k + 1
+            nxt[1] = applied = step(voltage, dt)
+            return t, x, y, xhat, voltage, applied, u_law, state
 
-        return sample
+        return observe, command, sample
 
 
 def simulate(config: LoopConfig = LoopConfig(),
@@ -226,8 +250,8 @@ def simulate(config: LoopConfig = LoopConfig(),
     for k in range(n):
         if on_sample is not None:
             on_sample(k, supervisor if own is None else own.controller)
-        t, x, y, xhat, voltage, u_law, state = sample()
-        append((t, *x, *y, *xhat, voltage, run.applied, u_law, phase_index[supervisor.phase],
+        t, x, y, xhat, voltage, applied, u_law, state = sample()
+        append((t, *x, *y, *xhat, voltage, applied, u_law, phase_index[supervisor.phase],
                 state.get('sigma', nan), state.get('zeta', nan)))
         if len(state) > ('sigma' in state) + ('zeta' in state):
             for name, value in state.items():
