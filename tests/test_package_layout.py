@@ -3,9 +3,10 @@
 The interface (pendubot_msgs_py) and the nominal model (pendubot_model) are at the bottom;
 the three nodes' packages use only those; pendubot_lab, which runs and analyses the lab,
 stands on all of them, and nothing imports it. Inside pendubot_lab the wings (rig,
-recording, loop, cli, view, studies, course, bench, tools) import one way too, with no
-circle. Each package.xml names a rosdep key for every package its modules import, so that
-``rosdep install`` on a Jazzy machine brings what ``colcon build`` and ``ros2 run`` need.
+recording, loop, cli, view, studies, course, learning, bench, tools) import one way too,
+with no circle. Each package.xml names a rosdep key for every package its modules import,
+so that ``rosdep install`` on a Jazzy machine brings what ``colcon build`` and ``ros2 run``
+need.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ ROSDEP_KEYS = {
     'distributed': 'python3-distributed',
     'mcap': 'python3-mcap-pip',
     'foxglove': 'python3-foxglove-sdk-pip',
+    'gymnasium': 'python3-gymnasium-pip',
     'rclpy': 'rclpy',
     'ament_index_python': 'ament_index_python',
     'builtin_interfaces': 'builtin_interfaces',
@@ -113,9 +115,11 @@ def test_the_example_package_needs_only_the_controller_and_the_model() -> None:
 #: pendubot_lab's wings, from the top down, and which of the others each may import.
 LAB = SRC / 'pendubot_lab' / 'pendubot_lab'
 WINGS = {
-    'tools': {'bench', 'course', 'studies', 'view', 'cli', 'loop', 'recording', 'rig'},
+    'tools': {'bench', 'course', 'learning', 'studies', 'view', 'cli', 'loop', 'recording',
+              'rig'},
     'bench': {'studies', 'view', 'cli', 'loop', 'recording', 'rig'},
     'course': {'studies', 'loop', 'recording', 'rig'},
+    'learning': {'loop'},
     'studies': {'loop', 'recording', 'rig'},
     'view': {'recording', 'rig'},
     'cli': {'recording', 'rig'},
