@@ -84,7 +84,7 @@ def test_the_observation_is_the_observers_estimate_of_the_in_process_run() -> No
     trajectory = simulate(replace(config, duration=(k0 + 200) * env.run.dt), on_sample=replay)
     xhat = trajectory.xhat[k0:k0 + 201]
     assert np.array_equal(np.array(observations)[:, :4], xhat)
-    assert np.array_equal(np.array(observations)[1:, 8], trajectory.applied[k0:k0 + 200])
+    assert np.array_equal(np.array(observations)[1:, 8], trajectory.u_law[k0:k0 + 200])
 
 
 def test_a_hand_written_lqr_fed_the_observation_balances_the_balance_task() -> None:

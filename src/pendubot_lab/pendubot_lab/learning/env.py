@@ -10,8 +10,12 @@ bit-identical twin) with the policy in the controller's place:
   (`ActionController`), the disturbance is added at every sample.
 
 Observation, float64 (9,): the observer's estimate (q1, q1dot, q2, q2dot) [rad, rad/s],
-the error to the target (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot) with the angles wrapped,
-and the voltage applied over the last interval [V]: what the lab's controller sees.
+the error to the target (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot) with the angles wrapped
+(in the balance task the error the supervisor hands its balance law), and the previous
+action [V] (0 V at the start of a swing-up, the catch sample's holding voltage u_e at the
+start of a balance): what the lab's controller sees. Entries 4-8 are what a balance law
+knows (its error and its own last output), so a policy of those runs as a law
+(`pendubot_controller.policy_law`) with the same bits.
 
 Action: the voltage [V], Box(-10, 10, (1,)), held for ``frame_skip`` samples.
 
@@ -146,6 +150,8 @@ class PendubotLabEnv(gym.Env):
                     raise RuntimeError(f'member {member}: the swing-up did not catch within '
                                        f'{CATCH_WITHIN} s')
                 run.sample()
+        self._previous = (self._controller.law.action if balance
+                          else self._controller.controller.action)
         self._start_k = run.k
         self._end_k = run.k + int(round(self.duration / run.dt))
         self._pending = run.observe()
@@ -171,6 +177,7 @@ class PendubotLabEnv(gym.Env):
             if self._fallen(x) or run.k >= self._end_k:
                 terminated = self._fallen(x)
                 break
+        self._previous = u
         reward = -cost / samples - (FALL_PENALTY if terminated else 0.0)
         truncated = not terminated and run.k >= self._end_k
         return self._observation(), reward, terminated, truncated, {'t': t}
@@ -202,6 +209,7 @@ class PendubotLabEnv(gym.Env):
         return self.task == 'balance' and self._controller.phase != 'balance'
 
     def _observation(self) -> np.ndarray:
-        _, _, _, xhat = self._pending
-        assert self.run is not None
-        return np.array((*xhat, *self._error(xhat), self.run.applied), dtype=np.float64)
+        xhat = self._pending[3]
+        e = (self._controller.balance_error(xhat) if self.task == 'balance'
+             else self._error(xhat))
+        return np.array((*xhat, *e, self._previous), dtype=np.float64)
