@@ -17,7 +17,8 @@ start of a balance): what the lab's controller sees. Entries 4-8 are what a bala
 knows (its error and its own last output), so a policy of those runs as a law
 (`pendubot_controller.policy_law`) with the same bits.
 
-Action: the voltage [V], Box(-10, 10, (1,)), held for ``frame_skip`` samples.
+Action: the voltage [V], Box(-10, 10, (1,)) of float64 (a float32 action is rounded to
+float32 first), held for ``frame_skip`` samples.
 
 Reward of a step: minus the mean over its samples of the quadratic cost
 ``e' Q e + R u^2`` on the true state's error to the target (`REWARD_Q`, `REWARD_R`, u the
@@ -124,7 +125,7 @@ class PendubotLabEnv(gym.Env):
                                 supervisor=settings).with_changes(**effects)
         self._base.true_rig()  # a plant effect out of its range: ValueError now
         self._target = (self.target_q1, upright_equilibrium(self.target_q1).q2)
-        self.action_space = gym.spaces.Box(-ACTION_LIMIT, ACTION_LIMIT, (1,), np.float32)
+        self.action_space = gym.spaces.Box(-ACTION_LIMIT, ACTION_LIMIT, (1,), np.float64)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (9,), np.float64)
         self.run: LoopRun | None = None
 

@@ -1,0 +1,197 @@
+"""A balance law that runs a saved policy: a small multilayer perceptron in an .npz file.
+
+The law ``policy`` (parameter ``law.policy_file``) reads the file once, when it is built,
+and then maps, at each sample,
+
+    x = ((e1, e2, e3, e4, u_prev) - input_mean) / input_scale
+    h_0 = x,  h_{i+1} = act(W_i h_i + b_i)  (hidden layers),  z = W_n h_n + b_n
+    u_law = action_scale * tanh(z)   (or z, with ``squash`` false)
+
+e = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot) [rad, rad/s] the balance error and u_prev
+[V] the law's own previous output (the holding voltage u_e before the first): entries 4-8
+of `PendubotLab-v0`'s observation, so a policy trained there runs here with the same bits.
+
+The file (`FORMAT`): ``format`` = 'pendubot-mlp-1'; ``weights_0, biases_0, ...,
+weights_n, biases_n``: layer i's (out_i, in_i) and (out_i,) arrays, in_0 = 5, out_n = 1;
+``activation``: 'tanh' or 'relu' (hidden layers); ``input_mean``, ``input_scale``: (5,);
+``action_scale`` [V]; ``squash``: 0 or 1. Anything else in it is kept as ``metadata``.
+
+The arithmetic is plain Python floats, each sum in index order: the same bits on every
+machine, whatever BLAS or SIMD it has (a few hundred microseconds a sample for two hidden
+layers of 32).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+import zipfile
+
+import numpy as np
+
+from pendubot_controller.law_api import BalanceLaw, Error, LawContext
+from pendubot_model.param_spec import ParamSpec, ParamValue
+
+FORMAT = 'pendubot-mlp-1'
+#: The policy's input: the balance error (4) and the previous output (1).
+INPUT_SIZE = 5
+ACTIVATIONS = ('tanh', 'relu')
+#: Largest layer the law accepts (rows or columns): a larger one is not a balance law's.
+MAX_WIDTH = 256
+
+Layer = tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]
+
+
+class PolicyFileError(ValueError):
+    """A policy file that is missing, not a policy, or of the wrong sizes."""
+
+
+def _array(data: Any, name: str, path: Path) -> np.ndarray:
+    if name not in data:
+        raise PolicyFileError(f'{path}: no {name!r} in the policy file')
+    value = np.asarray(data[name])
+    if value.dtype.kind not in 'fiu' or not np.all(np.isfinite(value)):
+        raise PolicyFileError(f'{path}: {name!r} must hold finite numbers')
+    return value.astype(float)
+
+
+class Policy:
+    """An MLP read from a policy file (module docstring); `output` is its forward pass.
+
+    layers: ((W rows, b), ...) as nested tuples of floats; input_mean, input_scale: (5,);
+    action_scale [V]; squash: tanh on the output; metadata: the file's other entries.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        path = Path(path)
+        if not str(path) or not path.is_file():
+            raise PolicyFileError(f'policy file {str(path)!r} does not exist')
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                self._read(data, path)
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
+            if isinstance(err, PolicyFileError):
+                raise
+            raise PolicyFileError(f'{path}: not a policy file ({type(err).__name__}: '
+                                  f'{err})') from err
+
+    def _read(self, data: Any, path: Path) -> None:
+        fmt = str(data['format']) if 'format' in data else None
+        if fmt != FORMAT:
+            raise PolicyFileError(f'{path}: format {fmt!r}, expected {FORMAT!r}')
+        activation = str(data['activation']) if 'activation' in data else 'tanh'
+        if activation not in ACTIVATIONS:
+            raise PolicyFileError(f'{path}: activation {activation!r}, one of {ACTIVATIONS}')
+        layers: list[Layer] = []
+        width = INPUT_SIZE
+        while f'weights_{len(layers)}' in data:
+            i = len(layers)
+            w, b = _array(data, f'weights_{i}', path), _array(data, f'biases_{i}', path)
+            if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],):
+                raise PolicyFileError(
+                    f'{path}: layer {i} takes {w.shape[1] if w.ndim == 2 else "?"} inputs '
+                    f'with biases of shape {b.shape}; it must take {width} (the policy '
+                    f'input is {INPUT_SIZE}: the error and the previous output)')
+            if max(w.shape) > MAX_WIDTH:
+                raise PolicyFileError(f'{path}: layer {i} is wider than {MAX_WIDTH}')
+            layers.append((tuple(tuple(float(v) for v in row) for row in w),
+                           tuple(float(v) for v in b)))
+            width = w.shape[0]
+        if not layers or width != 1:
+            raise PolicyFileError(f'{path}: the policy must end in one output (the voltage), '
+                                  f'it has {width if layers else "no layers"}')
+        mean = _array(data, 'input_mean', path) if 'input_mean' in data else np.zeros(5)
+        scale = _array(data, 'input_scale', path) if 'input_scale' in data else np.ones(5)
+        if mean.shape != (INPUT_SIZE,) or scale.shape != (INPUT_SIZE,) or np.any(scale <= 0):
+            raise PolicyFileError(f'{path}: input_mean and input_scale must be ({INPUT_SIZE},)'
+                                  ', the scales > 0')
+        self.layers = tuple(layers)
+        self.input_mean = tuple(float(v) for v in mean)
+        self.input_scale = tuple(float(v) for v in scale)
+        self.action_scale = float(_array(data, 'action_scale', path)) \
+            if 'action_scale' in data else 10.0
+        self.squash = bool(_array(data, 'squash', path)) if 'squash' in data else True
+        self.activation = activation
+        known = {'format', 'activation', 'input_mean', 'input_scale', 'action_scale', 'squash'}
+        self.metadata = {k: data[k].tolist() for k in data.files
+                         if k not in known and not k.startswith(('weights_', 'biases_'))}
+
+    def output(self, x: tuple[float, float, float, float, float]) -> float:
+        """u [V] for the input x: (5,) = (e1, e2, e3, e4, u_prev)."""
+        h = tuple((v - m) / s for v, m, s in zip(x, self.input_mean, self.input_scale,
+                                                 strict=True))
+        relu = self.activation == 'relu'
+        last = len(self.layers) - 1
+        for i, (rows, biases) in enumerate(self.layers):
+            out = []
+            for row, b in zip(rows, biases, strict=True):
+                s = b
+                for w, v in zip(row, h, strict=True):
+                    s += w * v
+                out.append(s if i == last else (s if s > 0.0 else 0.0) if relu
+                           else math.tanh(s))
+            h = tuple(out)
+        z = h[0]
+        return self.action_scale * math.tanh(z) if self.squash else self.action_scale * z
+
+
+class PolicyLaw(BalanceLaw):
+    """The law ``policy``: u_law from the policy in ``policy_file`` (module docstring).
+
+    Its first sample holds: at the catch it outputs the holding voltage u_e, after a live
+    switch the output it was matched to (bumpless); from the next sample on, the policy
+    runs on (e, u_prev). `PendubotLab-v0` starts its balance episodes the same way (the
+    catch sample at u_e, the policy's first action at the sample after), so a policy runs
+    here as it was trained.
+    """
+
+    parameters = (ParamSpec('policy_file', '', 'policy file (.npz, format pendubot-mlp-1) '
+                            'the law runs'),)
+
+    def __init__(self, context: LawContext, **params: ParamValue) -> None:
+        super().__init__(context, **params)
+        self.policy = Policy(str(params.get('policy_file', '')))
+        self._previous = context.u_e
+        self._hold = True
+
+    def output(self, e: Error) -> float:
+        if self._hold:
+            return self._previous
+        return self.policy.output((e[0], e[1], e[2], e[3], self._previous))
+
+    def step(self, e: Error, dt: float) -> float:
+        if self._hold:
+            self._hold = False
+            return self._previous
+        u = self._previous = self.policy.output((e[0], e[1], e[2], e[3], self._previous))
+        return u
+
+    def advance(self, e: Error, dt: float) -> None:
+        self._previous = self.output(e)
+        self._hold = False
+
+    def match_output(self, u: float, e: Error) -> None:
+        self._previous = u
+        self._hold = True
+
+
+def save_policy(path: str | Path, layers: list[tuple[np.ndarray, np.ndarray]],
+                activation: str = 'tanh', input_mean: np.ndarray | None = None,
+                input_scale: np.ndarray | None = None, action_scale: float = 10.0,
+                squash: bool = True, **metadata: Any) -> None:
+    """Write a policy file: ``layers`` [(W (out, in), b (out,)), ...] (module docstring)."""
+    arrays: dict[str, Any] = {'format': np.array(FORMAT), 'activation': np.array(activation),
+                              'action_scale': np.array(float(action_scale)),
+                              'squash': np.array(int(squash))}
+    for i, (w, b) in enumerate(layers):
+        arrays[f'weights_{i}'] = np.asarray(w, dtype=float)
+        arrays[f'biases_{i}'] = np.asarray(b, dtype=float)
+    if input_mean is not None:
+        arrays['input_mean'] = np.asarray(input_mean, dtype=float)
+    if input_scale is not None:
+        arrays['input_scale'] = np.asarray(input_scale, dtype=float)
+    arrays.update({k: np.asarray(v) for k, v in metadata.items()})
+    with open(path, 'wb') as f:
+        np.savez(f, **arrays)
+    Policy(path)  # what it wrote loads

@@ -1,0 +1,130 @@
+"""The law that runs a saved policy: the same bits as the environment it was trained in,
+refused with its reason when its file is missing, corrupt or of the wrong sizes."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pendubot_controller.gains import design_gains
+from pendubot_controller.law_api import build_law, make_context
+from pendubot_controller.law_registry import LawSpecError
+from pendubot_controller.policy_law import Policy, save_policy
+from pendubot_controller.supervisor import PHASES, SupervisorSettings
+from pendubot_lab.learning.env import PendubotLabEnv
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_model.model import NOMINAL
+
+pytestmark = pytest.mark.unit
+
+SPEC = 'pendubot_controller.policy_law:PolicyLaw'
+
+
+def linear_policy(path: Path) -> Path:
+    """The linear law u = -K e + u_e as a policy file without hidden layers."""
+    gains = design_gains()
+    w = np.array([[*(-np.asarray(gains.K, dtype=float)), 0.0]])
+    save_policy(path, [(w, np.array([gains.u_e]))], squash=False, action_scale=1.0,
+                seed=0, command='by hand: the linear law')
+    return path
+
+
+def mlp_policy(path: Path, seed: int = 1) -> Path:
+    """A random tanh MLP of two hidden layers of 16 (it does not balance)."""
+    rng = np.random.default_rng(seed)
+    layers = [(rng.normal(0, 0.3, (16, 5)), rng.normal(0, 0.1, 16)),
+              (rng.normal(0, 0.3, (16, 16)), rng.normal(0, 0.1, 16)),
+              (rng.normal(0, 0.1, (1, 16)), np.zeros(1))]
+    save_policy(path, layers, input_scale=np.array([0.2, 2.0, 0.2, 2.0, 2.0]))
+    return path
+
+
+def policy_settings(path: Path, **changes: object) -> SupervisorSettings:
+    return replace(SupervisorSettings(integrator_mode=SPEC,
+                                      law_params=(('policy_file', str(path)),)), **changes)
+
+
+def test_a_linear_policy_file_balances_as_the_linear_law_under_the_disturbance(
+        tmp_path: Path) -> None:
+    path = linear_policy(tmp_path / 'linear.npz')
+    run = simulate(LoopConfig(duration=8.0, supervisor=policy_settings(
+        path, disturbance_voltage=-1.6)))
+    assert run.catch_time() is not None
+    balance = run.phase == PHASES.index('balance')
+    assert balance[run.t > 1.0].all()
+    assert abs(np.median(run.x[run.t > 7.0, 0]) - 1.309 - 0.72) < 0.05  # the linear offset
+
+
+@pytest.mark.parametrize('make', [linear_policy, mlp_policy])
+def test_the_law_gives_the_bits_of_the_environment_fed_the_same_policy(
+        tmp_path: Path, make) -> None:
+    path = make(tmp_path / 'policy.npz')
+    policy = Policy(path)
+    env = PendubotLabEnv(task='balance', disturbance=-1.6, duration=0.6)
+    obs, _ = env.reset(seed=5)
+    k0, observations, actions = env.run.k, [obs], []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        u = policy.output(tuple(float(v) for v in obs[4:9]))
+        actions.append(u)
+        obs, _, terminated, truncated, _ = env.step(np.array([u]))
+        observations.append(obs)
+    config = replace(env.run.config, supervisor=policy_settings(path,
+                                                                disturbance_voltage=-1.6),
+                     duration=(k0 + len(actions)) * env.run.dt)
+    lab = simulate(config)
+    n = len(actions)
+    assert np.array_equal(lab.xhat[k0:k0 + n + 1], np.array(observations)[:, :4])
+    applied = n - 1 if terminated else n  # the sample of a fall gets the settle voltage
+    assert np.array_equal(lab.u_law[k0:k0 + applied], np.array(actions[:applied]))
+    assert terminated == (make is mlp_policy)
+
+
+def test_the_first_sample_of_the_law_holds_and_a_switch_into_it_is_bumpless(
+        tmp_path: Path) -> None:
+    gains = design_gains()
+    context = make_context(gains, NOMINAL, 0.002)
+    law = build_law(SPEC, context, {'policy_file': str(mlp_policy(tmp_path / 'p.npz'))})
+    e = (0.01, 0.0, -0.01, 0.0)
+    assert law.step(e, 0.002) == context.u_e
+    assert law.step(e, 0.002) != context.u_e
+    law.match_output(1.234, e)
+    assert law.step(e, 0.002) == 1.234
+
+
+def bad_files(tmp_path: Path) -> dict[str, tuple[Path, str]]:
+    corrupt = tmp_path / 'corrupt.npz'
+    corrupt.write_bytes(b'PK\x03\x04 not a zip at all')
+    wide = tmp_path / 'wide.npz'
+    save_policy(wide, [(np.zeros((1, 5)), np.zeros(1))])
+    with np.load(wide) as data:
+        arrays = dict(data)
+    np.savez(tmp_path / 'in9.npz', **{**arrays, 'weights_0': np.zeros((1, 9))})
+    np.savez(tmp_path / 'out2.npz', **{**arrays, 'weights_0': np.zeros((2, 5)),
+                                      'biases_0': np.zeros(2)})
+    np.savez(tmp_path / 'nan.npz', **{**arrays, 'weights_0': np.full((1, 5), np.nan)})
+    np.savez(tmp_path / 'format.npz', **{**arrays, 'format': np.array('onnx')})
+    return {'missing': (tmp_path / 'nothing.npz', 'does not exist'),
+            'empty': (Path(''), 'does not exist'),
+            'corrupt': (corrupt, 'not a policy file'),
+            'input size': (tmp_path / 'in9.npz', 'must take 5'),
+            'output size': (tmp_path / 'out2.npz', 'one output'),
+            'nan': (tmp_path / 'nan.npz', 'finite numbers'),
+            'format': (tmp_path / 'format.npz', 'expected .pendubot-mlp-1')}
+
+
+@pytest.mark.parametrize('case', ['missing', 'empty', 'corrupt', 'input size', 'output size',
+                                  'nan', 'format'])
+def test_a_bad_policy_file_is_refused_with_its_reason(tmp_path: Path, case: str) -> None:
+    path, reason = bad_files(tmp_path)[case]
+    context = make_context(design_gains(), NOMINAL, 0.002)
+    with pytest.raises(LawSpecError, match=reason):
+        build_law(SPEC, context, {'policy_file': str(path)})
+
+
+def test_the_file_keeps_its_seed_and_command(tmp_path: Path) -> None:
+    policy = Policy(linear_policy(tmp_path / 'linear.npz'))
+    assert policy.metadata == {'seed': 0, 'command': 'by hand: the linear law'}
