@@ -3,7 +3,6 @@
 import math
 import struct
 
-from core_helpers import BALANCE, lab_run
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -15,11 +14,13 @@ from pendubot_controller.laws import (
     ConditionalIntegrator,
     ConditionalLaw,
     IntegralLaw,
-    LinearLaw,
+    NoneLaw,
     check_mu,
     unit_saturation,
 )
 from pendubot_model.model import NOMINAL
+
+from testkit.core import BALANCE, lab_run
 
 finite = st.floats(-100.0, 100.0, allow_nan=False)
 
@@ -67,7 +68,7 @@ def test_sigma_never_leaves_mu_scalar(mu, gamma, dt_fraction, sigma0, ys):
 @given(mu=st.floats(0.01, 5.0), dt=st.floats(0.0001, 1.0),
        ys=st.lists(st.tuples(finite, finite, finite), min_size=1, max_size=40))
 def test_sigma_never_leaves_mu_vector(mu, dt, ys):
-    ci = ConditionalIntegrator(mu, sigma0=np.zeros(3))
+    ci = ConditionalIntegrator(mu, 1.0, sigma0=np.zeros(3))
     for y in ys:
         assert np.linalg.norm(ci.output(np.array(y), 2.0)) <= 2.0 * (1 + 1e-12)
         ci.advance(np.array(y), dt)
@@ -75,14 +76,14 @@ def test_sigma_never_leaves_mu_vector(mu, dt, ys):
 
 
 def test_initial_sigma_is_clipped_into_mu():
-    assert ConditionalIntegrator(0.25, sigma0=3.0).sigma == pytest.approx(0.25)
-    ci = ConditionalIntegrator(0.5, sigma0=np.array([3.0, 4.0]))
+    assert ConditionalIntegrator(0.25, 1.0, sigma0=3.0).sigma == pytest.approx(0.25)
+    ci = ConditionalIntegrator(0.5, 1.0, sigma0=np.array([3.0, 4.0]))
     np.testing.assert_allclose(ci.sigma, [0.3, 0.4])
 
 
 def test_inside_the_boundary_layer_sigma_integrates_y():
     # |y + sigma| <= mu: sigma' = -sigma + (y + sigma) = y.
-    ci = ConditionalIntegrator(1.0)
+    ci = ConditionalIntegrator(1.0, 1.0)
     for _ in range(100):
         ci.advance(0.002, 0.01)
     assert float(ci.sigma) == pytest.approx(0.002, rel=1e-9)
@@ -104,7 +105,7 @@ def chapter_2_plant(x, u):
 def chapter_2_run(mu, with_integrator, duration=15.0, dt=5e-4):
     """u = -(2|x2| + |x1| + 2.2) sat((x2 + sigma) / mu), held over each dt; x(0) = (0, -20)."""
     x = np.array([0.0, -20.0])
-    ci = ConditionalIntegrator(mu, sigma0=0.0)
+    ci = ConditionalIntegrator(mu, 1.0, sigma0=0.0)
     xs, sigmas, us = [x], [], []
     for _ in range(int(round(duration / dt))):
         k = 2 * abs(x[1]) + abs(x[0]) + 2.2
@@ -170,7 +171,7 @@ def test_vector_conditional_integrator_rejects_a_constant_disturbance():
     # x' = u + d in the plane, y = x, u = -k phi((y + sigma) / mu): sigma -> mu d / k.
     mu, k, dt = 0.2, 2.0, 1e-3
     d = np.array([0.5, -0.3])
-    ci = ConditionalIntegrator(mu, sigma0=np.zeros(2))
+    ci = ConditionalIntegrator(mu, 1.0, sigma0=np.zeros(2))
     x = np.array([1.0, 2.0])
     for _ in range(20_000):
         u = ci.output(x, k)
@@ -181,6 +182,8 @@ def test_vector_conditional_integrator_rejects_a_constant_disturbance():
     np.testing.assert_allclose(ci.sigma, mu * d / k, rtol=1e-5)
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 @pytest.mark.parametrize('mu', [0.25, 0.15])
 def test_sigma_within_mu_at_every_step_of_the_closed_loop(mu):
     trajectory = lab_run('conditional', mu)
@@ -237,6 +240,8 @@ def balance_errors():
             for i in index]
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 @pytest.mark.parametrize('source', ['none', 'integral', 'conditional'])
 @pytest.mark.parametrize('target', ['integral', 'conditional'])
 def test_match_output_makes_a_switched_law_continue_with_the_same_output(source, target):
@@ -277,7 +282,7 @@ def test_changing_mu_keeps_the_conditional_output_at_zero_output_error():
 
 
 def test_the_registry_builds_each_built_in_law():
-    for mode, cls in (('none', LinearLaw), ('integral', IntegralLaw),
+    for mode, cls in (('none', NoneLaw), ('integral', IntegralLaw),
                       ('conditional', ConditionalLaw)):
         assert isinstance(make_law(mode), cls)
 
@@ -293,7 +298,7 @@ def test_bad_mu_is_refused(mu):
     with pytest.raises(ValueError):
         check_mu(mu)
     with pytest.raises(ValueError):
-        ConditionalIntegrator(mu)
+        ConditionalIntegrator(mu, 1.0)
     law = make_law('conditional', mu=0.25)
     with pytest.raises(ValueError):
         law.set_parameters(mu=mu)

@@ -12,7 +12,7 @@ import pytest
 
 from pendubot_controller.law_api import LawSpecError, law_factory
 from pendubot_controller.law_registry import LAW_GROUP, load_object, registered_names
-from pendubot_controller.laws import MODES, ConditionalLaw, IntegralLaw, LinearLaw
+from pendubot_controller.laws import MODES, ConditionalLaw, IntegralLaw, NoneLaw
 from pendubot_controller.supervisor import BALANCE, SETTLE, Supervisor, SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.loop.ensemble import lab_executor, map_runs
@@ -33,7 +33,7 @@ def run(law: str, duration: float = 6.0, **settings: object):
 def test_the_built_in_laws_are_registered_like_any_other():
     assert {'none', 'integral', 'conditional'} <= set(registered_names(LAW_GROUP))
     assert MODES == registered_names(LAW_GROUP)
-    assert load_object('none') is LinearLaw and load_object('integral') is IntegralLaw
+    assert load_object('none') is NoneLaw and load_object('integral') is IntegralLaw
     assert load_object('pendubot_controller.laws:ConditionalLaw') is ConditionalLaw
 
 
@@ -98,6 +98,7 @@ def test_a_law_parameter_changes_the_run_and_is_checked_against_its_declaration(
         SupervisorSettings(integrator_mode=spec('EtaLaw'), law_params=(('gain', 1.0),))
 
 
+@pytest.mark.graph
 def test_every_run_of_an_ensemble_gets_a_fresh_instance():
     config = LoopConfig(duration=4.0, supervisor=SupervisorSettings(
         integrator_mode=spec('CountingLaw'), disturbance_voltage=-1.6))

@@ -27,7 +27,7 @@ setup(
         # The balance laws, found by name (docs/controllers.md); a user's package
         # registers its own in the same group.
         'pendubot_controller.laws': [
-            'none = pendubot_controller.laws:LinearLaw',
+            'none = pendubot_controller.laws:NoneLaw',
             'integral = pendubot_controller.laws:IntegralLaw',
             'conditional = pendubot_controller.laws:ConditionalLaw',
         ],

@@ -1,7 +1,8 @@
 """The lab's built-in balance laws (docs/design.md) and the conditional integrator (ch. 2).
 
 Each is a `BalanceLaw` (pendubot_controller.law_api, docs/controllers.md), registered by
-name in the entry-point group ``pendubot_controller.laws`` like any user's law. Each maps
+name in the entry-point group ``pendubot_controller.laws`` like any user's law, and its
+class is named after that name (`NoneLaw`, `IntegralLaw`, `ConditionalLaw`). Each maps
 the error ``e = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot)`` [rad, rad/s] to the law's output
 ``u_law`` [V] (the disturbance is added later, by the supervisor) and advances its own
 state by one sample of dt [s]:
@@ -60,7 +61,7 @@ class ConditionalIntegrator:
     vector one keeps sigma as an array (n,).
     """
 
-    def __init__(self, mu: float, gamma: float = 1.0, sigma0: np.ndarray | float = 0.0) -> None:
+    def __init__(self, mu: float, gamma: float, sigma0: np.ndarray | float = 0.0) -> None:
         self.mu = check_mu(mu)
         if not (math.isfinite(gamma) and gamma > 0.0):
             raise ValueError(f'gamma must be positive, got {gamma!r}')
@@ -126,8 +127,8 @@ def _floats(values: np.ndarray) -> tuple[float, ...]:
     return tuple(float(v) for v in values)
 
 
-class LinearLaw(BalanceLaw):
-    """u = -K e + u_e: linear state feedback, no integrator."""
+class NoneLaw(BalanceLaw):
+    """``none``: u = -K e + u_e, linear state feedback without an integrator."""
 
     def __init__(self, context: LawContext) -> None:
         super().__init__(context)
@@ -143,7 +144,8 @@ class LinearLaw(BalanceLaw):
 
 
 class IntegralLaw(BalanceLaw):
-    """u = -K_a [e, zeta] + u_e with zeta' = e1 (traditional integral action)."""
+    """``integral``: u = -K_a [e, zeta] + u_e with zeta' = e1 (traditional integral
+    action)."""
 
     def __init__(self, context: LawContext) -> None:
         super().__init__(context)
@@ -171,7 +173,9 @@ class IntegralLaw(BalanceLaw):
 
 
 class ConditionalLaw(BalanceLaw):
-    """u = -k sat((y + sigma) / mu), y = h . e: the conditional integrator at the arm."""
+    """``conditional``: u = -k sat((y + sigma) / mu), y = h . e, the conditional integrator
+    at the arm. Its parameters mu and gamma are declared here alone (the defaults are the
+    thesis's); the lab always builds it with both."""
 
     parameters = (
         ParamSpec('mu', 0.25, 'conditional integrator boundary layer width',
@@ -180,7 +184,7 @@ class ConditionalLaw(BalanceLaw):
                   'mu sat((y + sigma) / mu)) [1/s] (thesis: 1)', float_range=(1e-3, 1e3)),
     )
 
-    def __init__(self, context: LawContext, mu: float = 0.25, gamma: float = 1.0) -> None:
+    def __init__(self, context: LawContext, mu: float, gamma: float) -> None:
         super().__init__(context, mu=mu, gamma=gamma)
         self.gains = gains = context.gains
         self._h = _floats(gains.h)
