@@ -8,6 +8,8 @@ description), refuses a change in the on-set callback (``successful=False`` and 
 reason; nothing changes) and, after a successful set, refreshes its cached values and
 calls the node's ``apply`` with the changes. ``use_sim_time`` cannot change after start-up:
 the lab's nodes choose their loop behaviour (lockstep or not) from it when they start.
+A value is read by its type (``bank.number('epsilon')``, ``integer``, ``text``, ``floats``,
+``flag``; TypeError for a parameter of another type) or as any type (``bank['epsilon']``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from pendubot_model import param_spec
 from pendubot_model.param_spec import ParamSpec, ParamValue
 
 __all__ = ['ParamSpec', 'ParamValue', 'ParameterBank', 'descriptor']
@@ -106,6 +109,27 @@ class ParameterBank:
 
     def __getitem__(self, name: str) -> ParamValue:
         return self.values[name]
+
+    def number(self, name: str) -> float:
+        """The value of float parameter ``name``; TypeError if it is of another type."""
+        return param_spec.number(self.values, name)
+
+    def integer(self, name: str) -> int:
+        """The value of integer parameter ``name``; TypeError if it is of another type."""
+        return param_spec.integer(self.values, name)
+
+    def text(self, name: str) -> str:
+        """The value of string parameter ``name``; TypeError if it is of another type."""
+        return param_spec.text(self.values, name)
+
+    def flag(self, name: str) -> bool:
+        """The value of bool parameter ``name``; TypeError if it is of another type."""
+        return param_spec.flag(self.values, name)
+
+    def floats(self, name: str) -> tuple[float, ...]:
+        """The value of double-array parameter ``name``; TypeError if it is of another
+        type."""
+        return param_spec.floats(self.values, name)
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         candidate = dict(self.values)
