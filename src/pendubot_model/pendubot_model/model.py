@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 import math
+from typing import Any
 
 import numpy as np
 
@@ -84,7 +85,7 @@ class PendubotParams:
         if self.th1 * self.th2 <= self.th3 ** 2:
             raise ValueError('th1 * th2 must exceed th3**2 (positive definite inertia)')
 
-    def with_changes(self, **changes: object) -> PendubotParams:
+    def with_changes(self, **changes: Any) -> PendubotParams:
         """Return a copy with some fields replaced (validated again)."""
         return replace(self, **changes)
 

@@ -57,8 +57,8 @@ class PendubotObserver(Node):
         """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
         super().__init__(OBSERVER_NODE, **node_kw)
         self.ros_params = ParameterBank(self, PARAMETERS, apply=self._apply)
-        self.observer = HighGainObserver(NOMINAL, self.ros_params['epsilon'],
-                                         max_gap=self.ros_params['max_gap'])
+        self.observer = HighGainObserver(NOMINAL, self.ros_params.number('epsilon'),
+                                         max_gap=self.ros_params.number('max_gap'))
         self.rejects = RejectCounter(self)
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
@@ -72,9 +72,9 @@ class PendubotObserver(Node):
 
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
         if 'epsilon' in changes:
-            self.observer.set_epsilon(self.ros_params['epsilon'])
+            self.observer.set_epsilon(self.ros_params.number('epsilon'))
         if 'max_gap' in changes:
-            self.observer.max_gap = self.ros_params['max_gap']
+            self.observer.max_gap = self.ros_params.number('max_gap')
 
     def _on_encoders(self, data: bytes) -> None:
         """data: a serialized ``encoders`` message."""
@@ -101,7 +101,7 @@ class PendubotObserver(Node):
             self.get_logger().warning(
                 f'estimate ran away ({self.restarts} times so far): restarting the observer '
                 'at the measurement', throttle_duration_sec=2.0)
-            x = self.observer.reset(stamp_ns * 1e-9, y)
+            x = tuple(self.observer.reset(stamp_ns * 1e-9, y).tolist())
         self.samples += 1
         estimate = encode_joint_states(stamp_ns, x)
         self.estimates_pub.publish(estimate)

@@ -28,9 +28,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, make_dataclass
 import math
 import random
+from typing import Any
 
 from pendubot_model.model import PendubotParams
-from pendubot_model.param_spec import ParamSpec
+from pendubot_model.param_spec import ParamSpec, ParamValue, floats, integer, number
 
 #: Every rig setting, declared once (default: the thesis model, i.e. off; range; meaning):
 #: the sim's parameters, `PlantEffects`' fields and the in-process loop's (LoopConfig).
@@ -70,7 +71,7 @@ RIG_SPECS: tuple[ParamSpec, ...] = (
 )
 RIG_SPEC_BY_NAME = {spec.name: spec for spec in RIG_SPECS}
 #: Every rig setting by name with its default (the thesis model).
-RIG_DEFAULTS: dict[str, object] = {spec.name: spec.default for spec in RIG_SPECS}
+RIG_DEFAULTS: dict[str, ParamValue] = {spec.name: spec.default for spec in RIG_SPECS}
 #: Every rig setting as one frozen value (``RigSettings(delay_samples=2)``): a field per
 #: `RIG_SPECS` entry, named and defaulted as there (the in-process loop's
 #: ``LoopConfig.rig``). Checked by `build_rig`, with the sim's ranges.
@@ -80,7 +81,8 @@ RigSettings = make_dataclass(
                                        '(RIG_SPECS).', '__module__': __name__})
 #: The friction and model-mismatch settings (the arm's, not the motor path's).
 FRICTION_DEFAULTS: dict[str, tuple[float, ...]] = {
-    name: RIG_DEFAULTS[name] for name in ('viscous', 'coulomb', 'static_friction', 'th_scale')}
+    name: floats(RIG_DEFAULTS, name)
+    for name in ('viscous', 'coulomb', 'static_friction', 'th_scale')}
 
 
 @dataclass(frozen=True)
@@ -88,14 +90,14 @@ class PlantEffects:
     """Rig effects beyond the rigid-body model; the defaults are the thesis model (each
     field declared, with its range, in `RIG_SPECS`)."""
 
-    amplifier_time_constant: float = RIG_DEFAULTS['amplifier_time_constant']
-    delay_samples: int = RIG_DEFAULTS['delay_samples']
-    dac_bits: int = RIG_DEFAULTS['dac_bits']
-    torque_noise: float = RIG_DEFAULTS['torque_noise']
-    pulse_amplitude: float = RIG_DEFAULTS['pulse_amplitude']
-    pulse_width: float = RIG_DEFAULTS['pulse_width']
-    pulse_interval: float = RIG_DEFAULTS['pulse_interval']
-    effects_seed: int = RIG_DEFAULTS['effects_seed']
+    amplifier_time_constant: float = number(RIG_DEFAULTS, 'amplifier_time_constant')
+    delay_samples: int = integer(RIG_DEFAULTS, 'delay_samples')
+    dac_bits: int = integer(RIG_DEFAULTS, 'dac_bits')
+    torque_noise: float = number(RIG_DEFAULTS, 'torque_noise')
+    pulse_amplitude: float = number(RIG_DEFAULTS, 'pulse_amplitude')
+    pulse_width: float = number(RIG_DEFAULTS, 'pulse_width')
+    pulse_interval: float = number(RIG_DEFAULTS, 'pulse_interval')
+    effects_seed: int = integer(RIG_DEFAULTS, 'effects_seed')
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -119,7 +121,7 @@ def build_rig(base: PendubotParams, settings: Mapping[str, object]
     if unknown:
         raise ValueError(f'unknown rig setting(s) {sorted(unknown)}; '
                          f'known: {sorted(RIG_DEFAULTS)}')
-    s = {**RIG_DEFAULTS, **settings}
+    s: dict[str, Any] = {**RIG_DEFAULTS, **settings}  # each value checked where it is used
     for name, default in FRICTION_DEFAULTS.items():
         value = tuple(s[name])
         if len(value) != len(default):

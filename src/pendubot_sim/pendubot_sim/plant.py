@@ -89,10 +89,10 @@ class Plant:
 
     def reset(self, x0: tuple[float, float, float, float]) -> None:
         """Put the arm in state x0: (4,) [rad, rad/s]."""
-        x0 = tuple(float(v) for v in x0)
-        if len(x0) != 4 or not all(math.isfinite(v) for v in x0):
-            raise ValueError(f'x0 must be four finite numbers, got {x0!r}')
-        self.x = x0
+        x = tuple(float(v) for v in x0)
+        if len(x) != 4 or not all(math.isfinite(v) for v in x):
+            raise ValueError(f'x0 must be four finite numbers, got {x!r}')
+        self.x = (x[0], x[1], x[2], x[3])
         self.stuck = (False, False)
 
     def set_hidden_torque(self, torque: float) -> None:
@@ -115,7 +115,7 @@ class Plant:
         if not self._effects_on and not self._sticks:
             applied = self.applied_voltage(command)
             last_dt, step = self._sample
-            if dt != last_dt:
+            if dt != last_dt or step is None:  # step is None only while last_dt is nan
                 step = self._stepper(dt, rk4_substeps(dt))
                 self._sample = (dt, step)
             self.x = step(*self.x, applied + self.hidden_torque)
