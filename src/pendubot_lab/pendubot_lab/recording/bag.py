@@ -22,6 +22,7 @@ import os
 from pathlib import Path
 import re
 import sys
+from typing import Any
 
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
@@ -156,7 +157,7 @@ def bag_file_name(directory: str | Path) -> str:
     return f'{Path(directory).name}_0.mcap'
 
 
-def metadata_yaml(file_name: str, topics: Sequence[Mapping[str, object]],
+def metadata_yaml(file_name: str, topics: Sequence[Mapping[str, Any]],
                   start_ns: int, end_ns: int,
                   custom_data: Mapping[str, str] | None = None) -> str:
     """The text of a bag directory's ``metadata.yaml`` (format `BAG_VERSION`).

@@ -52,10 +52,11 @@ class _ChunkMessages:
     ``add_message`` does, without its per-message objects and calls."""
 
     def __init__(self, writer: Writer, chunk_size: int) -> None:
-        self.chunk: ChunkBuilder = writer._Writer__chunk_builder
-        self.statistics = writer._Writer__statistics
+        # the Writer's private parts, on purpose (the class docstring)
+        self.chunk: ChunkBuilder = writer._Writer__chunk_builder  # type: ignore[attr-defined]
+        self.statistics = writer._Writer__statistics  # type: ignore[attr-defined]
         self.chunk_size = chunk_size
-        self.finalize_if_full = writer._Writer__maybe_finalize_chunk
+        self.finalize_if_full = writer._Writer__maybe_finalize_chunk  # type: ignore[attr-defined]
 
     def add(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
             sequence: int) -> None:

@@ -27,6 +27,7 @@ import uuid
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
@@ -139,7 +140,7 @@ class Recorder(Node):
         #: Unique per recorder: its name, process and a random part.
         self.recorder_id = (f'{self.get_fully_qualified_name()}#{os.getpid()}#'
                             f'{uuid.uuid4().hex[:8]}')
-        self._progress_pub = None
+        self._progress_pub: Publisher | None = None
         self._since_report = 0
         #: newest stamp [ns] taken per JointState topic (None: none yet)
         self.newest_stamp_ns: dict[str, int | None] = {
@@ -155,7 +156,7 @@ class Recorder(Node):
         stage = {t: 2 if t == TRUE_STATE_TOPIC else 1 if t in self.LOOP_TOPICS else 0
                  for t, _ in topics}
         self._stages = [[(t, m) for t, m in topics if stage[t] == k] for k in range(3)]
-        self._subs = []
+        self._subs: list[Subscription] = []
         self._stage = 0
         self._next_stage()
         self._gate_start = time.monotonic()
@@ -185,7 +186,7 @@ class Recorder(Node):
         infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topic))
         return [i.qos_profile for i in infos] or [INTERFACE_QOS.get(topic, RECORD_QOS)]
 
-    def _subscribe(self, topic: str, msg_type: type):
+    def _subscribe(self, topic: str, msg_type: type) -> Subscription:
         channel = self.writer.add_channel(self.resolve_topic_name(topic), type_name(msg_type),
                                           self.offered_qos(topic))
         on_true_state = topic == TRUE_STATE_TOPIC
@@ -268,7 +269,8 @@ class Recorder(Node):
                      if s.get_publisher_count()}
         stamps = [v for t, v in self.newest_stamp_ns.items()
                   if v is not None or t.rsplit('/', 1)[-1] in published]
-        return None if None in stamps or not stamps else min(stamps)
+        known = [v for v in stamps if v is not None]
+        return min(known) if known and len(known) == len(stamps) else None
 
     def report_progress(self) -> None:
         """Tell a lockstep sim how far the recording is complete (once joined)."""

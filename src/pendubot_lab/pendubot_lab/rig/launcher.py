@@ -25,6 +25,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 from rclpy.executors import Executor
@@ -205,7 +206,7 @@ def command_executable(word: str) -> str:
 
 
 def start_child(command: list[str], env: dict[str, str] | None = None,
-                **popen_kw: object) -> subprocess.Popen:
+                **popen_kw: Any) -> subprocess.Popen:
     """Start ``command`` in a session of its own, as a process that ends with this one.
 
     Two measures, so that it stops within a second or two of this process ending in any

@@ -16,8 +16,9 @@ import time
 from typing import Any
 
 import websockets
+from websockets.typing import Subprotocol
 
-SUBPROTOCOL = 'foxglove.sdk.v1'
+SUBPROTOCOL = Subprotocol('foxglove.sdk.v1')
 
 
 class FoxgloveClient:

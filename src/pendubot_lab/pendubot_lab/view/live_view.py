@@ -46,6 +46,7 @@ go to the view. The feeds are counted by nobody.
 from __future__ import annotations
 
 from collections import Counter
+from functools import partial
 import threading
 from typing import Any
 
@@ -54,7 +55,7 @@ import foxglove
 from foxglove import Channel, Parameter, Schema, StatusLevel
 from foxglove.channels import SceneUpdateChannel
 from foxglove.messages import SceneUpdate
-from foxglove.websocket import Capability
+from foxglove.websocket import Capability, ServerListener
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -111,7 +112,7 @@ VIEW_NICENESS = 10
 SCENE_RATE_HZ = 40.0
 
 
-class _Listener:
+class _Listener(ServerListener):
     """The server's callbacks (they run in the server's threads): hand over to the view."""
 
     def __init__(self, view: LiveView) -> None:
@@ -201,9 +202,9 @@ class LiveView(Node):
         self.rig_params: RigParameters | None = None
         self.server: Any = None
         self._host, self._port = host, port
-        diagnostics = self.channels[DIAGNOSTICS_TOPIC][0]
-        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                 lambda data: self._on_diagnostics(data, diagnostics),
+        on_diagnostics = partial(self._on_diagnostics,
+                                 channel=self.channels[DIAGNOSTICS_TOPIC][0])
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_diagnostics,
                                  DIAGNOSTICS_QOS, raw=True)
         # wall-clock timers on purpose: the view's work is paced by the wall clock (the
         # client's screen), not by the rig's (simulated) time
@@ -357,11 +358,11 @@ class LiveView(Node):
         for topic, label, y, color in ((TRUE_STATE_TOPIC, 'true state', 0.0, TRUE_COLOR),
                                        (JOINT_STATES_TOPIC, 'estimate', ESTIMATE_OFFSET,
                                         ESTIMATE_COLOR)):
-            data = self.newest.get(topic)
-            if data is None:
+            newest = self.newest.get(topic)
+            if newest is None:
                 continue
             try:
-                stamp_ns, x = decode_joint_states(data, topic)
+                stamp_ns, x = decode_joint_states(newest, topic)
             except MessageError:
                 continue
             entities.append(arm_entity(topic, label, stamp_ns, x[0], x[2], y, color))
