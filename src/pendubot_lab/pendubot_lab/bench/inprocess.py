@@ -64,6 +64,7 @@ def measure_inprocess(duration: float = 60.0, rate_hz: float = SAMPLE_RATE_HZ, r
         trajectory = simulate(config)
         walls.append(time.perf_counter() - wall0)
         cpus.append(time.process_time() - cpu0)
+    assert trajectory is not None, 'repeats >= 1'
     samples = len(trajectory.t)
     simulated = float(trajectory.t[-1] - trajectory.t[0]) + 1.0 / rate_hz
     wall = statistics.median(walls)

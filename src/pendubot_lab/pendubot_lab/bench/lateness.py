@@ -28,8 +28,9 @@ from pendubot_msgs_py.wire import header_stamp_ns
 CAUSES = ('sim', 'observer', 'controller')
 
 
-def publish_times(path: str | Path) -> dict[str, dict[int, int] | np.ndarray]:
-    """Per loop topic: stamp -> publish time [ns] (``motor_voltage``: sorted publish times)."""
+def publish_times(path: str | Path) -> tuple[dict[int, int], dict[int, int], np.ndarray]:
+    """The loop topics' publish times [ns]: ``encoders`` and ``joint_states`` by stamp
+    (stamp -> publish time), ``motor_voltage``'s sorted."""
     stamped: dict[str, dict[int, int]] = {ENCODERS_TOPIC: {}, JOINT_STATES_TOPIC: {}}
     commands = []
     for channel, _schema, msg in read_messages(path, on_truncated=lambda err: None):
@@ -38,16 +39,15 @@ def publish_times(path: str | Path) -> dict[str, dict[int, int] | np.ndarray]:
             stamped[topic].setdefault(header_stamp_ns(msg.data), msg.publish_time)
         elif topic == MOTOR_VOLTAGE_TOPIC:
             commands.append(msg.publish_time)
-    return {**stamped, MOTOR_VOLTAGE_TOPIC: np.sort(np.array(commands, dtype=np.int64))}
+    return (stamped[ENCODERS_TOPIC], stamped[JOINT_STATES_TOPIC],
+            np.sort(np.array(commands, dtype=np.int64)))
 
 
 def step_delays(path: str | Path) -> np.ndarray:
     """(N, 4) [ns] per sample with its messages and the next sample's encoders recorded: the
     encoders' publish time, the observer and controller parts, the tick to the next sample,
     in stamp order."""
-    times = publish_times(path)
-    encoders, estimates = times[ENCODERS_TOPIC], times[JOINT_STATES_TOPIC]
-    commands = times[MOTOR_VOLTAGE_TOPIC]
+    encoders, estimates, commands = publish_times(path)
     stamps = sorted(encoders)
     rows = []
     for stamp, after in zip(stamps, stamps[1:], strict=False):

@@ -254,6 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     context = Context()
     rclpy.init(args=ros_args, context=context)
     qos = ring_qos(args.depth, args.reliability)
+    node: Node
     if args.role == 'sim':
         node = RingSim(qos, context, args.steps, args.warmup, args.retry_timeout, args.clock,
                        args.wire)
@@ -359,10 +360,12 @@ def run_with_peers(config: dict[str, Any], sim_command: list[str], env: dict[str
             stop_roles(peers)
         err.seek(0)
         peer_err = err.read()
+    summary: dict[str, Any] = {'completed': False}
     try:
-        summary = json.loads(sim.stdout.strip().splitlines()[-1])
-    except (AttributeError, IndexError, ValueError):
-        summary = {'completed': False}
+        if sim is not None:
+            summary = json.loads(sim.stdout.strip().splitlines()[-1])
+    except (IndexError, ValueError):
+        pass
     if not summary.get('completed') or 'Traceback' in peer_err:
         summary['completed'] = False
         summary['error'] = ((sim.stderr if sim else 'sim timed out') + peer_err)[-2000:]

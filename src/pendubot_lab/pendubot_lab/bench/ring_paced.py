@@ -31,8 +31,8 @@ from pendubot_msgs_py.qos import LOOP_DEPTH
 from pendubot_msgs_py.wire import decode_voltage
 
 #: The roles' configuration: the lab nodes' message path, QoS and default executor.
-CONFIG = {'executor': 'events', 'reliability': 'reliable', 'depth': LOOP_DEPTH,
-          'clock': False, 'wire': True}
+CONFIG: dict[str, Any] = {'executor': 'events', 'reliability': 'reliable',
+                          'depth': LOOP_DEPTH, 'clock': False, 'wire': True}
 
 
 class PacedRingSim(RingSim):

@@ -151,10 +151,12 @@ def start_view(domain_id: int, src: Path | None = None) -> tuple[subprocess.Pope
                    'sys.exit(main())']
     view = start_child(command + ['--port', '0', '--domain-id', str(domain_id)], env,
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    for line in view.stdout:
+    out = view.stdout
+    assert out is not None, 'stdout=PIPE gives the view an output pipe'
+    for line in out:
         found = re.search(r'to Foxglove on (ws://\S+)', line)
         if found:
-            threading.Thread(target=view.stdout.read, daemon=True).start()  # drain
+            threading.Thread(target=out.read, daemon=True).start()  # drain
             return view, found.group(1)
     raise RuntimeError(f'the view did not start (exit code {view.wait()})')
 
@@ -242,16 +244,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     runs: dict[str, list[dict]] = {row: [] for row, _, _ in plan}
     loads = []
     for repeat in range(repeats):
-        for row, kind, view_src in plan:
+        for label, kind, view_src in plan:
             loads.append(os.getloadavg()[0])
             result = run_one(kind, warmup, seconds, domain_id, view_src)
-            runs[row].append(result)
+            runs[label].append(result)
             state = 'FAILED'
             if result.get('completed'):
                 state = f"{result['steps_per_s']:.0f} steps/s"
                 if KINDS[kind][0] == 'realtime':
                     state += f", {100 * result['late_share']:.2f} % late"
-            progress('view', f'run {repeat + 1}/{repeats} {row}: {state}')
+            progress('view', f'run {repeat + 1}/{repeats} {label}: {state}')
     rows = [summarise(row, kind, runs[row]) for row, kind, _ in plan]
     by = {row['config']: row for row in rows}
     for row, (_, kind, _) in zip(rows, plan, strict=True):

@@ -103,10 +103,12 @@ def median_run(values: Sequence[float | None]) -> int:
     Runs with an undefined value count as the largest. With an even count the lower of
     the two middle runs is taken, so the result is always one of the runs.
     """
-    order = sorted(range(len(values)), key=lambda i: (values[i] is None or
-                                                      math.isnan(values[i]),
-                                                      values[i] or 0.0))
+    order = sorted(range(len(values)), key=lambda i: _undefined_last(values[i]))
     return order[(len(order) - 1) // 2]
+
+
+def _undefined_last(value: float | None) -> tuple[bool, float]:
+    return (value is None or math.isnan(value), value or 0.0)
 
 
 # ------------------------------------------------------------------------- executors
