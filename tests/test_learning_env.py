@@ -13,7 +13,7 @@ import scipy.linalg
 
 from pendubot_controller.gains import linearised_at
 from pendubot_lab.learning import ENV_ID
-from pendubot_lab.learning.env import FALL_PENALTY, PendubotLabEnv
+from pendubot_lab.learning.env import FALL_COST, PendubotLabEnv
 from pendubot_lab.loop.closed_loop import simulate
 from pendubot_model.model import THESIS_TARGET_Q1
 
@@ -102,8 +102,8 @@ def test_a_fall_terminates_the_episode_with_the_penalty() -> None:
     env = gym.make(ENV_ID, task='balance', duration=10.0)
     _, actions, rewards, terminated, truncated = run_episode(env, 0, lambda obs: 0.0)
     assert terminated and not truncated
-    assert rewards[-1] < -FALL_PENALTY
     assert len(actions) < 5000
+    assert rewards[-1] < -FALL_COST * (5000 - len(actions))  # the steps it did not balance
 
 
 def test_the_swing_up_task_starts_hanging_and_runs_to_its_duration() -> None:

@@ -22,9 +22,10 @@ float32 first), held for ``frame_skip`` samples.
 
 Reward of a step: minus the mean over its samples of the quadratic cost
 ``e' Q e + R u^2`` on the true state's error to the target (`REWARD_Q`, `REWARD_R`, u the
-action) and, when the episode terminates, minus `FALL_PENALTY`. Termination: the
-supervisor's fall detection (balance task) or a state that is no longer finite; truncation:
-``duration`` [s] of episode.
+action); on the step that terminates, also minus `FALL_COST` for each step left until the
+truncation (a fall costs more than any balance to the end, offset or not). Termination:
+the supervisor's fall detection (balance task) or a state that is no longer finite;
+truncation: ``duration`` [s] of episode.
 
 Seeding: ``reset(seed=s)`` runs ensemble member s (`pendubot_lab.loop.ensemble.perturbed`:
 its start and encoder zeros within a count) and draws the disturbance from
@@ -53,8 +54,9 @@ TASKS = ('balance', 'swing_up')
 #: Weights of the quadratic cost on the error (q1, q1dot, q2, q2dot) and on the action.
 REWARD_Q = (1.0, 0.01, 1.0, 0.01)
 REWARD_R = 0.01
-#: Reward of the step on which the arm falls (or the state leaves the reals).
-FALL_PENALTY = 100.0
+#: Cost of each step left in the episode when the arm falls (or the state leaves the
+#: reals): above the cost of an upright arm however far from the target.
+FALL_COST = 10.0
 #: [s] the balance task's swing-up must catch within this, or reset fails.
 CATCH_WITHIN = 10.0
 #: [V] the action's bounds (the amplifier saturates at its voltage limit).
@@ -179,7 +181,9 @@ class PendubotLabEnv(gym.Env):
                 terminated = self._fallen(x)
                 break
         self._previous = u
-        reward = -cost / samples - (FALL_PENALTY if terminated else 0.0)
+        reward = -cost / samples
+        if terminated:
+            reward -= FALL_COST * math.ceil((self._end_k - run.k) / self.frame_skip)
         truncated = not terminated and run.k >= self._end_k
         return self._observation(), reward, terminated, truncated, {'t': t}
 
