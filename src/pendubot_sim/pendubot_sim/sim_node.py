@@ -6,7 +6,8 @@ at the sample, stamp = sample time), ``true_state`` (built only while someone su
 pendubot_msgs_py.view_feed) and, in lockstep, ``/clock``; subscribes ``motor_voltage`` (the
 loop's messages are taken and sent as serialized bytes, see pendubot_msgs_py.wire). Its
 ``/diagnostics`` report the loop latency, ``encoders`` publish to the arrival of the
-answering command, median and 99th percentile over the last second.
+answering command, median and 99th percentile over the last second
+(pendubot_sim.loop_latency).
 
 - ``realtime``: a timer at ``rate_hz`` steps the arm with the last command held (0 V once
   no command came for ``command_timeout`` of sample time), like the hardware's D/A card.
@@ -15,12 +16,13 @@ answering command, median and 99th percentile over the last second.
   answered with sample k+1. Once the loop has answered, an answer missing for
   ``lockstep_timeout`` (wall clock) is replaced by 0 V with a warning, so the loop never
   freezes; before the first answer the sim waits longer, ``lockstep_start_timeout`` (and
-  says so every 5 s). Recorders that report on ``recorder_progress`` hold the loop back:
-  the sim runs at most ``recorder_window`` steps ahead of the slowest (an answer that would
-  take it further is applied once that recorder has caught up), so a lockstep recording is
-  complete at any load; step 0 waits for ``wait_for_recorders`` of them. A recorder that
-  leaves (its publisher is gone) is dropped at once, one silent for ``recorder_timeout``
-  (wall clock) while the loop waits for it with a warning.
+  says so every 5 s). Recorders that report on ``recorder_progress`` hold the loop back
+  (pendubot_sim.recorder_gate): the sim runs at most ``recorder_window`` steps ahead of the
+  slowest (an answer that would take it further is applied once that recorder has caught
+  up), so a lockstep recording is complete at any load; step 0 waits for
+  ``wait_for_recorders`` of them. A recorder that leaves (its publisher is gone) is dropped
+  at once, one silent for ``recorder_timeout`` (wall clock) while the loop waits for it
+  with a warning.
 """
 
 from __future__ import annotations
@@ -74,7 +76,9 @@ from pendubot_msgs_py.wire import (
 )
 from pendubot_sim.effects import RIG_DEFAULTS, RIG_SPECS, PlantEffects, build_rig
 from pendubot_sim.encoders import Encoders
+from pendubot_sim.loop_latency import LatencyWindow
 from pendubot_sim.plant import Plant
+from pendubot_sim.recorder_gate import RecorderGate
 
 PARAMETERS = [
     ParamSpec('clock_mode', 'realtime', 'realtime: wall-clock sampling with zero-order hold; '
@@ -121,9 +125,6 @@ PARAMETERS = [
               'reports nothing for this long (wall clock) is dropped with a warning [s]',
               float_range=(0.1, 3600.0)),
 ]
-
-#: [s] a recorder heard from less recently than this is never taken for one that left.
-RECORDER_GRACE = 0.5
 
 
 def rig_from_parameters(values: Mapping[str, ParamValue]) -> tuple[PendubotParams,
@@ -194,16 +195,8 @@ class PendubotSim(Node):
         self._timed_out = False
         self._sent_time = None
         self._next_start_warning = 5.0
-        self._unanswered_since_ns: int | None = None  # monotonic: oldest unanswered sample
-        self._latencies_ns: list[int] = []  # loop latencies since the last diagnostics
-        # Lockstep recorders: id -> [newest complete sample time ns (None: none yet),
-        # monotonic time last heard]; the loop may step while t_ns <= _recorder_limit_ns.
-        self._recorders: dict[str, list] = {}
-        self._recorder_limit_ns = math.inf
-        self._held_command: float | None = None  # an answer waiting for a slow recorder
-        self._held_since = 0.0
-        self.recorder_holds = 0
-        self.recorders_dropped = 0
+        self.latency = LatencyWindow()
+        self.recorder_gate = RecorderGate(p['recorder_window'])  # lockstep: recorders
         if self.lockstep:
             self._progress_sub = self.create_subscription(
                 Header, RECORDER_PROGRESS_TOPIC, self._on_progress, RECORDER_PROGRESS_QOS)
@@ -239,8 +232,7 @@ class PendubotSim(Node):
         ``true_state`` and ``view/true_state`` (each only if someone listens)."""
         x = self.plant.x
         msg = encode_encoders(self.t_ns, self.encoders.read(x[0], x[2]), self.applied)
-        if self._unanswered_since_ns is None:
-            self._unanswered_since_ns = time.monotonic_ns()
+        self.latency.published(time.monotonic_ns())
         self.encoders_pub.publish(msg)
         if self.clock_pub is not None:
             self.clock_pub.publish(encode_clock(self.t_ns))
@@ -280,7 +272,7 @@ class PendubotSim(Node):
                         f"no motor_voltage for {self.ros_params['command_timeout']:g} s: "
                         'applying 0 V until commands resume')
                 self.command = 0.0
-                self._unanswered_since_ns = None
+                self.latency.forget_unanswered()
         self._commands_since_tick = 0
         self._advance(self.command)
 
@@ -290,7 +282,7 @@ class PendubotSim(Node):
                  and self.voltage_sub.get_publisher_count() > 0
                  and self.true_state_pub.get_subscription_count()
                  >= self.ros_params['wait_for_true_state_subscribers']
-                 and len(self._recorders) >= self.ros_params['wait_for_recorders'])
+                 and len(self.recorder_gate) >= self.ros_params['wait_for_recorders'])
         if not ready:
             return
         self._start_timer.cancel()
@@ -307,7 +299,7 @@ class PendubotSim(Node):
         break determinism), but a loop that never answers it (e.g. a restarted sim whose
         earlier clock the others still follow) must not freeze the sim either.
         """
-        if self._held_command is not None:
+        if self.recorder_gate.held is not None:
             self._check_recorders()
             return
         if not self.started or self._sent_time is None:
@@ -329,60 +321,42 @@ class PendubotSim(Node):
             self._step_lockstep(0.0)
 
     def _step_lockstep(self, command: float) -> None:
-        if self.t_ns > self._recorder_limit_ns:  # a recorder is too far behind: hold
-            if self._held_command is None:
-                self.recorder_holds += 1
-                self._held_since = time.monotonic()
-            self._held_command = command
+        if not self.recorder_gate.admit(command, self.t_ns):  # a recorder is too far behind
             return
-        self._held_command = None
         self._advance(command)
         self._sent_time = self.get_clock().now().nanoseconds
+
+    def _release_held(self) -> None:
+        """Step with the answer held for a slow recorder once the recorders allow it."""
+        command = self.recorder_gate.release(self.t_ns)
+        if command is not None:
+            self._step_lockstep(command)
 
     # ------------------------------------------------------------------ recorders
     def _on_progress(self, msg: Header) -> None:
         """A recorder's report: every message up to sample time ``msg.stamp`` recorded."""
-        if not msg.frame_id:
-            self.rejects.reject(RECORDER_PROGRESS_TOPIC, 'a progress report names no recorder')
-            return
-        entry = self._recorders.get(msg.frame_id)
         stamp = None if msg.stamp.sec < 0 else stamp_to_ns(msg.stamp)
-        if entry is None:  # a new recorder: it has what comes from the current step on
+        try:
+            joined = self.recorder_gate.report(msg.frame_id, stamp, self.t_ns, time.monotonic(),
+                                               self._dt_ns())
+        except ValueError as err:
+            self.rejects.reject(RECORDER_PROGRESS_TOPIC, str(err))
+            return
+        if joined:
             self.get_logger().info(f'recorder {msg.frame_id} joined at step {self.k}')
-            entry = self._recorders[msg.frame_id] = [self.t_ns if stamp is None else stamp, 0.0]
-        elif stamp is not None:
-            entry[0] = max(entry[0], stamp)
-        entry[1] = time.monotonic()
-        self._update_recorder_limit()
-
-    def _update_recorder_limit(self) -> None:
-        if not self._recorders:
-            self._recorder_limit_ns = math.inf
-        else:
-            slowest = min(entry[0] for entry in self._recorders.values())
-            self._recorder_limit_ns = slowest + (self.ros_params['recorder_window'] - 1) * \
-                self._dt_ns()
-        if self._held_command is not None and self.t_ns <= self._recorder_limit_ns:
-            self._step_lockstep(self._held_command)
+        self._release_held()
 
     def _check_recorders(self) -> None:
         """While the loop waits for a recorder: drop recorders that left or went silent."""
-        now = time.monotonic()
-        left = len(self._recorders) - self._progress_sub.get_publisher_count()
-        by_age = sorted(self._recorders.items(), key=lambda item: item[1][1])
-        for name, (_, heard) in by_age:
-            silent = now - heard
-            if left > 0 and silent > RECORDER_GRACE:
-                left -= 1
-                self.get_logger().info(f'recorder {name} left at step {self.k}')
-            elif silent > self.ros_params['recorder_timeout']:
-                self.recorders_dropped += 1
-                self.get_logger().warning(f'recorder {name} dropped at step {self.k}: it '
-                                          f'reported nothing for {silent:.1f} s')
+        for gone in self.recorder_gate.sweep(self._progress_sub.get_publisher_count(),
+                                             time.monotonic(),
+                                             self.ros_params['recorder_timeout'], self._dt_ns()):
+            if gone.left:
+                self.get_logger().info(f'recorder {gone.name} left at step {self.k}')
             else:
-                continue
-            del self._recorders[name]
-        self._update_recorder_limit()
+                self.get_logger().warning(f'recorder {gone.name} dropped at step {self.k}: it '
+                                          f'reported nothing for {gone.silent_s:.1f} s')
+        self._release_held()
 
     def _on_voltage(self, data: bytes) -> None:
         """data: a serialized ``motor_voltage`` message."""
@@ -395,9 +369,7 @@ class PendubotSim(Node):
         except MessageError as err:
             self.rejects.reject(MOTOR_VOLTAGE_TOPIC, str(err))
             return
-        if self._unanswered_since_ns is not None:
-            self._latencies_ns.append(arrival_ns - self._unanswered_since_ns)
-            self._unanswered_since_ns = None
+        self.latency.answered(arrival_ns)
         if self.lockstep:
             if not self.started:
                 self.unexpected_commands += 1
@@ -418,26 +390,10 @@ class PendubotSim(Node):
             {'clock_mode': self.ros_params['clock_mode'], 'step': self.k,
              'sim_time_s': self.t_ns * 1e-9, 'q1': x[0], 'q2': x[2],
              'applied_voltage': self.applied, 'late_samples': self.late_samples,
-             'watchdog_events': self.watchdog_events, **self._latency_values(),
-             'recorders': len(self._recorders), 'recorder_holds': self.recorder_holds,
-             'recorders_dropped': self.recorders_dropped,
+             'watchdog_events': self.watchdog_events, **self.latency.take(),
+             'recorders': len(self.recorder_gate), 'recorder_holds': self.recorder_gate.holds,
+             'recorders_dropped': self.recorder_gate.dropped,
              **self.rejects.as_values()})
-
-    def _latency_values(self) -> dict[str, float | int]:
-        """Loop latency [us] over the last diagnostics period; starts a new period.
-
-        A sample's latency is the monotonic time from its ``encoders`` publish to the arrival
-        of the next valid ``motor_voltage``. An answer that comes after later samples counts
-        from the oldest unanswered one, so a late answer shows its whole delay.
-        """
-        latencies, self._latencies_ns = sorted(self._latencies_ns), []
-        n = len(latencies)
-        if n == 0:
-            return {'loop_latency_samples': 0, 'loop_latency_us_median': math.nan,
-                    'loop_latency_us_p99': math.nan}
-        return {'loop_latency_samples': n,
-                'loop_latency_us_median': latencies[n // 2] * 1e-3,
-                'loop_latency_us_p99': latencies[min(n - 1, int(0.99 * n))] * 1e-3}
 
 
 def main(args: list[str] | None = None) -> None:
