@@ -20,7 +20,6 @@ from rosbags.interfaces import QosDurability, QosHistory, QosReliability
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
-from test_recorder import TYPES, domain_id
 import yaml
 
 from pendubot_lab.loop.closed_loop import simulate
@@ -31,6 +30,8 @@ from pendubot_lab.studies.experiment import THESIS_CASES, run_on_graph
 from pendubot_msgs_py.controller_state import make_controller_state, parse_controller_state
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.wire import encode_encoders, encode_joint_states, encode_voltage
+
+from testkit.rig import TYPES, domain_id
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 DT_NS = 2_000_000

@@ -8,16 +8,6 @@ through `core_helpers.lab_run`.
 import json
 import math
 
-from core_helpers import (
-    BALANCE,
-    TARGET_Q1,
-    THESIS_DISTURBANCE,
-    decay_time_constant,
-    lab_ensemble,
-    lab_run,
-    moving_mean,
-    none_mode_offset,
-)
 import numpy as np
 import pytest
 
@@ -27,6 +17,17 @@ from pendubot_lab.bench import inprocess as bench
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import sample_period_ns
+
+from testkit.core import (
+    BALANCE,
+    TARGET_Q1,
+    THESIS_DISTURBANCE,
+    decay_time_constant,
+    lab_ensemble,
+    lab_run,
+    moving_mean,
+    none_mode_offset,
+)
 
 RESOLUTION = 2 * math.pi / 1250
 MODES = [('none', 0.25), ('integral', 0.25), ('conditional', 0.25), ('conditional', 0.15)]

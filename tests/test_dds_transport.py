@@ -9,14 +9,15 @@ import subprocess
 import sys
 import textwrap
 
-from test_recording_complete import domain_id
-
 from pendubot_lab.rig.dds_transport import (
     LOOPBACK_UDP_PROFILE,
     UDP_PROFILE,
     profile_file,
     udp_transport_env,
 )
+
+import testkit
+from testkit.rig import domain_id
 
 
 def test_localhost_runs_on_loopback_udp_with_the_same_reach(tmp_path: Path) -> None:
@@ -58,18 +59,16 @@ def test_the_profile_file_is_written_once_and_rewritten_if_changed(tmp_path: Pat
 
 
 SUBSCRIBER = textwrap.dedent("""
-    import time
     import rclpy
     from std_msgs.msg import String
     from pendubot_lab.rig.dds_transport import use_udp_transport
+    from testkit.waiting import wait_until
     use_udp_transport()
     rclpy.init()
     node = rclpy.create_node('udp_reader')
     got = []
     node.create_subscription(String, 'chatter', got.append, 10)
-    deadline = time.monotonic() + 30
-    while len(got) < 5 and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.1)
+    wait_until(lambda: len(got) >= 5, 30, lambda: rclpy.spin_once(node, timeout_sec=0.1))
     with open('/proc/self/maps') as maps:
         shm = sorted({line.split('/dev/shm/')[1].strip() for line in maps
                       if '/dev/shm/fastrtps' in line})
@@ -92,8 +91,10 @@ PUBLISHER = textwrap.dedent("""
 
 
 def test_a_udp_process_hears_a_localhost_graph_without_shared_memory() -> None:
+    kit = str(Path(testkit.__file__).parents[1])  # the reader waits with the test kit
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=str(domain_id()))
+               ROS_DOMAIN_ID=str(domain_id()),
+               PYTHONPATH=os.pathsep.join(filter(None, [kit, os.environ.get('PYTHONPATH')])))
     publisher = subprocess.Popen([sys.executable, '-c', PUBLISHER], env=env,
                                  start_new_session=True)
     try:

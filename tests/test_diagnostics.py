@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from inprocess_nodes import fresh, rclpy_context
 import pytest
 
 from pendubot_controller.controller_node import PendubotController
@@ -17,6 +16,8 @@ from pendubot_msgs_py.diagnostics import assess, rig_hardware_id, status_node
 from pendubot_msgs_py.wire import encode_joint_states, encode_voltage
 from pendubot_observer.observer_node import PendubotObserver
 from pendubot_sim.sim_node import PendubotSim
+
+from testkit.inprocess import fresh, rclpy_context
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 UPRIGHT = (math.radians(75.0), 0.0, math.radians(15.0), 0.0)

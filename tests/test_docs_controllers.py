@@ -7,11 +7,12 @@ import re
 import subprocess
 import sys
 
-from process_guard import spawn
 import pytest
 
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+
+from testkit.processes import spawn
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = (ROOT / 'docs' / 'controllers.md').read_text()

@@ -9,8 +9,6 @@ import json
 import math
 from pathlib import Path
 
-from graph_harness import GraphRun, upright_error
-from inprocess_nodes import fresh, rclpy_context
 import numpy as np
 import pytest
 
@@ -24,6 +22,9 @@ from pendubot_lab.rig.launcher import GraphOptions
 from pendubot_lab.tools import scorecard as scorecard_tool
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import CONTROLLER_NODE
+
+from testkit.graph import GraphRun, upright_error
+from testkit.inprocess import fresh, rclpy_context
 
 LAW = 'lqr_integral'
 THESIS_Q1 = math.radians(75.0)

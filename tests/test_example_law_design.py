@@ -14,7 +14,6 @@ import sys
 import numpy as np
 import pytest
 import scipy.linalg
-from test_reproducible import ENVIRONMENTS, NOT_RUN
 
 from pendubot_example_laws.lqr_design import (
     is_positive_definite,
@@ -30,6 +29,8 @@ from pendubot_example_laws.lqr_integral import (
 )
 from pendubot_model.model import NOMINAL, THESIS_TARGET_Q1
 from pendubot_model.portable_linalg import solve_lyapunov
+
+from testkit.environments import ENVIRONMENTS, NOT_RUN
 
 DEFAULTS = {p.name: p.default for p in LqrIntegralLaw.parameters}
 RANGES = {p.name: p.float_range for p in LqrIntegralLaw.parameters}

@@ -6,15 +6,12 @@ from __future__ import annotations
 from dataclasses import replace
 import json
 import math
-import os
 from pathlib import Path
 
-from core_helpers import thesis_ensemble
 import numpy as np
 import pytest
 
 from pendubot_lab.recording.reading import read_csv, write_csv
-from pendubot_lab.rig.isolation import claim_free_domain_id
 from pendubot_lab.studies import experiment_runs
 from pendubot_lab.studies.experiment import (
     FIGURES,
@@ -38,13 +35,10 @@ from pendubot_lab.studies.experiment_runs import (
 )
 from pendubot_lab.tools import experiment as experiment_tool
 
+from testkit.core import thesis_ensemble
+from testkit.rig import domain_id
+
 CASES = {c.key: c for c in THESIS_CASES}
-
-
-def domain_id() -> int:
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    value = os.environ.get('ROS_DOMAIN_ID')
-    return int(value) if value else claim_free_domain_id()
 
 
 @pytest.fixture(scope='module')

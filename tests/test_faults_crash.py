@@ -13,20 +13,23 @@ from pathlib import Path
 import signal
 import time
 
-from graph_harness import upright_error, wait_balanced
 import numpy as np
 import pytest
-from test_faults_harness import (
+
+from pendubot_lab.rig.launcher import NODES, GraphOptions
+from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+
+from testkit.faults import (
     FaultRun,
     assert_no_crash_in,
     assert_undriven_from,
     phases_after,
     realtime,
 )
-from test_starter import alive, node_pids, read_until, start
-
-from pendubot_lab.rig.launcher import NODES, GraphOptions
-from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+from testkit.graph import upright_error, wait_balanced
+from testkit.processes import alive
+from testkit.rig import node_pids, start
+from testkit.waiting import read_until
 
 
 def assert_safe(run: FaultRun, victim: str, killed_at: float) -> None:

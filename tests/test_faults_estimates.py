@@ -14,8 +14,10 @@ import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from graph_harness import upright_error, wait_balanced
-from test_faults_harness import (
+
+from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+
+from testkit.faults import (
     FaultRun,
     assert_no_crash_in,
     assert_undriven_from,
@@ -23,8 +25,7 @@ from test_faults_harness import (
     phases_after,
     realtime,
 )
-
-from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+from testkit.graph import upright_error, wait_balanced
 
 
 def test_controller_commands_0_v_on_stale_estimates_and_swings_up_afresh(

@@ -15,13 +15,6 @@ from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
-from test_faults_harness import (
-    FaultRun,
-    assert_diagnostics_follow,
-    assert_follows,
-    assert_no_crash_in,
-    seconds_seen,
-)
 
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
@@ -36,6 +29,15 @@ from pendubot_msgs_py.names import (
     SIM_NODE,
 )
 from pendubot_msgs_py.qos import LOOP_QOS
+
+from testkit.faults import (
+    FaultRun,
+    assert_diagnostics_follow,
+    assert_follows,
+    assert_no_crash_in,
+    seconds_seen,
+)
+from testkit.waiting import wait_until
 
 NAN, INF = float('nan'), float('inf')
 
@@ -119,13 +121,15 @@ class Vandal:
                    JOINT_STATES_TOPIC: bad_estimates()[0],
                    MOTOR_VOLTAGE_TOPIC: Float64(data=NAN)}
         waiting = set(TARGETS)
-        deadline = time.monotonic() + timeout
-        while waiting:
-            assert time.monotonic() < deadline, f'no drop counted from the vandal on {waiting}'
+
+        def send_again() -> None:
             for topic in waiting:
                 self.pubs[topic].publish(contact[topic])
             run.spin_for(0.5)
-            waiting = {t for t in waiting if drops(run, t) == 0}
+            waiting.difference_update({t for t in waiting if drops(run, t) > 0})
+
+        assert wait_until(lambda: not waiting, timeout, send_again), \
+            f'no drop counted from the vandal on {waiting}'
         while True:
             before = {t: drops(run, t) for t in TARGETS}
             t0 = run.sim_time()

@@ -11,10 +11,15 @@ import math
 from pathlib import Path
 import time
 
-from graph_harness import balanced_for, upright_error, wait_balanced
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from test_faults_harness import (
+
+from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.rig.launcher import GraphOptions
+from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+
+from testkit.faults import (
     FaultRun,
     assert_diagnostics_follow,
     assert_follows,
@@ -22,11 +27,7 @@ from test_faults_harness import (
     realtime,
     seconds_seen,
 )
-
-from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.loop.closed_loop import LoopConfig, simulate
-from pendubot_lab.rig.launcher import GraphOptions
-from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
+from testkit.graph import balanced_for, upright_error, wait_balanced
 
 #: (node, parameter, refused value, words of the reason) beyond test_graph_parameters.
 REFUSED = [

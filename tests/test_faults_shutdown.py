@@ -18,23 +18,21 @@ import time
 
 from mcap.reader import make_reader
 import pytest
-from test_starter import SCRIPT, alive, node_pids, read_until
 
 from pendubot_lab.recording.reading import read_messages, sample_table
 
-RECORD_SCRIPT = SCRIPT.with_name('record.py')
+from testkit.processes import alive
+from testkit.rig import RECORD_SCRIPT, SCRIPT, node_pids
+from testkit.waiting import read_until
 
 
 def messages_recorded(proc: subprocess.Popen, at_least: int, timeout: float) -> None:
     """Read the recorder's progress lines until it reports at_least messages."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        assert line, 'the recorder stopped'
+    def enough(line: str) -> bool:
         found = re.search(r'messages=(\d+)', line)
-        if found and int(found.group(1)) >= at_least:
-            return
-    raise AssertionError(f'fewer than {at_least} messages recorded in {timeout} s')
+        return bool(found) and int(found.group(1)) >= at_least
+
+    read_until(proc, enough, timeout)
 
 
 def stop_all(procs: list[subprocess.Popen], pids: dict[str, int]) -> None:

@@ -14,19 +14,10 @@ from pathlib import Path
 import signal
 import time
 
-from graph_harness import upright_error, wait_balanced
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
-from test_faults_harness import (
-    FaultRun,
-    assert_no_crash_in,
-    first_balance_after,
-    phases_after,
-    phases_start,
-    realtime,
-)
 
 from pendubot_lab.rig.launcher import GraphOptions
 from pendubot_model.model import HANGING, NOMINAL
@@ -40,6 +31,16 @@ from pendubot_msgs_py.node_tools import WALL_CLOCK, HeldPublisher
 from pendubot_msgs_py.qos import LOOP_QOS
 from pendubot_msgs_py.stamps import stamp_to_ns
 from pendubot_sim.plant import Plant
+
+from testkit.faults import (
+    FaultRun,
+    assert_no_crash_in,
+    first_balance_after,
+    phases_after,
+    phases_start,
+    realtime,
+)
+from testkit.graph import upright_error, wait_balanced
 
 DT_NS = 2_000_000
 

@@ -14,7 +14,6 @@ import math
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from inprocess_nodes import fresh, rclpy_context
 import pytest
 from rclpy.context import Context
 from rclpy.exceptions import ParameterNotDeclaredException
@@ -28,6 +27,8 @@ from pendubot_observer import observer_node
 from pendubot_observer.observer_node import PendubotObserver
 from pendubot_sim import sim_node
 from pendubot_sim.sim_node import PendubotSim
+
+from testkit.inprocess import fresh, rclpy_context
 
 FUZZ = settings(max_examples=120, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-from graph_harness import GraphRun, upright_error, wait_balanced
 import numpy as np
 import pytest
 
@@ -12,6 +11,8 @@ from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.rig.launcher import NODES, GraphOptions
 from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
+
+from testkit.graph import GraphRun, upright_error, wait_balanced
 
 THESIS_Q1 = math.radians(75.0)
 

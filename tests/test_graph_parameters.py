@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 
-from graph_harness import GraphRun, upright_error
 import numpy as np
 import pytest
 
 from pendubot_lab.rig.launcher import GraphOptions
+
+from testkit.graph import GraphRun, upright_error
 
 THESIS_Q1 = math.radians(75.0)
 

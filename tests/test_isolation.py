@@ -18,13 +18,15 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
-from test_faults_harness import FaultRun, assert_diagnostics_follow, assert_follows
 
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.rig.isolation import DOMAIN_ID_RANGE, LOCK_DIR
 from pendubot_lab.rig.launcher import GraphOptions, GraphProcesses
 from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, ENCODERS_TOPIC, SIM_NODE
+
+from testkit.faults import FaultRun, assert_diagnostics_follow, assert_follows
+from testkit.waiting import wait_until
 
 SECONDS = 4.0
 
@@ -55,14 +57,16 @@ def session_domain() -> int:
 def environ_of(pid: int, timeout: float = 30.0) -> dict[str, str]:
     """The environment of a running process. A process that has just been started may
     not show it yet (an empty /proc/PID/environ until its exec is done): wait for it."""
-    deadline = time.monotonic() + timeout
-    while True:
+    env: dict[str, str] = {}
+
+    def shown() -> bool:
         with open(f'/proc/{pid}/environ', 'rb') as f:
             items = f.read().split(b'\0')
-        env = dict(item.decode().split('=', 1) for item in items if b'=' in item)
-        if env or time.monotonic() > deadline:
-            return env
-        time.sleep(0.05)
+        env.update(item.decode().split('=', 1) for item in items if b'=' in item)
+        return bool(env)
+
+    wait_until(shown, timeout)
+    return env
 
 
 def reference(mode: str, seconds: float):
@@ -82,14 +86,15 @@ def run_two(tmp_path: Path, a: GraphOptions, b: GraphOptions) -> list[FaultRun]:
             stack.enter_context(run)
         for run in runs:
             run.start()
-        deadline = time.monotonic() + 120
-        # Run until each sim has reported (1 Hz, wall clock) two snapshots past SECONDS.
-        while not all(sum(step >= SECONDS * 500 for step, _, _ in r.sim_snapshots) >= 2
-                      for r in runs):
-            assert time.monotonic() < deadline, 'the two graphs did not both run'
+        def spin_both() -> None:
             for r in runs:
                 assert not r.graph.dead(), f'a node died: {r.graph.dead()}'
                 r.spin_a_little(0.005)
+
+        # Run until each sim has reported (1 Hz, wall clock) two snapshots past SECONDS.
+        assert wait_until(lambda: all(
+            sum(step >= SECONDS * 500 for step, _, _ in r.sim_snapshots) >= 2 for r in runs),
+            120, spin_both), 'the two graphs did not both run'
         for r in runs:
             # The controller reports on sim time; the probe may have matched its
             # /diagnostics publisher only after the first reports.
@@ -127,10 +132,8 @@ def test_a_graph_discovers_on_localhost_only_and_uses_its_domain() -> None:
                 rclpy.init(context=ctx, domain_id=d)
                 contexts.append(ctx)
                 nodes[d] = Node('isolation_probe', context=ctx)
-            deadline = time.monotonic() + 30
-            while not nodes[domain].count_publishers('/' + ENCODERS_TOPIC):
-                assert time.monotonic() < deadline, 'the graph never showed up in its domain'
-                time.sleep(0.1)
+            assert wait_until(lambda: nodes[domain].count_publishers('/' + ENCODERS_TOPIC),
+                              30), 'the graph never showed up in its domain'
             time.sleep(2.0)  # time enough to be discovered elsewhere, were it to be
             assert nodes[session_domain()].count_publishers('/' + ENCODERS_TOPIC) == 0
             assert graph.dead() == {}

@@ -3,7 +3,6 @@
 import math
 import struct
 
-from core_helpers import BALANCE, lab_run
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -20,6 +19,8 @@ from pendubot_controller.laws import (
     unit_saturation,
 )
 from pendubot_model.model import NOMINAL
+
+from testkit.core import BALANCE, lab_run
 
 finite = st.floats(-100.0, 100.0, allow_nan=False)
 

@@ -11,7 +11,6 @@ from publishes nothing while nobody subscribes, and then at most its rate.
 from __future__ import annotations
 
 import asyncio
-from pathlib import Path
 import re
 import signal
 import statistics
@@ -20,14 +19,12 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from process_guard import spawn
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from test_recorder import TYPES
 
 from pendubot_lab.recording.bag import message_definition
 from pendubot_lab.view.client import SUBPROTOCOL, FoxgloveClient
@@ -35,7 +32,10 @@ from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.qos import VIEW_QOS
 from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ, ViewFeed
 
-SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'start_graph.py'
+from testkit.processes import spawn
+from testkit.rig import SCRIPT, TYPES
+from testkit.waiting import wait_until
+
 RIG_TOPICS = {**TYPES, '/clock': 'rosgraph_msgs/msg/Clock'}
 
 
@@ -146,10 +146,8 @@ def test_view_feed_is_silent_without_a_subscriber_and_rate_limited_with_one() ->
         feed = ViewFeed(node, JointState, 'view/feed_test')
         assert count_due(feed, 0.3)[0] == 0, 'due with nobody subscribed'
         node.create_subscription(JointState, 'view/feed_test', lambda msg: None, VIEW_QOS)
-        deadline = time.monotonic() + 30
-        while feed.publisher.get_subscription_count() == 0:
-            assert time.monotonic() < deadline, 'the subscription was never matched'
-            time.sleep(0.01)
+        assert wait_until(lambda: feed.publisher.get_subscription_count() > 0, 30), \
+            'the subscription was never matched'
         due, seconds = count_due(feed, 0.5)
         assert due > 0, 'never due with a subscriber'
         # due times are at least a period apart: at most one more than the periods elapsed

@@ -17,7 +17,6 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
-from test_fuzz_handlers import joint_states, set_stamp
 
 from pendubot_msgs_py import wire
 from pendubot_msgs_py.controller_state import make_controller_state, parse_controller_state
@@ -30,6 +29,8 @@ from pendubot_msgs_py.conversions import (
 )
 from pendubot_msgs_py.stamps import MAX_STAMP_NS, ns_to_stamp
 from pendubot_msgs_py.validation import MessageError
+
+from testkit.strategies import joint_states, set_stamp
 
 stamps = st.integers(0, MAX_STAMP_NS)
 floats = st.floats(allow_nan=False, allow_infinity=False, width=64)

@@ -3,7 +3,6 @@ voltage, its exact discretisation and its refusal of bad input."""
 
 import math
 
-from core_helpers import BALANCE, TARGET_Q1, lab_run
 import numpy as np
 import pytest
 
@@ -16,6 +15,8 @@ from pendubot_observer.high_gain_observer import (
     HighGainObserver,
     observer_coefficients,
 )
+
+from testkit.core import BALANCE, TARGET_Q1, lab_run
 
 EPS = DEFAULT_EPSILON
 RATES = (200.0, 500.0, 1000.0)

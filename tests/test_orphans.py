@@ -4,7 +4,7 @@ The nodes and the live view of ``scripts/start_graph.py`` stop within 2 s of the
 being killed with SIGKILL, in real time and in lockstep, also while they are still
 starting (`pendubot_lab.rig.die_with_parent`, ``node_tools.watch_parent``); a recorder a
 starter started closes its recording and ends too. The end-of-session
-check of `process_guard` finds a project process this session left running, and only that.
+check of `testkit.processes` finds a project process this session left running, and only that.
 """
 
 from __future__ import annotations
@@ -15,64 +15,30 @@ import signal
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 
 from mcap.reader import make_reader
-from process_guard import (
-    SESSION_ENV,
-    alive,
-    children_of,
-    leftover_processes,
-    spawn,
-    stop_group,
-)
 import pytest
-from test_starter import SCRIPT, node_pids, read_until
 
 from pendubot_lab.rig.die_with_parent import NOT_STARTED
 from pendubot_lab.rig.launcher import DIE_WITH_PARENT
 from pendubot_msgs_py.node_tools import PARENT_PID_ENV
 
-#: [s] every process of a killed starter is gone within this.
-BUDGET = 2.0
+from testkit.processes import (
+    SESSION_ENV,
+    children_of,
+    describe,
+    drain,
+    gone_within,
+    kill_all,
+    leftover_processes,
+    spawn,
+    stop_group,
+)
+from testkit.rig import ORPHAN_BUDGET, SCRIPT, node_pids
+from testkit.waiting import read_until
+
 SLEEPER = 'import sys, time; print("ready", flush=True); time.sleep(float(sys.argv[1]))'
-
-
-def gone_within(pids: list[int], budget: float) -> tuple[float, list[int]]:
-    """Poll until none of ``pids`` runs or ``budget`` s have passed: (seconds, still alive)."""
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < budget:
-        if not any(alive(p) for p in pids):
-            break
-        time.sleep(0.01)
-    return time.monotonic() - t0, [p for p in pids if alive(p)]
-
-
-def describe(pids: list[int]) -> str:
-    """What each of ``pids`` is and where it waits (for a failure message)."""
-    out = []
-    for pid in pids:
-        try:
-            argv = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
-            state = Path(f'/proc/{pid}/stat').read_text().rpartition(')')[2].split()[0]
-            wchan = Path(f'/proc/{pid}/wchan').read_text()
-        except (FileNotFoundError, ProcessLookupError):
-            continue
-        out.append(f'{pid} {" ".join(a.decode() for a in argv[:2])} state {state} '
-                   f'waiting in {wchan or "-"}')
-    return '; '.join(out)
-
-
-def drain(proc: subprocess.Popen) -> None:
-    """Read the rest of the starter's output (its children still write to the pipe)."""
-    threading.Thread(target=proc.stdout.read, daemon=True).start()
-
-
-def kill_all(pids: list[int]) -> None:
-    for pid in pids:
-        if alive(pid):
-            os.kill(pid, signal.SIGKILL)
 
 
 @pytest.mark.parametrize(('clock', 'view'), [('realtime', False), ('lockstep', False),
@@ -94,8 +60,8 @@ def test_every_process_of_a_sigkilled_starter_is_gone_within_2_s(clock: str,
         assert len(pids) == 3 + view, f'children {pids}, nodes {nodes}'
         os.kill(starter.pid, signal.SIGKILL)
         drain(starter)
-        took, left = gone_within(pids, BUDGET)
-        assert not left, f'still running {BUDGET} s after the starter was killed: ' \
+        took, left = gone_within(pids, ORPHAN_BUDGET)
+        assert not left, f'still running {ORPHAN_BUDGET} s after the starter was killed: ' \
             f'{describe(left)}'
         print(f'\n{clock}{" --view" if view else ""}: all {len(pids)} gone in {took:.2f} s')
     finally:
@@ -114,8 +80,8 @@ def test_nodes_still_starting_when_the_starter_is_killed_stop_too() -> None:
         os.kill(starter.pid, signal.SIGKILL)
         drain(starter)
         assert len(pids) == 4, pids
-        took, left = gone_within(pids, BUDGET)
-        assert not left, f'still running {BUDGET} s after the starter was killed: ' \
+        took, left = gone_within(pids, ORPHAN_BUDGET)
+        assert not left, f'still running {ORPHAN_BUDGET} s after the starter was killed: ' \
             f'{describe(left)}'
         print(f'\nkilled while starting: all {len(pids)} gone in {took:.2f} s')
     finally:
@@ -143,8 +109,8 @@ def test_a_recorder_a_starter_started_closes_its_recording_and_ends_with_it(
         read_until(starter, r'recording to', 30)
         os.kill(starter.pid, signal.SIGKILL)
         drain(starter)
-        took, left = gone_within([recorder], BUDGET)
-        assert not left, f'the recorder still runs {BUDGET} s after its starter was killed'
+        took, left = gone_within([recorder], ORPHAN_BUDGET)
+        assert not left, f'the recorder still runs {ORPHAN_BUDGET} s after its starter was killed'
     finally:
         stop_group(starter)
         kill_all([recorder])
@@ -261,7 +227,7 @@ def test_a_session_that_leaves_a_project_process_running_fails(tmp_path: Path) -
     env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
         [str(Path(__file__).parent), os.environ.get('PYTHONPATH', '')])}
     inner = subprocess.run(
-        [sys.executable, '-m', 'pytest', '-p', 'process_guard', '-p', 'no:cacheprovider',
+        [sys.executable, '-m', 'pytest', '-p', 'testkit.processes', '-p', 'no:cacheprovider',
          '--basetemp', str(tmp_path / 'base'), '-q', 'test_leaves.py'],
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     pid = int((tmp_path / 'pid').read_text())

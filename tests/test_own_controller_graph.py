@@ -16,13 +16,9 @@ import shlex
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
-from process_guard import alive
 import pytest
-from test_orphans import BUDGET, describe, drain, gone_within
-from test_starter import SCRIPT, node_pids, read_until, start
 
 from pendubot_controller.supervisor import PHASES
 from pendubot_lab.loop.closed_loop import simulate
@@ -31,6 +27,10 @@ from pendubot_lab.recording.reading import read_csv
 from pendubot_lab.studies.experiment import run_on_graph
 from pendubot_lab.studies.experiment_command import COMMAND_CASES
 from pendubot_model.model import upright_error
+
+from testkit.processes import alive, describe, drain, gone_within
+from testkit.rig import ORPHAN_BUDGET, SCRIPT, node_pids, start
+from testkit.waiting import read_until
 
 ROOT = Path(__file__).resolve().parents[1]
 INTERFACE = ROOT / 'docs' / 'interface.md'
@@ -65,12 +65,8 @@ def status(line: str) -> tuple[float, float, float] | None:
 def status_from(proc: subprocess.Popen, t_min: float, timeout: float
                 ) -> tuple[float, float, float]:
     """The first status of the starter's output at t >= t_min [s]."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        shown = status(read_until(proc, r't=', deadline - time.monotonic())[-1])
-        if shown[0] >= t_min:
-            return shown
-    raise AssertionError(f'no status line at t >= {t_min} s within {timeout} s')
+    return status(read_until(proc, lambda line: (status(line) or (-1.0,))[0] >= t_min,
+                             timeout)[-1])
 
 
 def test_the_example_in_the_docs_is_the_example_file() -> None:
@@ -141,8 +137,9 @@ def test_a_controller_of_ones_own_ends_with_a_sigkilled_starter(example: str) ->
     own = pids.pop('pendubot_controller')
     os.kill(proc.pid, signal.SIGKILL)
     drain(proc)
-    took, left = gone_within(list(pids.values()), BUDGET)
-    assert not left, f'still running {BUDGET} s after the starter was killed: {describe(left)}'
+    took, left = gone_within(list(pids.values()), ORPHAN_BUDGET)
+    assert not left, \
+        f'still running {ORPHAN_BUDGET} s after the starter was killed: {describe(left)}'
     took, left = gone_within([own], OWN_STOP_BUDGET - took)
     assert not left, f'{describe(left)} still running {OWN_STOP_BUDGET} s after the kill'
 

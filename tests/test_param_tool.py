@@ -6,7 +6,6 @@ import subprocess
 import sys
 import threading
 
-from process_guard import spawn
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -20,6 +19,8 @@ from pendubot_lab.rig.param_client import (
     ParameterNotSetError,
     parse_value,
 )
+
+from testkit.processes import spawn
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PARAM_TOOL = REPO_ROOT / 'scripts' / 'param_tool.py'

@@ -22,29 +22,17 @@ from pendubot_lab.recording.bag import message_definition, type_name
 from pendubot_lab.recording.bag_writer import McapRecordWriter
 from pendubot_lab.recording.reading import read_messages, sample_table
 from pendubot_lab.recording.recorder import RECORDED_TOPICS
-from pendubot_lab.rig.isolation import claim_free_domain_id, localhost_only_env
+from pendubot_lab.rig.isolation import localhost_only_env
 from pendubot_lab.rig.launcher import GraphOptions, GraphProcesses
 from pendubot_lab.studies.experiment import THESIS_CASES, record_case
 from pendubot_msgs_py.controller_state import make_controller_state
 from pendubot_msgs_py.conversions import make_encoders, make_true_state
 from pendubot_msgs_py.wire import header_stamp_ns
 
-RECORD_SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'record.py'
+from testkit.rig import RECORD_SCRIPT, TYPES, domain_id
+from testkit.waiting import wait_until
+
 DT_NS = 2_000_000
-TYPES = {
-    '/encoders': 'sensor_msgs/msg/JointState',
-    '/joint_states': 'sensor_msgs/msg/JointState',
-    '/true_state': 'sensor_msgs/msg/JointState',
-    '/motor_voltage': 'std_msgs/msg/Float64',
-    '/controller_state': 'diagnostic_msgs/msg/DiagnosticStatus',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-}
-
-
-def domain_id() -> int:
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    value = os.environ.get('ROS_DOMAIN_ID')
-    return int(value) if value else claim_free_domain_id()
 
 
 def decoded(path: Path) -> list[tuple[str, str, object]]:
@@ -194,20 +182,15 @@ def start_recorder(path: Path, dom: int) -> subprocess.Popen:
                             start_new_session=True)
 
 
-def wait_for_size(paths: list[Path], size: int, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while not all(p.exists() and p.stat().st_size > size for p in paths):
-        assert time.monotonic() < deadline, 'the recorders wrote too little'
-        time.sleep(0.1)
+def written(paths: list[Path], size: int) -> bool:
+    """Whether every file at ``paths`` holds more than ``size`` bytes."""
+    return all(p.exists() and p.stat().st_size > size for p in paths)
 
 
-def wait_for_topic(path: Path, topic: str, timeout: float) -> None:
-    """Until the recording being written at ``path`` holds a message of ``topic`` (read up
+def holds(path: Path, topic: str) -> bool:
+    """Whether the recording being written at ``path`` holds a message of ``topic`` (read up
     to its last flushed chunk)."""
-    deadline = time.monotonic() + timeout
-    while not any(c.topic == topic for c, _, _ in read_messages(path, lambda err: None)):
-        assert time.monotonic() < deadline, f'no {topic} in the recording'
-        time.sleep(0.2)
+    return any(c.topic == topic for c, _, _ in read_messages(path, lambda err: None))
 
 
 def test_sigint_closes_the_file_and_sigkill_keeps_what_was_flushed(tmp_path: Path) -> None:
@@ -228,12 +211,14 @@ def test_sigint_closes_the_file_and_sigkill_keeps_what_was_flushed(tmp_path: Pat
     try:
         graph.start()
         recorders = [start_recorder(p, dom) for p in paths]
-        wait_for_size(paths, 150_000, timeout=60.0)
-        wait_for_topic(paths[0], '/encoders', timeout=60.0)  # the stall must hit it
+        assert wait_until(lambda: written(paths, 150_000), 60.0), 'the recorders wrote too little'
+        # the stall must hit the encoders
+        assert wait_until(lambda: holds(paths[0], '/encoders'), 60.0), 'no /encoders recorded'
         os.killpg(recorders[0].pid, signal.SIGSTOP)
         time.sleep(1.0)
         os.killpg(recorders[0].pid, signal.SIGCONT)
-        wait_for_size(paths, 1_000_000, timeout=60.0)  # > 1 s of every topic after it
+        # > 1 s of every topic after it
+        assert wait_until(lambda: written(paths, 1_000_000), 60.0), 'the recorders stopped'
         os.killpg(recorders[1].pid, signal.SIGKILL)
         os.killpg(recorders[0].pid, signal.SIGINT)
         assert recorders[0].wait(timeout=20) == 0

@@ -24,21 +24,15 @@ import yaml
 
 from pendubot_lab.recording.reading import read_messages, sample_table
 from pendubot_lab.recording.recorder import metadata_key
-from pendubot_lab.rig.isolation import claim_free_domain_id
 from pendubot_lab.rig.launcher import GraphProcesses
 from pendubot_lab.studies.experiment import THESIS_CASES, run_in_process, run_on_graph
 from pendubot_msgs_py.names import SIM_NODE
 from pendubot_msgs_py.wire import header_stamp_ns
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+from testkit.rig import REPO_ROOT, domain_id
+
 CASES = {c.key: c for c in THESIS_CASES}
 SAMPLE_TOPICS = ('encoders', 'joint_states', 'motor_voltage', 'controller_state', 'true_state')
-
-
-def domain_id() -> int:
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    value = os.environ.get('ROS_DOMAIN_ID')
-    return int(value) if value else claim_free_domain_id()
 
 
 @contextmanager

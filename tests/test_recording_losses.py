@@ -8,7 +8,6 @@ the stamps that are missing must be exactly as many as it counted."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import os
 from pathlib import Path
 import re
@@ -21,7 +20,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 from rclpy.serialization import deserialize_message
-from test_recording_complete import REPO_ROOT, domain_id
 import yaml
 
 from pendubot_lab.recording.reading import read_csv, read_messages
@@ -29,6 +27,9 @@ from pendubot_lab.recording.recorder import metadata_key
 from pendubot_lab.rig.launcher import GraphOptions, GraphProcesses
 from pendubot_msgs_py.diagnostics import status_values
 from pendubot_msgs_py.wire import header_stamp_ns
+
+from testkit.rig import REPO_ROOT, domain_id
+from testkit.waiting import wait_until
 
 STAMPED = ('encoders', 'joint_states', 'true_state')
 #: [s] wall clock for the recorder to join the rig (its gate takes about 3.5 s once the
@@ -60,15 +61,6 @@ def recording(lines: list[str], after: float = 0.0) -> bool:
     (0: it has joined)."""
     return any(float(m.group(1)) > after for line in list(lines)
                if (m := re.match(r't=\s*([0-9.]+) s', line)))
-
-
-def wait_until(done: Callable[[], bool], timeout: float) -> bool:
-    """Poll ``done`` every 0.1 s until it holds or ``timeout`` s (wall clock) have passed;
-    whether it holds."""
-    deadline = time.monotonic() + timeout
-    while not done() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    return done()
 
 
 def test_a_frozen_real_time_recorder_counts_what_it_lost(tmp_path: Path) -> None:

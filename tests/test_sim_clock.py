@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import subprocess
 
-from inprocess_nodes import rclpy_context
 import pytest
 from rclpy.parameter import Parameter
 
 from pendubot_lab.rig.isolation import localhost_only_env
 from pendubot_lab.rig.launcher import executable
 from pendubot_sim.sim_node import PendubotSim, SimTimeError
+
+from testkit.inprocess import rclpy_context
 
 
 def test_sim_node_refuses_use_sim_time_in_process() -> None:

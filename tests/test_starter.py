@@ -3,44 +3,19 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
 import time
 
-from process_guard import alive, spawn
 import pytest
 
 from pendubot_lab.rig.status_monitor import LATE_WARN_INTERVAL, LateWatch
 
-SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'start_graph.py'
-
-
-def start(*args: str) -> subprocess.Popen:
-    """The starter in a process group of its own (stopped after the test if still there)."""
-    return spawn([sys.executable, str(SCRIPT), *args], stdout=subprocess.PIPE,
-                 stderr=subprocess.STDOUT, text=True, bufsize=1)
-
-
-def read_until(proc: subprocess.Popen, pattern: str, timeout: float) -> list[str]:
-    """Lines of the starter's output up to the first one matching pattern."""
-    lines = []
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        if re.search(pattern, line):
-            return lines
-    raise AssertionError(f'no line matching {pattern!r} within {timeout} s: {lines[-20:]}')
-
-
-def node_pids(lines: list[str]) -> dict[str, int]:
-    return {name: int(pid) for name, pid in re.findall(r'(pendubot_\w+) \(pid (\d+)\)',
-                                                       ''.join(lines))}
+from testkit.processes import alive
+from testkit.rig import SCRIPT, node_pids, start
+from testkit.waiting import read_until
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

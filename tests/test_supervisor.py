@@ -2,14 +2,6 @@
 
 import math
 
-from core_helpers import (
-    BALANCE,
-    SWING_UP,
-    TARGET_Q1,
-    lab_run,
-    moving_mean,
-    phase_changes,
-)
 import numpy as np
 import pytest
 
@@ -19,6 +11,15 @@ from pendubot_controller.swing_up.pfl import SwingUpGains, pfl_voltage
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.loop.ensemble import perturbed
 from pendubot_model.model import upright_equilibrium
+
+from testkit.core import (
+    BALANCE,
+    SWING_UP,
+    TARGET_Q1,
+    lab_run,
+    moving_mean,
+    phase_changes,
+)
 
 DT = 0.002
 UPRIGHT = upright_equilibrium(TARGET_Q1).x

@@ -10,8 +10,6 @@ import subprocess
 import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from graph_harness import GraphRun
-from inprocess_nodes import fresh, rclpy_context
 import numpy as np
 import pytest
 
@@ -21,6 +19,9 @@ from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.rig.launcher import GraphOptions
 from pendubot_msgs_py.names import CONTROLLER_NODE
 from pendubot_msgs_py.wire import encode_joint_states
+
+from testkit.graph import GraphRun
+from testkit.inprocess import fresh, rclpy_context
 
 LAWS = Path(__file__).resolve().parent / 'laws' / 'user_laws.py'
 ETA, FAILING = f'{LAWS}:EtaLaw', f'{LAWS}:FailingLaw'

@@ -1,4 +1,5 @@
-"""Bring the real graph up in separate processes and watch it from the test process."""
+"""The graph harness: the real graph up in separate processes, watched from the test process
+by a probe node (`GraphRun`), and the balance checks on what the probe recorded."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
-"""Shared pieces of the fault tests (this module holds no tests itself).
+"""The fault tests' graph run and checks.
 
-`FaultRun` is a `graph_harness.GraphRun` that also keeps the newest ``/diagnostics`` status
+`FaultRun` is a `testkit.graph.GraphRun` that also keeps the newest ``/diagnostics`` status
 of every node, can record ``encoders`` and ``motor_voltage``, writes the nodes' output to a
 log file, and kills, stops and restarts single nodes.
 """
@@ -15,7 +15,6 @@ import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from graph_harness import GraphRun
 import numpy as np
 from rclpy.node import Node
 from rclpy.task import Future
@@ -33,6 +32,9 @@ from pendubot_msgs_py.names import (
 )
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, RECORD_QOS
 from pendubot_msgs_py.stamps import stamp_to_ns
+
+from testkit.graph import GraphRun
+from testkit.waiting import after, wait_until
 
 DT_NS = 2_000_000  # the sample period at 500 Hz [ns]
 #: Words that must never appear in a node's output.
@@ -134,20 +136,16 @@ class FaultRun(GraphRun):
 
     def spin_for(self, seconds: float) -> None:
         """Spin the probe for a while (wall clock), failing early if a node died."""
-        deadline = time.monotonic() + seconds
-        self.spin_until(lambda: time.monotonic() > deadline, seconds + 5, 'time to pass')
+        self.spin_until(after(seconds), seconds + 5, 'time to pass')
 
     def spin_allowing_dead(self, seconds: float) -> None:
         """Spin the probe for a while although a node is dead (on purpose)."""
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.spin_a_little(0.02)
+        wait_until(after(seconds), seconds + 5, lambda: self.spin_a_little(0.02))
 
     def wait_allowing_dead(self, done: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not done():
-            assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-            self.spin_a_little(0.02)
+        """Spin the probe until done(), although a node is dead (on purpose)."""
+        assert wait_until(done, timeout, lambda: self.spin_a_little(0.02)), \
+            f'timed out after {timeout} s waiting for {what}'
 
     # ---------------------------------------------------------------- faults
     def kill(self, node: str, sig: signal.Signals = signal.SIGKILL) -> int:

@@ -3,9 +3,10 @@
 `spawn` starts a process in a session (and process group) of its own and keeps it;
 `stop_group` stops a whole group (SIGINT, then SIGKILL), and `stop_spawned`, which
 conftest.py runs after every test (for the processes the test started) and at the end of
-the session, stops every group `spawn` started that is still there.
+the session, stops every group `spawn` started that is still there. `gone_within` waits for
+processes to end, `describe` says what one still running is doing.
 
-As a pytest plugin (conftest.py registers it; ``-p process_guard`` for a session of its
+As a pytest plugin (conftest.py registers it; ``-p testkit.processes`` for a session of its
 own) it marks the session's environment with `SESSION_ENV`, which every process the tests
 start inherits, and at the end of the session looks for processes of the project with that
 mark still running (`leftover_processes`): it names them, kills them and fails the session.
@@ -19,10 +20,13 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+import threading
 import time
 import uuid
 
 import pytest
+
+from testkit.waiting import wait_until
 
 #: Environment variable marking the processes started by one test session.
 SESSION_ENV = 'PENDUBOT_TEST_SESSION'
@@ -77,6 +81,46 @@ def stop_group(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float 
     except (ProcessLookupError, PermissionError):
         pass
     proc.wait()
+
+
+def gone_within(pids: list[int], budget: float) -> tuple[float, list[int]]:
+    """Wait until none of ``pids`` runs or ``budget`` s have passed: (seconds taken, the pids
+    still running)."""
+    t0 = time.monotonic()
+    wait_until(lambda: not any(alive(p) for p in pids), budget, lambda: time.sleep(0.01))
+    return time.monotonic() - t0, [p for p in pids if alive(p)]
+
+
+def describe(pids: list[int]) -> str:
+    """What each of ``pids`` is and where its threads wait (for a failure message)."""
+    out = []
+    for pid in pids:
+        try:
+            argv = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+            state = Path(f'/proc/{pid}/stat').read_text().rpartition(')')[2].split()[0]
+            waits = sorted({(t / 'wchan').read_text() or '-'
+                            for t in Path(f'/proc/{pid}/task').iterdir()})
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        out.append(f'{pid} {" ".join(a.decode() for a in argv[:2])} state {state}, '
+                   f'threads waiting in {", ".join(waits)}')
+    return '; '.join(out)
+
+
+def drain(proc: subprocess.Popen) -> None:
+    """Read the rest of ``proc``'s output in a thread (its children may still write to the
+    pipe, and must not block on it)."""
+    threading.Thread(target=proc.stdout.read, daemon=True).start()
+
+
+def kill_all(pids: list[int]) -> None:
+    """SIGKILL every one of ``pids`` still running."""
+    for pid in pids:
+        if alive(pid):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
 
 
 def spawned_count() -> int:
@@ -160,11 +204,8 @@ def pytest_sessionfinish(session: pytest.Session) -> None:
     """Fail the session if a process of the project that it started is still running."""
     stop_spawned()
     marker = os.environ.get(SESSION_ENV, '')
-    deadline = time.monotonic() + LEFTOVER_GRACE
+    wait_until(lambda: not leftover_processes(marker), LEFTOVER_GRACE)
     left = leftover_processes(marker)
-    while left and time.monotonic() < deadline:
-        time.sleep(0.1)
-        left = leftover_processes(marker)
     if not left:
         return
     lines = [f'{len(left)} process(es) of the project outlived the test session:']
