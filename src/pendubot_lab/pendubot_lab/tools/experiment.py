@@ -47,18 +47,15 @@ import shlex
 import sys
 import time
 
-from pendubot_lab.cli.option_checks import (
+from pendubot_lab.cli.option_refusals import (
     LabArgumentParser,
     check_command,
-    check_law,
-    check_node_values,
     check_output,
     check_range,
-    node_spec,
     refuse,
     shown,
-    spec_refusal,
 )
+from pendubot_lab.cli.parameter_checks import check_law, check_node_values, node_spec, spec_refusal
 from pendubot_lab.loop.ensemble import lab_executor
 from pendubot_lab.loop.overrides import (
     CONTROLLER_DEFAULTS,

@@ -26,13 +26,8 @@ from pathlib import Path
 import sys
 import time
 
-from pendubot_lab.cli.option_checks import (
-    LabArgumentParser,
-    check_law,
-    check_output,
-    check_range,
-    refuse,
-)
+from pendubot_lab.cli.option_refusals import LabArgumentParser, check_output, check_range, refuse
+from pendubot_lab.cli.parameter_checks import check_law
 from pendubot_lab.loop.ensemble import lab_executor
 from pendubot_lab.studies.robustness import CRITERIA, CRITERIA_BY_KEY
 from pendubot_lab.studies.scorecard import run_scorecard

@@ -36,19 +36,17 @@ from rclpy.signals import SignalHandlerOptions
 
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.cli.option_checks import (
+from pendubot_lab.cli.option_refusals import (
     LabArgumentParser,
     check_command,
     check_domain_id,
-    check_law,
     check_namespace,
-    check_parameter,
     check_port,
     check_range,
     check_recording_output,
-    check_ros_args,
     refuse,
 )
+from pendubot_lab.cli.parameter_checks import check_law, check_parameter, check_ros_args
 from pendubot_lab.rig.isolation import localhost_only_env
 from pendubot_lab.rig.launcher import (
     NICE_RANGE,

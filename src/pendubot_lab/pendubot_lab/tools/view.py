@@ -14,7 +14,7 @@ import sys
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from pendubot_lab.cli.option_checks import (
+from pendubot_lab.cli.option_refusals import (
     LabArgumentParser,
     check_domain_id,
     check_namespace,

@@ -1,42 +1,28 @@
-"""Command-line options checked before anything starts, against the ranges the nodes use.
+"""An option that becomes a node parameter, checked against the node's own declaration.
 
 An option that becomes a node parameter is checked against that node's own `ParamSpec`
 (range, choices, type; the unit is the one its description gives) and against the node's
 check of a whole set of values (`NODE_PARAMETERS`): the node's declaration is the one
 source of what it accepts. ``-p [node:]name:=value`` ROS arguments for the lab's nodes
-are checked the same way (`check_ros_args`). The ROS limits come from rclpy (namespaces)
-and `isolation` (domain ids); a tool's own limits (durations, counts) are stated where it
-checks them. A bad value is refused with one line naming the option, the value and what
-is valid, and exit status 2, before any process starts::
+are checked the same way (`check_ros_args`), and a balance law by building a supervisor
+with it (`check_law`). A refusal is `option_refusals.refuse`'s one line, exit status 2::
 
-    start_graph: error: --rate 0: must be in 50..5000 Hz
-
-`LabArgumentParser` makes argparse's own refusals (an unknown option, a malformed number)
-one line too. An output that cannot be written is refused the same way (`check_output`).
+    start_graph: error: --mu -1: must be in 0.0001..100
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Collection, Mapping, Sequence
-import math
-import os
-from pathlib import Path
 import re
-import shlex
-import tempfile
-from typing import Any, NoReturn
+from typing import Any
 
-from rclpy.exceptions import InvalidNamespaceException
-from rclpy.validate_namespace import validate_namespace
 import yaml
 
 from pendubot_controller import controller_node
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import Supervisor, SupervisorSettings
-from pendubot_lab.recording.bag import METADATA_FILE
-from pendubot_lab.rig.isolation import ROS_DOMAIN_ID_RANGE
-from pendubot_lab.rig.launcher import command_executable
+from pendubot_lab.cli.option_refusals import range_text, refuse
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_msgs_py.node_params import ParamSpec
 from pendubot_observer import observer_node
@@ -53,48 +39,6 @@ NODE_PARAMETERS: dict[str, tuple[dict[str, ParamSpec], Validate | None]] = {
 }
 #: Parameters rclpy declares on every node itself.
 ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
-#: TCP ports a server may be given (0: any free one).
-PORT_RANGE = (0, 65535)
-
-
-class LabArgumentParser(argparse.ArgumentParser):
-    """An ArgumentParser whose every refusal is one line, ``prog: error: ...``, status 2."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f'{self.prog}: error: {message}\n')
-
-
-def shown(value: object) -> str:
-    """``value`` as the refusal shows it: numbers plainly, odd strings quoted."""
-    if isinstance(value, float):
-        return f'{value:g}'
-    if isinstance(value, str) and (not value or value.split() != [value]):
-        return repr(value)
-    return str(value)
-
-
-def range_text(low: float, high: float = math.inf, unit: str = '', above: bool = False) -> str:
-    """``'must be in 50..5000 Hz'``, ``'must be at least 1'``, ``'must be greater than 6 s'``."""
-    suffix = f' {unit}' if unit else ''
-    if math.isinf(high):
-        return f"must be {'greater than' if above else 'at least'} {shown(low)}{suffix}"
-    return f'must be in {shown(low)}..{shown(high)}{suffix}'
-
-
-def refuse(parser: argparse.ArgumentParser, option: str, value: object, why: str) -> NoReturn:
-    """Refuse ``option``'s ``value``: one line, exit status 2."""
-    parser.error(f'{option} {shown(value)}: {why}')
-
-
-def check_range(parser: argparse.ArgumentParser, option: str, value: float | None,
-                low: float, high: float = math.inf, unit: str = '',
-                above: bool = False) -> None:
-    """Refuse ``value`` unless it is finite and in [low, high] ((low, high] with ``above``);
-    None (an option not given) passes."""
-    if value is None:
-        return
-    if not (math.isfinite(value) and (value > low if above else value >= low) and value <= high):
-        refuse(parser, option, value, range_text(low, high, unit, above))
 
 
 def node_spec(node: str, name: str) -> ParamSpec:
@@ -149,12 +93,18 @@ def ros_type_refusal(spec: ParamSpec, value: object) -> str | None:
     return None
 
 
+def check_spec(parser: argparse.ArgumentParser, option: str, value: object,
+               spec: ParamSpec) -> None:
+    """Refuse ``option``'s ``value`` unless the parameter declared by ``spec`` takes it."""
+    why = spec_refusal(spec, value)
+    if why:
+        refuse(parser, option, value, why)
+
+
 def check_parameter(parser: argparse.ArgumentParser, option: str, value: object, node: str,
                     name: str) -> None:
     """Refuse ``option``'s ``value`` unless ``node`` takes it for its parameter ``name``."""
-    why = spec_refusal(node_spec(node, name), value)
-    if why:
-        refuse(parser, option, value, why)
+    check_spec(parser, option, value, node_spec(node, name))
 
 
 def is_law_parameter(node: str | None, name: str) -> bool:
@@ -255,86 +205,3 @@ def check_law(parser: argparse.ArgumentParser, option: str, spec: str | None) ->
     why = law_refusal(spec)
     if why:
         refuse(parser, option, spec, why)
-
-
-def check_command(parser: argparse.ArgumentParser, option: str, text: str) -> list[str]:
-    """The words of a command of one's own (split as a shell would); refuses one that
-    cannot be split, is empty, or whose program cannot be found
-    (`launcher.command_executable`), also a ``python FILE.py`` whose file is missing."""
-    try:
-        words = shlex.split(text)
-    except ValueError as err:
-        refuse(parser, option, text, f'cannot be split into words: {err}')
-    if not words:
-        refuse(parser, option, text, 'names no program')
-    try:
-        command_executable(words[0])
-    except FileNotFoundError as err:
-        refuse(parser, option, text, f'cannot be run: {err}')
-    if (os.path.basename(words[0]).startswith('python') and len(words) > 1
-            and words[1].endswith('.py') and not os.path.isfile(words[1])):
-        refuse(parser, option, text, f'cannot be run: no such file {words[1]!r}')
-    return words
-
-
-def check_namespace(parser: argparse.ArgumentParser, option: str, namespace: str) -> None:
-    """Refuse a namespace ROS would refuse ('' and ``'/'``: the root, pass)."""
-    if not namespace.strip('/'):
-        return
-    try:
-        validate_namespace('/' + namespace.lstrip('/'))
-    except InvalidNamespaceException as err:
-        reason = str(err).split('\n')[0].removeprefix('Invalid namespace: ').rstrip(':')
-        refuse(parser, option, namespace, reason)
-
-
-def check_domain_id(parser: argparse.ArgumentParser, option: str, domain_id: int | None) -> None:
-    """Refuse a ``ROS_DOMAIN_ID`` outside `isolation.ROS_DOMAIN_ID_RANGE`."""
-    check_range(parser, option, domain_id, *ROS_DOMAIN_ID_RANGE)
-
-
-def check_port(parser: argparse.ArgumentParser, option: str, port: int) -> None:
-    """Refuse a port outside `PORT_RANGE`."""
-    check_range(parser, option, port, *PORT_RANGE)
-
-
-def output_problem(path: Path | str, directory: bool = True) -> str | None:
-    """Why ``path`` cannot be written as an output directory (or, ``directory=False``, a
-    file), None if it can: the nearest existing folder on the way must let this process
-    create in it, which is tried (a folder made and removed at once)."""
-    path = Path(os.path.abspath(path))
-    if path.exists() and path.is_dir() != directory:
-        return 'it is a file, not a directory' if directory else 'it is a directory'
-    folder = path if directory and path.is_dir() else path.parent
-    while not folder.exists():
-        folder = folder.parent
-    if not folder.is_dir():
-        return f'{folder} is a file, not a directory'
-    try:
-        os.rmdir(tempfile.mkdtemp(prefix='.write-probe-', dir=folder))
-    except OSError as err:
-        return f'nothing can be created in {folder} ({err.strerror})'
-    if path.is_file() and not os.access(path, os.W_OK):
-        return 'it cannot be overwritten'
-    return None
-
-
-def check_output(parser: argparse.ArgumentParser, option: str, path: Path | str,
-                 directory: bool = True) -> None:
-    """Refuse an output that cannot be written (see `output_problem`)."""
-    problem = output_problem(path, directory)
-    if problem:
-        refuse(parser, option, str(path), f'cannot be written: {problem}')
-
-
-def check_recording_output(parser: argparse.ArgumentParser, option: str, path: Path) -> None:
-    """Refuse a recording's output (`bag_writer.open_writer`: a ``.mcap`` file, else a bag
-    directory) that cannot be written, or a directory that holds files but no bag: writing
-    a bag replaces the recording in its directory (its ``.mcap`` files), so only a new or
-    empty directory or a bag is taken."""
-    directory = path.suffix != '.mcap'
-    check_output(parser, option, path, directory)
-    if directory and path.is_dir() and any(path.iterdir()) \
-            and not (path / METADATA_FILE).exists():
-        refuse(parser, option, str(path), 'holds files but no bag: give a new or empty '
-               'directory, or a bag to replace')
