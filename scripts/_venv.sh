@@ -25,6 +25,9 @@ stamp_input() {
 }
 STAMP="$VENV/.pendubot-install-stamp"
 WANT="$(stamp_input | sha256sum | cut -d' ' -f1) $REPO_ROOT"
+# One install at a time: a second scripts/run or scripts/test waits for the first's.
+exec 9>"$VENV/.pendubot-install-lock"
+flock 9
 if [ "$(cat "$STAMP" 2>/dev/null || true)" != "$WANT" ]; then
   echo "[setup] installing pinned dependencies and packages into $VENV" >&2
   LOG="$VENV/pip-install.log"
@@ -41,6 +44,8 @@ if [ "$(cat "$STAMP" 2>/dev/null || true)" != "$WANT" ]; then
   fi
   echo "$WANT" > "$STAMP"
 fi
+flock -u 9
+exec 9>&-
 export PATH="$VENV/bin:$PATH"
 # Graph processes discover only on this machine unless the caller says otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"

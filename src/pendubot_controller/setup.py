@@ -30,6 +30,7 @@ setup(
             'none = pendubot_controller.laws:NoneLaw',
             'integral = pendubot_controller.laws:IntegralLaw',
             'conditional = pendubot_controller.laws:ConditionalLaw',
+            'policy = pendubot_controller.policy_law:PolicyLaw',
         ],
     },
 )
