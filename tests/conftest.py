@@ -4,7 +4,9 @@ Each test session runs on a ROS domain of its own and discovers only on this mac
 concurrent sessions and graphs started by hand never see each other. Child processes
 inherit the environment. Every process group a test started through
 `testkit.processes.spawn` is stopped after the test, and the session fails if a process of
-the project that it started is still running at its end (`testkit.processes`).
+the project that it started is still running at its end (`testkit.processes`). Every test is
+marked ``unit`` or ``graph``, and a ``unit`` test that starts a process or an rclpy context
+fails (`testkit.markers`).
 """
 
 import os
@@ -13,16 +15,17 @@ import pytest
 
 from pendubot_lab.rig.isolation import claim_free_domain_id
 
-from testkit import processes
+from testkit import markers, processes
 
 
 def pytest_configure(config: pytest.Config) -> None:
     """Claim a free domain id (held until the session ends) before any test starts rclpy,
-    and mark the session's processes."""
+    mark the session's processes and check the tests' markers."""
     os.environ['ROS_DOMAIN_ID'] = str(claim_free_domain_id())
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    if not config.pluginmanager.is_registered(processes):
-        config.pluginmanager.register(processes, 'testkit.processes')
+    for plugin, name in ((processes, 'testkit.processes'), (markers, 'testkit.markers')):
+        if not config.pluginmanager.is_registered(plugin):
+            config.pluginmanager.register(plugin, name)
 
 
 @pytest.fixture(autouse=True)

@@ -14,6 +14,7 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticStatus
 from mcap.reader import make_reader
 import numpy as np
+import pytest
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.interfaces import QosDurability, QosHistory, QosReliability
@@ -126,6 +127,7 @@ def test_bag_directory_without_metadata_still_reads(tmp_path: Path) -> None:
     writer.close()
 
 
+@pytest.mark.graph
 def test_lockstep_bag_read_by_rosbags_equals_the_in_process_loop(tmp_path: Path) -> None:
     case, seconds = THESIS_CASES[3], 2.0
     bag = tmp_path / case.key

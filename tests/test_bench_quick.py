@@ -12,6 +12,8 @@ import sys
 
 import pytest
 
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 EXECUTORS = ('events', 'single')
 

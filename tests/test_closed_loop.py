@@ -57,6 +57,8 @@ def late_mean_error(trajectory) -> float:
     return float(mean_abs[t > 55.0].mean())
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 @pytest.mark.parametrize('mode, mu', MODES)
 def test_each_mode_swings_up_and_catches_within_5_s(mode, mu):
     catches = []
@@ -71,6 +73,8 @@ def test_each_mode_swings_up_and_catches_within_5_s(mode, mu):
     print(f'{mode} mu {mu}: caught at {min(catches):.3f}-{max(catches):.3f} s')
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 @pytest.mark.parametrize('mode, mu', MODES)
 def test_balance_voltage_stays_inside_the_amplifier_limit(mode, mu):
     trajectory = lab_run(mode, mu)
@@ -86,6 +90,8 @@ def test_balance_voltage_stays_inside_the_amplifier_limit(mode, mu):
         assert peak <= 3.0 + 1e-12  # k = 3
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_swing_up_is_free_of_the_disturbance_by_default():
     trajectory = lab_run('conditional', 0.25)
     swing = trajectory.phase != BALANCE
@@ -93,6 +99,8 @@ def test_swing_up_is_free_of_the_disturbance_by_default():
 
 
 # ------------------------------------------------------------------------- none: offset
+@pytest.mark.slow
+@pytest.mark.graph
 def test_linear_law_holds_the_offset_its_gains_predict():
     trajectory = lab_run('none', 0.25)
     predicted = none_mode_offset(thesis_gains(), THESIS_DISTURBANCE, NOMINAL.g0, NOMINAL.th4)
@@ -105,6 +113,8 @@ def test_linear_law_holds_the_offset_its_gains_predict():
 
 
 # -------------------------------------------------------------------- integral: removed
+@pytest.mark.slow
+@pytest.mark.graph
 def test_integral_law_removes_the_offset_within_20_s():
     # Quantisation makes the instantaneous error wander by about one count (5 mrad), so
     # the claim is on the 1 s moving mean of |q1 - 75 deg|, and on the ensemble's median
@@ -127,6 +137,8 @@ def test_integral_law_removes_the_offset_within_20_s():
 
 
 # --------------------------------------------------------------- conditional: decaying
+@pytest.mark.slow
+@pytest.mark.graph
 @pytest.mark.parametrize('mu', [0.25, 0.15])
 def test_conditional_offset_decays(mu):
     # Over 24 runs: tau 11.8-16.1 s (mu 0.25), 9.3-13.1 s (mu 0.15); the 55-60 s mean
@@ -140,17 +152,23 @@ def test_conditional_offset_decays(mu):
     assert np.median(late) < 0.08  # from 0.3 rad at the catch
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_smaller_mu_decays_faster_at_first():
     taus = {mu: np.median([offset_decay(t) for t in lab_ensemble('conditional', mu)])
             for mu in (0.25, 0.15)}
     assert taus[0.15] < taus[0.25]
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_conditional_mu_0_25_reaches_about_a_hundredth_of_a_radian():
     # One run reaches anywhere from 0.004 to 0.037 rad; the median of 8 runs 0.014-0.018.
     assert np.median([late_mean_error(t) for t in lab_ensemble('conditional', 0.25)]) < 0.025
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_conditional_mu_0_15_stalls_with_quantised_sensing_but_not_with_exact_sensing():
     # With 1250-count encoders the quantisation noise through the high-gain observer is
     # large next to the mu = 0.15 boundary layer, while the law's weight on the manifold
@@ -194,6 +212,8 @@ def test_sample_times_are_whole_nanosecond_periods():
     np.testing.assert_array_equal(trajectory.t, np.arange(251) * 2_000_000 * 1e-9)
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_encoder_readings_in_the_loop_are_whole_counts_from_hanging():
     trajectory = lab_run('integral', 0.25)
     counts = (trajectory.y - np.array([-math.pi / 2, 0.0])) / RESOLUTION

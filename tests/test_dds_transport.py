@@ -9,6 +9,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from pendubot_lab.rig.dds_transport import (
     LOOPBACK_UDP_PROFILE,
     UDP_PROFILE,
@@ -90,6 +92,7 @@ PUBLISHER = textwrap.dedent("""
 """)
 
 
+@pytest.mark.graph
 def test_a_udp_process_hears_a_localhost_graph_without_shared_memory() -> None:
     kit = str(Path(testkit.__file__).parents[1])  # the reader waits with the test kit
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',

@@ -19,6 +19,8 @@ from pendubot_sim.sim_node import PendubotSim
 
 from testkit.inprocess import fresh, rclpy_context
 
+pytestmark = pytest.mark.graph
+
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 UPRIGHT = (math.radians(75.0), 0.0, math.radians(15.0), 0.0)
 

@@ -55,6 +55,7 @@ def test_the_docs_law_parameters_are_checked(law_file) -> None:
     assert low.catch_time() is not None
 
 
+@pytest.mark.graph
 def test_the_docs_command_runs_the_law_on_the_graph(law_file) -> None:
     proc = spawn([sys.executable, str(ROOT / 'scripts' / 'start_graph.py'), '--clock',
                   'lockstep', '--law', f'{law_file}:ClampedIntegralLaw', '--disturbance',
@@ -66,6 +67,7 @@ def test_the_docs_command_runs_the_law_on_the_graph(law_file) -> None:
     assert 'stopped (duration reached)' in out
 
 
+@pytest.mark.graph
 def test_a_law_that_does_not_load_is_refused_before_anything_starts() -> None:
     proc = subprocess.run([sys.executable, str(ROOT / 'scripts' / 'start_graph.py'),
                            '--law', 'pid'], capture_output=True, text=True, timeout=60)

@@ -98,6 +98,7 @@ def jobs() -> list:
         (m, 4.0) for m in members(replace(THESIS_CASES[2], counts=5000), 2)]
 
 
+@pytest.mark.graph
 def test_local_pool_gives_the_same_bits_as_this_process(jobs) -> None:
     here = [run_member(j).digest for j in jobs]
     with lab_executor(workers=2) as pool:
@@ -105,6 +106,7 @@ def test_local_pool_gives_the_same_bits_as_this_process(jobs) -> None:
     assert len(set(here)) == len(here)
 
 
+@pytest.mark.graph
 def test_dask_cluster_gives_the_same_bits_as_the_local_pool(jobs) -> None:
     distributed = pytest.importorskip('distributed')
     with lab_executor(workers=2) as pool:

@@ -112,6 +112,7 @@ def test_in_process_a_switch_from_and_to_conditional_keeps_the_voltage() -> None
 
 
 # ------------------------------------------------------------------------------ graph
+@pytest.mark.graph
 def test_on_the_lockstep_graph_it_balances_and_equals_the_in_process_run() -> None:
     with GraphRun(lockstep()) as run:
         run.run_for(4.2, timeout=90)  # the controller records of 4 s have come too
@@ -128,6 +129,7 @@ def test_on_the_lockstep_graph_it_balances_and_equals_the_in_process_run() -> No
     assert max(upright_error(s) for s in x[t > 3.0]) < math.radians(3.0)
 
 
+@pytest.mark.graph
 def test_a_live_switch_to_conditional_and_back_is_bumpless_on_the_graph() -> None:
     with GraphRun(lockstep()) as run:
         run.run_for(2.0, timeout=60)
@@ -163,6 +165,7 @@ REFUSED = [('law.r', 0.0, 'range'), ('law.q_angle', -1.0, 'range'),
            ('law.q_integral', 1e9, 'range'), ('law.r', 'big', '')]
 
 
+@pytest.mark.graph
 def test_its_law_parameters_are_ros_parameters_changed_live_and_checked() -> None:
     names = [f'law.{name}' for name in DEFAULTS]
     with GraphRun(lockstep()) as run:
@@ -193,6 +196,7 @@ def test_its_law_parameters_are_ros_parameters_changed_live_and_checked() -> Non
     assert abs(voltage[k] - voltage[k - 1]) < 0.8
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize('mode, name, value', [(LAW, 'r', 2.0), ('conditional', 'gamma', 2.0)])
 def test_a_law_parameter_given_at_start_up_is_the_laws_from_the_start(mode, name, value) -> None:
     with rclpy_context() as context, fresh(PendubotController, context, 'start_up', **{
@@ -201,6 +205,8 @@ def test_a_law_parameter_given_at_start_up_is_the_laws_from_the_start(mode, name
         assert node.supervisor.law.params[name] == value
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_the_example_laws_scorecard_runs_beside_the_thesis_laws(tmp_path: Path) -> None:
     assert scorecard_tool.main(['--law', 'lqr_integral', '--runs', '2', '--duration', '12',
                                 '--robustness-runs', '1', '--robustness-duration', '8',

@@ -153,6 +153,8 @@ def environment_results() -> dict[str, dict]:
     return results
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 @pytest.mark.parametrize('environment', [*ENVIRONMENTS, *NOT_RUN])
 def test_the_gains_and_a_run_have_the_same_bits_under_every_blas_and_simd_setting(
         environment: str, environment_results) -> None:

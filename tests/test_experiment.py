@@ -82,6 +82,8 @@ def test_in_process_runner_writes_every_file(tmp_path: Path) -> None:
     assert all(c.label in text for c in THESIS_CASES) and '## Definitions' in text
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
     """Two cases, run 0 of each on the graph and run 1 in-process (2 s each): MCAP + CSV +
     figures written; the trajectory and every metric from the recording equal those of the
@@ -120,6 +122,7 @@ def test_graph_runner_records_and_equals_in_process(tmp_path: Path) -> None:
     assert (tmp_path / 'fig_4_3.png').exists() is False  # needs all of its three cases
 
 
+@pytest.mark.graph
 def test_a_perturbed_ensemble_member_on_the_graph_equals_in_process(tmp_path: Path) -> None:
     """Run 3 of an ensemble (start and encoder zero moved) through the sim's parameters."""
     member = replace(CASES['integral'], run=3)
@@ -148,6 +151,7 @@ def test_a_graph_run_that_differs_from_its_twin_fails_the_experiment(
         graph_members(16, -1)
 
 
+@pytest.mark.graph
 def test_a_law_by_its_spec_is_one_more_case_in_the_figures_and_metrics(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """``experiment --law conditional``: the spec reaches the controller unchanged, so the
@@ -195,6 +199,8 @@ def test_sweep_writes_plot_and_table(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------- the thesis's claims
+@pytest.mark.slow
+@pytest.mark.graph
 def test_every_case_is_caught_once_and_stays_up(runs: dict) -> None:
     for key, trajs in runs.items():
         for traj in trajs:
@@ -203,6 +209,8 @@ def test_every_case_is_caught_once_and_stays_up(runs: dict) -> None:
             assert np.all(caught == 1), f'{key} left the balance phase'
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_linear_control_leaves_a_steady_state_error_under_the_disturbance(metrics) -> None:
     assert abs(metrics['linear']['q1_ss_error_rad']) < 0.01
     assert metrics['linear_dist']['q1_ss_error_rad'] == pytest.approx(0.72, abs=0.02)
@@ -210,6 +218,8 @@ def test_linear_control_leaves_a_steady_state_error_under_the_disturbance(metric
     assert metrics['linear_dist']['q1_reach_s'] is None
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_integral_action_removes_the_offset(metrics) -> None:
     m = metrics['integral']
     assert abs(m['q1_ss_error_rad']) < 2 * math.tau / 1250  # within two encoder counts
@@ -217,6 +227,8 @@ def test_integral_action_removes_the_offset(metrics) -> None:
     assert m['q1_reach_s'] is not None and m['q1_reach_s'] < 2.0
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_integral_action_is_more_oscillatory_than_linear(metrics) -> None:
     """Holds in the emulator as a persistent ~3 Hz ringing under quantised feedback (more
     crossings of the final value), not as a larger overshoot."""
@@ -224,6 +236,8 @@ def test_integral_action_is_more_oscillatory_than_linear(metrics) -> None:
     assert metrics['integral']['voltage_rms_v'] > metrics['linear']['voltage_rms_v']
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_conditional_mu_025_offset_decays_slowly_towards_zero(runs: dict) -> None:
     def mean_at(traj, t: float) -> float:
         e = traj.x[:, 0] - CASES['conditional_mu0.25'].target()[0]
@@ -239,6 +253,8 @@ def test_conditional_mu_025_offset_decays_slowly_towards_zero(runs: dict) -> Non
     assert np.median(lates) < 0.06
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_smaller_mu_lowers_the_peak_and_iae_but_the_offset_stalls(metrics, runs) -> None:
     """The thesis: the transient improves as mu decreases. The emulator: mu = 0.15 has
     the lower peak and IAE, but with quantised encoders and the observer its offset stalls
@@ -252,6 +268,8 @@ def test_smaller_mu_lowers_the_peak_and_iae_but_the_offset_stalls(metrics, runs)
     assert m15['q1_ss_error_rad'] > m25['q1_ss_error_rad']
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_conditional_transient_is_slower_than_traditional_integral(metrics) -> None:
     """Where the emulator disagrees with the thesis: the traditional integral controller
     (faster poles, higher gains) removes the offset in about a second, the conditional

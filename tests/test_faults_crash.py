@@ -31,6 +31,8 @@ from testkit.processes import alive
 from testkit.rig import node_pids, start
 from testkit.waiting import read_until
 
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
+
 
 def assert_safe(run: FaultRun, victim: str, killed_at: float) -> None:
     """With the victim dead, nothing drives the arm."""

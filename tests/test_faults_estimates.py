@@ -14,6 +14,7 @@ import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
+import pytest
 
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
@@ -26,6 +27,8 @@ from testkit.faults import (
     realtime,
 )
 from testkit.graph import upright_error, wait_balanced
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
 
 def test_controller_commands_0_v_on_stale_estimates_and_swings_up_afresh(

@@ -12,6 +12,7 @@ from pathlib import Path
 import time
 
 from builtin_interfaces.msg import Time
+import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -38,6 +39,8 @@ from testkit.faults import (
     seconds_seen,
 )
 from testkit.waiting import wait_until
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
 NAN, INF = float('nan'), float('inf')
 

@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 import time
 
+import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
@@ -28,6 +29,8 @@ from testkit.faults import (
     seconds_seen,
 )
 from testkit.graph import balanced_for, upright_error, wait_balanced
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
 #: (node, parameter, refused value, words of the reason) beyond test_graph_parameters.
 REFUSED = [

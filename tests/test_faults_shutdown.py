@@ -25,6 +25,8 @@ from testkit.processes import alive
 from testkit.rig import RECORD_SCRIPT, SCRIPT, node_pids
 from testkit.waiting import read_until
 
+pytestmark = pytest.mark.graph
+
 
 def messages_recorded(proc: subprocess.Popen, at_least: int, timeout: float) -> None:
     """Read the recorder's progress lines until it reports at_least messages."""

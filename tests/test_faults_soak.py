@@ -13,6 +13,10 @@ from pathlib import Path
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
+
 SOAK = Path(__file__).resolve().parents[1] / 'scripts' / 'soak.py'
 
 

@@ -15,6 +15,7 @@ import signal
 import time
 
 import numpy as np
+import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -41,6 +42,8 @@ from testkit.faults import (
     realtime,
 )
 from testkit.graph import upright_error, wait_balanced
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
 DT_NS = 2_000_000
 

@@ -45,6 +45,8 @@ from testkit.strategies import (
     stamp_ns_of,
 )
 
+pytestmark = pytest.mark.graph
+
 FUZZ = settings(max_examples=150, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow])

@@ -30,6 +30,8 @@ from pendubot_sim.sim_node import PendubotSim
 
 from testkit.inprocess import fresh, rclpy_context
 
+pytestmark = pytest.mark.graph
+
 FUZZ = settings(max_examples=120, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow])

@@ -14,6 +14,8 @@ from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 
 from testkit.graph import GraphRun, upright_error, wait_balanced
 
+pytestmark = pytest.mark.graph
+
 THESIS_Q1 = math.radians(75.0)
 
 

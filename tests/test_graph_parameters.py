@@ -11,6 +11,8 @@ from pendubot_lab.rig.launcher import GraphOptions
 
 from testkit.graph import GraphRun, upright_error
 
+pytestmark = pytest.mark.graph
+
 THESIS_Q1 = math.radians(75.0)
 
 

@@ -28,6 +28,8 @@ from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, ENCODERS_TOPIC,
 from testkit.faults import FaultRun, assert_diagnostics_follow, assert_follows
 from testkit.waiting import wait_until
 
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
+
 SECONDS = 4.0
 
 

@@ -182,6 +182,8 @@ def test_vector_conditional_integrator_rejects_a_constant_disturbance():
     np.testing.assert_allclose(ci.sigma, mu * d / k, rtol=1e-5)
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 @pytest.mark.parametrize('mu', [0.25, 0.15])
 def test_sigma_within_mu_at_every_step_of_the_closed_loop(mu):
     trajectory = lab_run('conditional', mu)
@@ -238,6 +240,8 @@ def balance_errors():
             for i in index]
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 @pytest.mark.parametrize('source', ['none', 'integral', 'conditional'])
 @pytest.mark.parametrize('target', ['integral', 'conditional'])
 def test_match_output_makes_a_switched_law_continue_with_the_same_output(source, target):

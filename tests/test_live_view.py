@@ -36,6 +36,8 @@ from testkit.processes import spawn
 from testkit.rig import SCRIPT, TYPES
 from testkit.waiting import wait_until
 
+pytestmark = pytest.mark.graph
+
 RIG_TOPICS = {**TYPES, '/clock': 'rosgraph_msgs/msg/Clock'}
 
 

@@ -269,6 +269,7 @@ def test_localhost_only_env():
         localhost_only_env(500)
 
 
+@pytest.mark.graph
 def test_claimed_domain_ids_are_distinct_and_stable(tmp_path):
     first = claim_free_domain_id(tmp_path)
     assert claim_free_domain_id(tmp_path) == first  # same process, same id

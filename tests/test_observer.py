@@ -87,6 +87,8 @@ def test_finer_sampling_is_more_accurate(unquantised_runs):
     assert worst[0] > worst[1] > worst[2]
 
 
+@pytest.mark.slow
+@pytest.mark.graph
 def test_velocity_rms_error_under_1250_count_quantisation():
     trajectory = lab_run('conditional', 0.25)
     balance = trajectory.phase == BALANCE

@@ -38,6 +38,8 @@ from testkit.processes import (
 from testkit.rig import ORPHAN_BUDGET, SCRIPT, node_pids
 from testkit.waiting import read_until
 
+pytestmark = pytest.mark.graph
+
 SLEEPER = 'import sys, time; print("ready", flush=True); time.sleep(float(sys.argv[1]))'
 
 

@@ -173,6 +173,7 @@ def test_every_run_makes_a_fresh_controller_and_gives_the_same_bits(controllers)
     assert first.voltage[0] != first.voltage[1]
 
 
+@pytest.mark.graph
 def test_an_ensemble_of_such_runs_is_the_same_on_a_process_pool(controllers) -> None:
     config = LoopConfig(duration=2.0, controller=EXAMPLE_SPEC)
     assert pickle.loads(pickle.dumps(config)) == config  # the spec travels as a string

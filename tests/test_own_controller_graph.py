@@ -32,6 +32,8 @@ from testkit.processes import alive, describe, drain, gone_within
 from testkit.rig import ORPHAN_BUDGET, SCRIPT, node_pids, start
 from testkit.waiting import read_until
 
+pytestmark = pytest.mark.graph
+
 ROOT = Path(__file__).resolve().parents[1]
 INTERFACE = ROOT / 'docs' / 'interface.md'
 EXAMPLE = ROOT / 'docs' / 'examples' / 'own_controller.py'
@@ -219,6 +221,7 @@ def run_experiment(command: str, out: Path, *args: str) -> subprocess.CompletedP
                           capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_the_experiment_runs_its_cases_on_the_graph_with_a_controller_of_ones_own(
         example: str, tmp_path: Path) -> None:
     done = run_experiment(example, tmp_path)
@@ -234,6 +237,7 @@ def test_the_experiment_runs_its_cases_on_the_graph_with_a_controller_of_ones_ow
     assert with_d['q1'][-1] - without['q1'][-1] > math.radians(5.0)  # the disturbance acted
 
 
+@pytest.mark.slow
 def test_the_experiment_stops_when_the_disturbance_cannot_reach_the_controller(
         tmp_path: Path) -> None:
     code = documented_example()

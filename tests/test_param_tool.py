@@ -22,6 +22,8 @@ from pendubot_lab.rig.param_client import (
 
 from testkit.processes import spawn
 
+pytestmark = pytest.mark.graph
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PARAM_TOOL = REPO_ROOT / 'scripts' / 'param_tool.py'
 TARGET = 'param_target'
@@ -179,6 +181,7 @@ def test_client_on_a_node_spun_elsewhere(target, context):
         node.destroy_node()
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('text, forced, expected', [
     ('true', None, True), ('FALSE', None, False), ('3', None, 3), ('-0.5', None, -0.5),
     ('1e-3', None, 1e-3), ('conditional', None, 'conditional'), ('[1, 2]', None, [1, 2]),
@@ -190,6 +193,7 @@ def test_parse_value(text, forced, expected):
     assert value == expected and type(value) is type(expected)
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('text, forced', [('abc', 'double'), ('1.5', 'integer'),
                                           ('1', 'bool'), ('1', 'complex')])
 def test_parse_value_rejects(text, forced):

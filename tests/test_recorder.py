@@ -130,6 +130,7 @@ def decoded_raw(path: Path) -> list:
 
 
 # ------------------------------------------------------------------------ on the graph
+@pytest.mark.graph
 def test_lockstep_recording_has_every_message_from_step_0_in_order(tmp_path: Path) -> None:
     """Every true_state and controller_state message from step 0, in order, with the right
     schemas; the loop topics from step 0 and in order. The loop topics' publishers keep
@@ -193,6 +194,7 @@ def holds(path: Path, topic: str) -> bool:
     return any(c.topic == topic for c, _, _ in read_messages(path, lambda err: None))
 
 
+@pytest.mark.graph
 def test_sigint_closes_the_file_and_sigkill_keeps_what_was_flushed(tmp_path: Path) -> None:
     """Finding: a SIGKILLed recording has no summary or footer. mcap's seeking reader
     (``make_reader`` on a file) refuses it; the non-seeking reader in file order, and

@@ -31,6 +31,8 @@ from pendubot_msgs_py.wire import header_stamp_ns
 
 from testkit.rig import REPO_ROOT, domain_id
 
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
+
 CASES = {c.key: c for c in THESIS_CASES}
 SAMPLE_TOPICS = ('encoders', 'joint_states', 'motor_voltage', 'controller_state', 'true_state')
 

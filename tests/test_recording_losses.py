@@ -19,6 +19,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message
 import yaml
 
@@ -30,6 +31,8 @@ from pendubot_msgs_py.wire import header_stamp_ns
 
 from testkit.rig import REPO_ROOT, domain_id
 from testkit.waiting import wait_until
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
 STAMPED = ('encoders', 'joint_states', 'true_state')
 #: [s] wall clock for the recorder to join the rig (its gate takes about 3.5 s once the

@@ -35,6 +35,8 @@ from testkit.environments import (
     cpu_flags,
 )
 
+pytestmark = pytest.mark.graph
+
 RUN = """
 import ctypes, glob, json, os, sys
 import numpy as np
@@ -92,6 +94,7 @@ def results() -> dict[str, dict]:
     return ran
 
 
+@pytest.mark.unit
 def test_the_cpu_flags_choose_the_kernels() -> None:
     avx2_machine = {'sse2', 'avx', 'avx2', 'fma'}
     assert blas_kernels('x86_64', avx2_machine) == (
@@ -102,6 +105,7 @@ def test_the_cpu_flags_choose_the_kernels() -> None:
     assert cpu_flags('processor\t: 0\nflags\t\t: fpu sse2 avx2\n') == {'fpu', 'sse2', 'avx2'}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('environment', [*ENVIRONMENTS, *NOT_RUN])
 def test_lab_run_is_bit_identical_under_every_blas_kernel_and_simd_setting(
         environment: str, results) -> None:
@@ -111,6 +115,7 @@ def test_lab_run_is_bit_identical_under_every_blas_kernel_and_simd_setting(
     assert results[environment]['digests'] == results['defaults']['digests']
 
 
+@pytest.mark.slow
 def test_at_least_three_environments_really_differ(results) -> None:
     if KERNEL_ALIASES.get(platform.machine(), platform.machine()) not in BLAS_KERNELS:
         pytest.skip(f'no OpenBLAS kernels listed for {platform.machine()}')
@@ -120,6 +125,7 @@ def test_at_least_three_environments_really_differ(results) -> None:
     assert len(signatures) >= 3, signatures
 
 
+@pytest.mark.slow
 def test_numpy_really_disabled_what_it_was_told_to(results) -> None:
     for name, env in ENVIRONMENTS.items():
         told = env.get('NPY_DISABLE_CPU_FEATURES', '').split()
@@ -127,6 +133,7 @@ def test_numpy_really_disabled_what_it_was_told_to(results) -> None:
         assert not set(told) & set(results[name]['simd_on']), name
 
 
+@pytest.mark.slow
 def test_this_process_gives_the_same_bits(results) -> None:
     config = LoopConfig(duration=20.0, supervisor=SupervisorSettings(
         integrator_mode='conditional', mu=0.25, disturbance_voltage=-1.6))

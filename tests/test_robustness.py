@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from pendubot_lab.studies.robustness import (
     CRITERIA,
     CRITERIA_BY_KEY,
@@ -49,6 +51,7 @@ def test_a_small_grid_succeeds_and_writes_a_figure_and_a_table(tmp_path):
     assert json.loads((tmp_path / 'robustness.json').read_text())['delay']['none']
 
 
+@pytest.mark.graph
 def test_a_law_by_its_spec_is_benchmarked_as_one_more_line(tmp_path, capsys):
     """``robustness --law integral``: a line of its own, the very numbers of the built-in
     law with the same settings (the spec reaches the controller unchanged)."""

@@ -92,6 +92,7 @@ def test_the_score_ranks_a_law_with_an_offset_below_the_conditional_integrator(
     assert card['robustness']['none'] == card['robustness']['linear']
 
 
+@pytest.mark.graph
 def test_the_same_seeds_give_the_same_numbers_from_the_tool_and_a_pool(
         card: dict, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert scorecard_tool.main(['--law', 'none', *SHORT_ARGS, '--workers', '2',
@@ -102,6 +103,7 @@ def test_the_same_seeds_give_the_same_numbers_from_the_tool_and_a_pool(
     assert '## Ranking' in out and 'left' in out  # the table and the progress bar's ETA
 
 
+@pytest.mark.graph
 def test_a_law_named_as_a_thesis_law_gets_a_name_of_its_own(tmp_path: Path) -> None:
     assert law_name('conditional') == 'conditional'
     assert scorecard_tool.main(['--law', 'integral', '--runs', '1', '--duration', '7',

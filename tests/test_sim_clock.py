@@ -13,6 +13,8 @@ from pendubot_sim.sim_node import PendubotSim, SimTimeError
 
 from testkit.inprocess import rclpy_context
 
+pytestmark = pytest.mark.graph
+
 
 def test_sim_node_refuses_use_sim_time_in_process() -> None:
     with rclpy_context() as ctx:

@@ -17,6 +17,8 @@ from testkit.processes import alive
 from testkit.rig import SCRIPT, node_pids, start
 from testkit.waiting import read_until
 
+pytestmark = pytest.mark.graph
+
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_signal_stops_every_node_within_5_s(sig: signal.Signals) -> None:
@@ -72,6 +74,7 @@ def test_every_option_has_help_that_shows_its_default() -> None:
     assert '(default: 8765)' in ' '.join(options.split())
 
 
+@pytest.mark.unit
 def test_late_watch_warns_above_one_percent_once_per_interval() -> None:
     watch = LateWatch(500.0)
     assert watch.update({'step': '0', 'late_samples': '0'}) is None

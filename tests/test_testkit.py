@@ -1,15 +1,19 @@
-"""The test kit (tests/testkit): its waits, and the rule that the test modules share code
-through the kit only."""
+"""The test kit (tests/testkit): its waits, the check of the ``unit`` marker, and the rule that
+the test modules share code through the kit only."""
 
 from __future__ import annotations
 
 import ast
 import io
 from pathlib import Path
+import subprocess
+import sys
 import time
 
 import pytest
+from rclpy.context import Context
 
+from testkit import markers
 from testkit.waiting import after, read_until, wait_until
 
 TESTS = Path(__file__).resolve().parent
@@ -87,3 +91,31 @@ def test_read_until_returns_the_lines_up_to_the_match_by_pattern_or_predicate() 
     assert read_until(proc, lambda line: '2.0' in line, 5) == ['t= 1.0 s\n', 't= 2.0 s\n']
     with pytest.raises(AssertionError, match='output ended before a line matching'):
         read_until(proc, 'never', 5)
+
+
+class FakeItem:
+    """What `markers.unit_guard` needs of a test item."""
+
+    nodeid = 'tests/test_example.py::test_mis_marked'
+
+    def __init__(self) -> None:
+        self.stash = pytest.Stash()
+        self.stash[markers._SEEN] = []
+
+
+@pytest.mark.parametrize('start', [
+    lambda: subprocess.run([sys.executable, '-c', 'pass'], check=True),
+    lambda: Context().init(),
+], ids=['subprocess', 'rclpy context'])
+def test_a_unit_test_that_starts_a_process_or_ros_fails_loudly(start) -> None:
+    item = FakeItem()
+    with markers.unit_guard(item), pytest.raises(markers.NotUnitError,
+                                                  match='is marked unit but .*: mark it graph'):
+        start()
+    assert len(item.stash[markers._SEEN]) == 1  # noted, so catching the error does not hide it
+
+
+def test_every_collected_test_is_unit_or_graph(request: pytest.FixtureRequest) -> None:
+    kinds = {item.nodeid: markers.kind_of(item) for item in request.session.items}
+    assert set(kinds.values()) <= set(markers.KINDS) and None not in kinds.values()
+    assert kinds[request.node.nodeid] == 'unit'

@@ -98,6 +98,7 @@ def test_a_law_parameter_changes_the_run_and_is_checked_against_its_declaration(
         SupervisorSettings(integrator_mode=spec('EtaLaw'), law_params=(('gain', 1.0),))
 
 
+@pytest.mark.graph
 def test_every_run_of_an_ensemble_gets_a_fresh_instance():
     config = LoopConfig(duration=4.0, supervisor=SupervisorSettings(
         integrator_mode=spec('CountingLaw'), disturbance_voltage=-1.6))

@@ -23,6 +23,8 @@ from pendubot_msgs_py.wire import encode_joint_states
 from testkit.graph import GraphRun
 from testkit.inprocess import fresh, rclpy_context
 
+pytestmark = pytest.mark.graph
+
 LAWS = Path(__file__).resolve().parent / 'laws' / 'user_laws.py'
 ETA, FAILING = f'{LAWS}:EtaLaw', f'{LAWS}:FailingLaw'
 HANGING = (-math.pi / 2, 0.0, 0.0, 0.0)

@@ -21,6 +21,8 @@ import sys
 
 import pytest
 
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = sorted(p.parent.name for p in (REPO_ROOT / 'src').glob('*/package.xml'))
 #: The packages of examples/ (a user's own, beside the lab's), built in the same workspace.

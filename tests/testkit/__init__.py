@@ -6,6 +6,8 @@
 - `processes`: processes the tests start (`spawn`, `stop_group`, `alive`, `gone_within`)
   and the pytest plugin that fails a session which leaves a process of the project
   running; conftest.py registers it.
+- `markers`: the markers ``unit``, ``graph`` and ``slow``, and the check that a test
+  marked ``unit`` starts no process and no ROS context.
 - `rig`: the rig as a user starts it: the scripts, the starter's output, the recorded
   topics, and `domain_id` (the ROS domain of this test session).
 - `graph`: the graph harness, `GraphRun` (the graph's processes and a probe recording
