@@ -1,7 +1,8 @@
 """Bad values are refused before anything starts: the starter, the recorder, the view, the
 experiment, the robustness and the scorecard tools check their options against the ranges
-the nodes declare (`pendubot_lab.cli.option_checks`), print one line naming the option, the
-value and what is valid, exit with status 2 and start no process."""
+the nodes declare (`pendubot_lab.cli.parameter_checks`), print one line naming the option,
+the value and what is valid (`pendubot_lab.cli.option_refusals`), exit with status 2 and
+start no process."""
 
 from __future__ import annotations
 
@@ -13,17 +14,19 @@ import sys
 import pytest
 
 from pendubot_controller import controller_node
-from pendubot_lab.cli import option_checks
-from pendubot_lab.cli.option_checks import (
+from pendubot_lab.cli.option_refusals import (
     LabArgumentParser,
     check_recording_output,
-    check_ros_args,
     output_problem,
-    parameter_overrides,
     range_text,
+)
+from pendubot_lab.cli.parameter_checks import (
+    check_ros_args,
+    parameter_overrides,
     spec_refusal,
     spec_unit,
 )
+from pendubot_lab.recording.bag import METADATA_FILE
 from pendubot_lab.rig import launcher
 from pendubot_lab.studies.experiment import SWEEPABLE
 from pendubot_lab.tools import experiment, record, robustness, scorecard, start_graph, view
@@ -204,7 +207,7 @@ def test_a_recording_never_goes_into_a_folder_of_other_files(tmp_path: Path) -> 
     bag = tmp_path / 'bag'
     bag.mkdir()
     assert refusal(check_recording_output, '--output', bag) == ''  # empty
-    (bag / option_checks.METADATA_FILE).write_text('')
+    (bag / METADATA_FILE).write_text('')
     (bag / 'bag_0.mcap').write_text('')
     assert refusal(check_recording_output, '--output', bag) == ''  # a bag, replaced
     assert refusal(check_recording_output, '--output', tmp_path / 'x.mcap') == ''
