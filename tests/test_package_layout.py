@@ -117,7 +117,7 @@ LAB = SRC / 'pendubot_lab' / 'pendubot_lab'
 WINGS = {
     'tools': {'bench', 'course', 'learning', 'studies', 'view', 'cli', 'loop', 'recording',
               'rig'},
-    'bench': {'studies', 'view', 'cli', 'loop', 'recording', 'rig'},
+    'bench': {'learning', 'studies', 'view', 'cli', 'loop', 'recording', 'rig'},
     'course': {'studies', 'loop', 'recording', 'rig'},
     'learning': {'loop'},
     'studies': {'loop', 'recording', 'rig'},

@@ -6,6 +6,7 @@
     scripts/bench.py inprocess ...   # the closed loop without ROS
     scripts/bench.py breakdown ...   # what each lab node adds to a lockstep step
     scripts/bench.py view ...        # lockstep with the live view, with and without a client
+    scripts/bench.py learning ...    # a step of PendubotLab-v0 beside a loop sample
     scripts/bench.py all  [--quick] ...                             # every section
     scripts/bench.py all --baseline TREE   # and the nodes of an older checkout, interleaved
     scripts/bench.py inprocess --baseline COMMIT  # a commit, checked out for the run
@@ -42,6 +43,7 @@ import rclpy.utilities
 
 from pendubot_lab.bench import breakdown as bench_breakdown
 from pendubot_lab.bench import inprocess as bench_inprocess
+from pendubot_lab.bench import learning as bench_learning
 from pendubot_lab.bench import lockstep as bench_lockstep
 from pendubot_lab.bench import realtime as bench_realtime
 from pendubot_lab.bench import ring as bench_ring
@@ -163,6 +165,8 @@ def load_sections() -> dict[str, Section]:
         Section('breakdown', bench_breakdown.HELP, bench_breakdown.add_arguments,
                 bench_breakdown.run),
         Section('view', bench_view.HELP, bench_view.add_arguments, bench_view.run),
+        Section('learning', bench_learning.HELP, bench_learning.add_arguments,
+                bench_learning.run),
     ]
     return {section.name: section for section in registered}
 

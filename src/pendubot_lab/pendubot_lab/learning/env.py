@@ -153,8 +153,10 @@ class PendubotLabEnv(gym.Env):
                     raise RuntimeError(f'member {member}: the swing-up did not catch within '
                                        f'{CATCH_WITHIN} s')
                 run.sample()
-        self._previous = (self._controller.law.action if balance
-                          else self._controller.controller.action)
+        #: What holds the action: the balance law (the catch's, for the whole episode) or
+        #: the whole controller.
+        self._holder = self._controller.law if balance else self._controller.controller
+        self._previous = self._holder.action
         self._start_k = run.k
         self._end_k = run.k + int(round(self.duration / run.dt))
         self._pending = run.observe()
@@ -166,33 +168,42 @@ class PendubotLabEnv(gym.Env):
         if run is None:
             raise RuntimeError('call reset() before step()')
         u = self._action(action)
-        if self.task == 'balance':
-            self._controller.law.action = u
-        else:
-            self._controller.controller.action = u
+        self._holder.action = u
+        command, observe, cost_of, end_k = run.command, run.observe, self._cost, self._end_k
+        balance = self.task == 'balance'
+        supervisor = self._controller
         cost, samples, terminated = 0.0, 0, False
-        t, x, _, xhat = self._pending
+        t, x, y, xhat = self._pending
         for _ in range(self.frame_skip):
-            run.command(t, xhat)
+            command(t, xhat)
             samples += 1
-            self._pending = t, x, _, xhat = run.observe()
-            cost += self._cost(x, u)
-            if self._fallen(x) or run.k >= self._end_k:
-                terminated = self._fallen(x)
+            t, x, y, xhat = observe()
+            cost += cost_of(x, u)
+            if (not math.isfinite(x[0] + x[1] + x[2] + x[3])
+                    or (balance and supervisor.phase != 'balance')):
+                terminated = True
                 break
+            if run.k >= end_k:
+                break
+        self._pending = t, x, y, xhat
         self._previous = u
         reward = -cost / samples
         if terminated:
-            reward -= FALL_COST * math.ceil((self._end_k - run.k) / self.frame_skip)
-        truncated = not terminated and run.k >= self._end_k
+            reward -= FALL_COST * math.ceil((end_k - run.k) / self.frame_skip)
+        truncated = not terminated and run.k >= end_k
         return self._observation(), reward, terminated, truncated, {'t': t}
 
     # ------------------------------------------------------------------------ helpers
-    def _action(self, action: Any) -> float:
-        a = np.asarray(action, dtype=float)
-        if a.shape not in ((1,), ()):
-            raise ValueError(f'the action must be one voltage, shape (1,); got shape {a.shape}')
-        u = float(a.reshape(-1)[0])
+    @staticmethod
+    def _action(action: Any) -> float:
+        if type(action) is np.ndarray and action.shape == (1,):
+            u = float(action[0])
+        else:
+            a = np.asarray(action, dtype=float)
+            if a.shape not in ((1,), ()):
+                raise ValueError('the action must be one voltage, shape (1,); got shape '
+                                 f'{a.shape}')
+            u = float(a.reshape(-1)[0])
         if not math.isfinite(u):
             raise ValueError(f'the action must be a finite voltage, got {u!r}')
         return u
@@ -207,11 +218,6 @@ class PendubotLabEnv(gym.Env):
         q = REWARD_Q
         return (q[0] * e[0] * e[0] + q[1] * e[1] * e[1] + q[2] * e[2] * e[2]
                 + q[3] * e[3] * e[3] + REWARD_R * u * u)
-
-    def _fallen(self, x: tuple[float, float, float, float]) -> bool:
-        if not all(math.isfinite(v) for v in x):
-            return True
-        return self.task == 'balance' and self._controller.phase != 'balance'
 
     def _observation(self) -> np.ndarray:
         xhat = self._pending[3]
