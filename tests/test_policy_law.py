@@ -108,7 +108,7 @@ def bad_files(tmp_path: Path) -> dict[str, tuple[Path, str]]:
     np.savez(tmp_path / 'nan.npz', **{**arrays, 'weights_0': np.full((1, 5), np.nan)})
     np.savez(tmp_path / 'format.npz', **{**arrays, 'format': np.array('onnx')})
     return {'missing': (tmp_path / 'nothing.npz', 'does not exist'),
-            'empty': (Path(''), 'does not exist'),
+            'empty': ('', 'no policy file: set law.policy_file'),
             'corrupt': (corrupt, 'not a policy file'),
             'input size': (tmp_path / 'in9.npz', 'must take 5'),
             'output size': (tmp_path / 'out2.npz', 'one output'),

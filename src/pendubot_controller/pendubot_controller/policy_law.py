@@ -64,8 +64,10 @@ class Policy:
     """
 
     def __init__(self, path: str | Path) -> None:
+        if not str(path):
+            raise PolicyFileError('no policy file: set law.policy_file to the path of one')
         path = Path(path)
-        if not str(path) or not path.is_file():
+        if not path.is_file():
             raise PolicyFileError(f'policy file {str(path)!r} does not exist')
         try:
             with np.load(path, allow_pickle=False) as data:
