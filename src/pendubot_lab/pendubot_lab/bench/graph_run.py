@@ -36,6 +36,7 @@ from rclpy.node import Node
 from pendubot_lab.bench.lateness import lateness_by_cause
 from pendubot_lab.rig.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
+from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
 from pendubot_model.run_defaults import sample_period_ns
 from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import DIAGNOSTICS_TOPIC, SIM_NODE
@@ -45,7 +46,8 @@ from pendubot_msgs_py.stamps import stamp_to_ns
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 #: The graph as the thesis experiment runs it.
-THESIS_RUN = {'mode': 'conditional', 'mu': 0.25, 'disturbance': -1.6}
+THESIS_RUN = {'mode': 'conditional', 'mu': CONDITIONAL_PARAMETERS['mu'].default,
+              'disturbance': THESIS_DISTURBANCE}
 START_TIMEOUT = 60.0  # [s] wall clock until the sim reports its first step
 
 

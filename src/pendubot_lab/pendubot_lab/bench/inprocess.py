@@ -35,16 +35,19 @@ from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.rig.launcher import checkout_pythonpath
+from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 
 DEFAULT_JSON = Path('out') / 'bench_inprocess.json'
+#: The conditional law's own mu [-], the thesis run's.
+THESIS_MU = CONDITIONAL_PARAMETERS['mu'].default
 GOAL_REAL_TIME_FACTOR = 50.0
 QUICK_DURATION = 5.0
 
 
 def measure_inprocess(duration: float = 60.0, rate_hz: float = SAMPLE_RATE_HZ, repeats: int = 3,
-                      mode: str = 'conditional', mu: float = 0.25,
-                      disturbance: float = -1.6) -> dict:
+                      mode: str = 'conditional', mu: float = THESIS_MU,
+                      disturbance: float = THESIS_DISTURBANCE) -> dict:
     """Time `repeats` closed-loop runs of `duration` simulated seconds at `rate_hz`.
 
     Returns a JSON-ready dict: the settings, every run's wall time [s], and the medians:
@@ -126,8 +129,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument('--repeats', type=int, default=None,
                         help='runs to time; the median is reported (default 3, 1 with --quick)')
     parser.add_argument('--mode', choices=MODES, default='conditional')
-    parser.add_argument('--mu', type=float, default=0.25)
-    parser.add_argument('--disturbance', type=float, default=-1.6, help='[V], in balance')
+    parser.add_argument('--mu', type=float, default=THESIS_MU)
+    parser.add_argument('--disturbance', type=float, default=THESIS_DISTURBANCE,
+                        help='[V], in balance')
     parser.add_argument('--json', type=Path, default=DEFAULT_JSON,
                         help=f'where to write the result (default {DEFAULT_JSON})')
     parser.add_argument('--quick', action='store_true', help='a short run, once')
@@ -151,8 +155,9 @@ SECTION_COLUMNS = [
     ('runs_per_s', 'runs/s'), ('speedup', 'speed-up'), ('ratio', 'ratio'),
     ('cpu_ratio', 'CPU ratio'), ('cores_used', 'cores used'), ('cpu_ms_per_run', 'CPU ms/run'),
 ]
-#: Timing of one run in a fresh interpreter (this tree's packages or a baseline's): prints
-#: its wall and CPU time [s] and its samples as JSON.
+#: Timing of one run in a fresh interpreter (this tree's packages or a baseline's): argv
+#: duration [s], rate [Hz], disturbance [V]; prints its wall and CPU time [s] and its samples
+#: as JSON.
 TIMED_RUN = """
 import json, sys, time
 try:  # a tree from before the lab's tools had a package of their own
@@ -160,8 +165,8 @@ try:  # a tree from before the lab's tools had a package of their own
 except ImportError:
     from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_controller.supervisor import SupervisorSettings
-duration, rate = float(sys.argv[1]), float(sys.argv[2])
-settings = SupervisorSettings(integrator_mode='conditional', disturbance_voltage=-1.6)
+duration, rate, disturbance = float(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
+settings = SupervisorSettings(integrator_mode='conditional', disturbance_voltage=disturbance)
 simulate(LoopConfig(duration=0.2, rate_hz=rate, supervisor=settings))
 t0, cpu0 = time.perf_counter(), time.process_time()
 traj = simulate(LoopConfig(duration=duration, rate_hz=rate, supervisor=settings))
@@ -224,7 +229,8 @@ def tree_env(tree: Path | None) -> dict[str, str]:
 def timed_run(tree: Path | None, duration: float, rate_hz: float) -> dict:
     """Wall and CPU time [s] and samples of one thesis run of ``duration``, in a fresh
     interpreter with the installed packages (None) or those of another checkout ``tree``."""
-    out = subprocess.run([sys.executable, '-c', TIMED_RUN, str(duration), str(rate_hz)],
+    out = subprocess.run([sys.executable, '-c', TIMED_RUN, str(duration), str(rate_hz),
+                          repr(THESIS_DISTURBANCE)],
                          env=tree_env(tree), capture_output=True, text=True, check=True,
                          timeout=600)
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -40,7 +40,7 @@ from pendubot_lab.recording.recorder import RECORDED_TOPICS, Recorder
 from pendubot_lab.rig.launcher import GraphOptions, GraphProcesses
 from pendubot_lab.studies.metrics import balance_metrics
 from pendubot_lab.studies.offset_decay import fitted_offset_time_constant
-from pendubot_lab.studies.thesis import THESIS_DISTURBANCE, THESIS_LAWS
+from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE, THESIS_LAWS
 from pendubot_model.model import NOMINAL
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ, sample_period_ns
 from pendubot_msgs_py.names import (
@@ -72,14 +72,14 @@ class Case:
     key: str
     label: str
     mode: str
-    mu: float = 0.25
+    mu: float = CONDITIONAL_PARAMETERS['mu'].default
     disturbance: float = 0.0
     rate: float = SAMPLE_RATE_HZ
     counts: int = ENCODER_COUNTS_PER_REV
     epsilon: float = DEFAULT_EPSILON
     run: int = 0
     overrides: Overrides = NO_OVERRIDES
-    gamma: float = 1.0
+    gamma: float = CONDITIONAL_PARAMETERS['gamma'].default
 
     def settings(self) -> SupervisorSettings:
         """The supervisor's settings: the case's, then its overrides; gamma goes to the
@@ -88,7 +88,7 @@ class Case:
             integrator_mode=self.mode, mu=self.mu, disturbance_voltage=self.disturbance))
         declared = {p.name for p in law_parameters(settings.integrator_mode)}
         if 'gamma' not in declared:
-            if self.gamma != 1.0:
+            if self.gamma != CONDITIONAL_PARAMETERS['gamma'].default:
                 raise ValueError(f'law {settings.integrator_mode!r} has no parameter gamma')
             return settings
         if 'gamma' in dict(settings.law_params):
@@ -118,8 +118,8 @@ class Case:
 #: of `thesis.THESIS_LAWS` with it.
 THESIS_CASES = (
     Case('linear', 'linear, no disturbance', 'none'),
-    *(Case('linear_dist' if key == 'none' else key, f'{label}, d = -1.6 V', spec, mu,
-           THESIS_DISTURBANCE) for key, (label, spec, mu) in THESIS_LAWS.items()),
+    *(Case('linear_dist' if key == 'none' else key, f'{label}, d = {THESIS_DISTURBANCE:g} V',
+           spec, mu, THESIS_DISTURBANCE) for key, (label, spec, mu) in THESIS_LAWS.items()),
 )
 
 
@@ -127,8 +127,9 @@ def law_case(spec: str) -> Case:
     """The case of the balance law ``spec`` (``--law``: the controller's integrator mode,
     passed on unchanged) under the thesis disturbance; its key (a file stem) is
     ``law_<spec>`` with every character but letters, digits, ``._-`` as ``_``."""
-    return Case('law_' + re.sub(r'[^A-Za-z0-9._-]', '_', spec), f'{spec} (--law), d = -1.6 V',
-                spec, disturbance=THESIS_DISTURBANCE)
+    return Case('law_' + re.sub(r'[^A-Za-z0-9._-]', '_', spec),
+                f'{spec} (--law), d = {THESIS_DISTURBANCE:g} V', spec,
+                disturbance=THESIS_DISTURBANCE)
 
 
 #: figure stem -> (case keys, joint index 0 = q1 / 1 = q2, title); a case that is not a

@@ -55,7 +55,8 @@ from pendubot_msgs_py.names import MOTOR_VOLTAGE_TOPIC
 #: The cases a controller of one's own runs: the thesis's without and with its disturbance.
 COMMAND_CASES = (
     Case('own', 'own controller, no disturbance', 'none'),
-    Case('own_dist', 'own controller, d = -1.6 V', 'none', disturbance=THESIS_DISTURBANCE),
+    Case('own_dist', f'own controller, d = {THESIS_DISTURBANCE:g} V', 'none',
+         disturbance=THESIS_DISTURBANCE),
 )
 #: figure stem -> joint index (0: q1, 1: q2)
 COMMAND_FIGURES = {'fig_own_q1': 0, 'fig_own_q2': 1}

@@ -46,6 +46,7 @@ from pendubot_lab.studies.offset_decay import (
     plot_offset_time_constants,
     predicted_offset_time_constants,
 )
+from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS
 
 #: The metric that picks an ensemble's median run for the figures.
 MEDIAN_BY = 'q1_iae_rad_s'
@@ -273,7 +274,7 @@ def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
     settings = base.settings()
     if base.mode == 'conditional':
         gains = gains_for(settings.gain_source, settings.target_q1)
-        gamma = dict(settings.law_params).get('gamma', 1.0)
+        gamma = dict(settings.law_params).get('gamma', CONDITIONAL_PARAMETERS['gamma'].default)
         predicted = predicted_offset_time_constants(gains, name, list(values), base.mu, gamma)
         if predicted is not None:
             plot_offset_time_constants(out_dir / f'{stem}_offset_tau.png', name, list(values),

@@ -20,6 +20,7 @@ import numpy as np
 from pendubot_lab.studies.figures import markdown_table, plot_cases
 from pendubot_lab.studies.robustness import table, write_outputs
 from pendubot_lab.studies.scorecard import METRICS, SCORE_TERMS, Scorecard
+from pendubot_lab.studies.thesis import THESIS_DISTURBANCE
 
 #: The laws of figure 4.4 (the thesis's integrators), drawn beside the scored law.
 FIGURE_LAWS = ('integral', 'conditional_mu0.25', 'conditional_mu0.15')
@@ -48,10 +49,12 @@ def markdown(card: Scorecard) -> str:
     laws, s = data['laws'], card.settings
     names = data['ranking']
     lines = [f'# Scorecard: `{card.spec}` beside the thesis laws', '',
-             f"Thesis experiment (-1.6 V disturbance, thesis swing-up): {s['runs']} run(s) "
+             f"Thesis experiment ({THESIS_DISTURBANCE:g} V disturbance, thesis swing-up): "
+             f"{s['runs']} run(s) "
              f"of {s['duration_s']:g} s per law. Robustness: "
              + (f"{s['robustness_runs']} run(s) of {s['robustness_duration_s']:g} s per "
-                f"level of {', '.join(s['criteria'])} (energy swing-up, -1.6 V)."
+                f"level of {', '.join(s['criteria'])} (energy swing-up, "
+                f'{THESIS_DISTURBANCE:g} V).'
                 if s['criteria'] else 'not run.')
              + ' All in-process, on the ensemble seeds of the experiment (run 0 '
              'unperturbed). Values: median [p5, p95] over the runs.', '',

@@ -42,6 +42,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses
+from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
 from pendubot_model.model import upright_error
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.diagnostics import status_node, status_values
@@ -54,10 +55,12 @@ from pendubot_msgs_py.names import (
 from pendubot_msgs_py.node_tools import SignalStop
 from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 
-#: The parameter changes, in turn: sane values a lab user would try while balancing.
+#: The parameter changes, in turn: sane values a lab user would try while balancing, and
+#: back to the thesis experiment's (the conditional law's mu, the thesis disturbance).
 CHANGES: tuple[tuple[str, object], ...] = (
     ('mu', 0.2), ('disturbance_voltage', -1.5), ('integrator_mode', 'integral'),
-    ('mu', 0.25), ('disturbance_voltage', -1.6), ('integrator_mode', 'conditional'),
+    ('mu', CONDITIONAL_PARAMETERS['mu'].default), ('disturbance_voltage', THESIS_DISTURBANCE),
+    ('integrator_mode', 'conditional'),
 )
 
 
@@ -220,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = SignalStop()
     log_path = args.log or args.json.with_suffix('.log')
     log_path.parent.mkdir(parents=True, exist_ok=True)
-    opts = GraphOptions(clock='realtime', mode='conditional', disturbance=-1.6,
+    opts = GraphOptions(clock='realtime', mode='conditional', disturbance=THESIS_DISTURBANCE,
                         rate=args.rate, namespace=args.namespace, domain_id=args.domain_id,
                         nice=args.nice)
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)

@@ -46,7 +46,12 @@ from pendubot_lab.cli.option_refusals import (
     check_recording_output,
     refuse,
 )
-from pendubot_lab.cli.parameter_checks import check_law, check_parameter, check_ros_args
+from pendubot_lab.cli.parameter_checks import (
+    check_law,
+    check_parameter,
+    check_ros_args,
+    check_spec,
+)
 from pendubot_lab.rig.isolation import localhost_only_env
 from pendubot_lab.rig.launcher import (
     NICE_RANGE,
@@ -58,12 +63,16 @@ from pendubot_lab.rig.launcher import (
     start_child,
 )
 from pendubot_lab.rig.status_monitor import LateWatch, StatusMonitor
+from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
+from pendubot_lab.view.live_view import DEFAULT_PORT
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 from pendubot_msgs_py.node_tools import SignalStop
 
 #: The controller's defaults, which the options default to.
 DEFAULTS = SupervisorSettings()
+#: The conditional law's mu as it declares it: --mu's default and range.
+MU = CONDITIONAL_PARAMETERS['mu']
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter,
@@ -89,10 +98,11 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
                         default=DEFAULTS.integrator_mode,
                         help=f"balance law: {', '.join(MODES)}, or package.module:attr or "
                         'path/file.py:attr of your own (docs/controllers.md)')
-    parser.add_argument('--mu', type=float, default=DEFAULTS.mu,
+    parser.add_argument('--mu', type=float, default=MU.default,
                         help='boundary layer of the conditional integrator')
     parser.add_argument('--disturbance', type=float, default=DEFAULTS.disturbance_voltage,
-                        help='disturbance added to the balance law [V] (thesis: -1.6)')
+                        help='disturbance added to the balance law [V] (thesis: '
+                        f'{THESIS_DISTURBANCE:g})')
     parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ,
                         help='sample rate [Hz] (200 Hz to 1 kHz keep real time)')
     parser.add_argument('--duration', type=float, default=0.0,
@@ -108,7 +118,7 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument('--quiet', action='store_true', help='no live status line')
     parser.add_argument('--view', action='store_true',
                         help='serve the rig to Foxglove over its WebSocket protocol')
-    parser.add_argument('--view-port', type=int, default=8765,
+    parser.add_argument('--view-port', type=int, default=DEFAULT_PORT,
                         help='port of the Foxglove WebSocket server (with --view)')
     parser.add_argument('--record', type=Path, metavar='DIR', default=None,
                         help='record the rig to this bag directory and DIR.csv (lockstep: '
@@ -128,7 +138,7 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
     starts (one line, exit status 2)."""
     check_law(parser, '--law', args.mode)
     args.controller_words = controller_words(parser, args)
-    check_parameter(parser, '--mu', args.mu, CONTROLLER_NODE, 'mu')
+    check_spec(parser, '--mu', args.mu, MU)
     check_parameter(parser, '--disturbance', args.disturbance, CONTROLLER_NODE,
                     'disturbance_voltage')
     check_parameter(parser, '--rate', args.rate, SIM_NODE, 'rate_hz')
@@ -152,7 +162,7 @@ def controller_words(parser: argparse.ArgumentParser, args: argparse.Namespace
         return None
     words = check_command(parser, '--controller-command', args.controller_command)
     for name, value, default in (('--mode', args.mode, DEFAULTS.integrator_mode),
-                                 ('--mu', args.mu, DEFAULTS.mu)):
+                                 ('--mu', args.mu, MU.default)):
         if value != default:
             refuse(parser, name, value, "sets the lab's controller, which --controller-command "
                    'replaces')

@@ -21,7 +21,7 @@ from pendubot_lab.cli.option_refusals import (
     check_port,
     check_range,
 )
-from pendubot_lab.view.live_view import DEFAULT_MAX_RATE, VIEW_NICENESS, LiveView
+from pendubot_lab.view.live_view import DEFAULT_MAX_RATE, DEFAULT_PORT, VIEW_NICENESS, LiveView
 from pendubot_lab.view.rig_parameters import rig_prefix
 from pendubot_msgs_py.node_tools import (
     SignalStop,
@@ -38,7 +38,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         '(Foxglove: Open connection > Foxglove WebSocket > ws://HOST:PORT).',
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument('--namespace', default='', help='namespace of the rig')
-    parser.add_argument('--port', type=int, default=8765, help='WebSocket port (0: any free)')
+    parser.add_argument('--port', type=int, default=DEFAULT_PORT,
+                        help='WebSocket port (0: any free)')
     parser.add_argument('--host', default='127.0.0.1',
                         help='address to listen on (0.0.0.0: every interface)')
     parser.add_argument('--domain-id', type=int, default=None,

@@ -108,6 +108,8 @@ DRAIN_RATE_HZ = 100.0
 #: Niceness the view process adds to its own: on a busy machine the loop's nodes get the CPU
 #: before the view (whose scene and plots can wait a few milliseconds).
 VIEW_NICENESS = 10
+#: The WebSocket port the view serves on by default (Foxglove's own default).
+DEFAULT_PORT = 8765
 #: [Hz] the 3D scene is drawn this often (wall clock).
 SCENE_RATE_HZ = 40.0
 
@@ -159,7 +161,7 @@ class LiveView(Node):
     nodes' parameter services, which that spinning delivers.
     """
 
-    def __init__(self, namespace: str = '', port: int = 8765, host: str = '127.0.0.1',
+    def __init__(self, namespace: str = '', port: int = DEFAULT_PORT, host: str = '127.0.0.1',
                  max_rate: float = DEFAULT_MAX_RATE, **node_kw: Any) -> None:
         """max_rate: [Hz] how often each watched topic is polled, its newest sample sent to
         the clients (wall clock; 0: every message)."""
