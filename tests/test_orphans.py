@@ -196,6 +196,52 @@ def test_watch_parent_stops_a_process_whose_named_parent_ends(behaviour: str) ->
         assert took < 2.0
 
 
+ASKED_TO_STOP = textwrap.dedent("""
+    import os, signal, sys, time
+    from pendubot_msgs_py.node_tools import SignalStop, watch_parent
+    watch = watch_parent(SignalStop())
+    def on_signal(signum, frame):  # what the node's stop sees when the signal comes
+        with open(sys.argv[1], 'w') as f:
+            f.write(repr(watch.gone()))
+        os._exit(0)
+    signal.signal(signal.SIGTERM, on_signal)
+    print('ready', flush=True)
+    time.sleep(30)
+""")
+STARTS_IT = textwrap.dedent("""
+    import sys, threading
+    from pendubot_lab.rig.launcher import start_child
+    for _ in range(4):  # a starter runs threads of its own besides the main one
+        threading.Thread(target=lambda: [sum(range(100)) for _ in iter(int, 1)],
+                         daemon=True).start()
+    child = start_child([sys.executable, '-c', sys.argv[1], sys.argv[2]], stdout=-1, text=True)
+    print(child.stdout.readline().strip(), child.pid, flush=True)
+    threading.Event().wait(60)
+""")
+
+
+def test_the_parent_death_signal_finds_the_parent_gone(tmp_path: Path) -> None:
+    """The kernel sends the parent-death signal as the starter's main thread ends, while its
+    other threads may still be torn down and this process is handed to one of them (so
+    ``getppid`` still names the starter): `ParentWatch.gone` must say gone already then,
+    or the node shuts down as if told to by a living starter. Five kills of a starter with
+    threads (one with the old ``getppid`` test found it alive in 7 of 10)."""
+    for i in range(5):
+        out = tmp_path / f'seen{i}'
+        starter = spawn([sys.executable, '-c', STARTS_IT, ASKED_TO_STOP, str(out)],
+                        stdout=subprocess.PIPE, text=True)
+        try:
+            ready, pid = starter.stdout.readline().split()
+            assert ready == 'ready'
+            os.kill(starter.pid, signal.SIGKILL)
+            took, left = gone_within([int(pid)], 10.0)
+            assert not left, f'the watched process still runs: {describe(left)}'
+            seen = out.read_text()
+        finally:
+            stop_group(starter)
+        assert seen == 'True', f'kill {i + 1}: the parent was not gone when its signal came'
+
+
 def test_the_leftover_check_finds_this_sessions_project_processes_only() -> None:
     marker = os.environ[SESSION_ENV]
     mine = spawn([sys.executable, '-c', SLEEPER, '30', 'pendubot_sim'],

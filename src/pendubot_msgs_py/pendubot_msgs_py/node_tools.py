@@ -185,26 +185,34 @@ PARENT_CHECK_INTERVAL = 0.1
 ORPHAN_EXIT_GRACE = 1.0
 #: Exit status of a process that `watch_parent` ended itself (when SIGALRM did not end it).
 ORPHAN_EXIT_STATUS = 3
+#: The kernel's flag of a process that is ending (linux/sched.h ``PF_EXITING``).
+PF_EXITING = 0x4
 
 
 def process_start_ticks(pid: int) -> int | None:
-    """When process ``pid`` started [clock ticks after boot]; None if it is gone (or a zombie).
+    """When process ``pid`` started [clock ticks after boot]; None if it is gone, ending or a
+    zombie.
 
-    With the pid, it names one process: a pid used again later has another start time.
+    With the pid, it names one process: a pid used again later has another start time. A
+    process whose main thread has ended is a zombie for this (Linux shows its leader so
+    while its other threads are still being torn down).
     """
     try:
         with open(f'/proc/{pid}/stat') as f:
             fields = f.read().rpartition(')')[2].split()
     except (FileNotFoundError, ProcessLookupError):
         return None
-    # After the command: state (field 3), ... starttime (field 22).
-    return None if fields[0] in ('Z', 'X') else int(fields[19])
+    # After the command: state (field 3), flags (field 9), ... starttime (field 22).
+    if fields[0] in ('Z', 'X') or int(fields[6]) & PF_EXITING:
+        return None
+    return int(fields[19])
 
 
 class ParentWatch:
     """Stops a process whose parent has ended, and kills it if it does not end by itself.
 
-    A daemon thread looks at the parent every `PARENT_CHECK_INTERVAL` s; once it is gone
+    The parent is gone once the process that was it has ended or is ending (`gone`). A
+    daemon thread looks at the parent every `PARENT_CHECK_INTERVAL` s; once it is gone
     (or was gone already) it `arm`s a timer that kills this process (SIGALRM, whose default
     action ends it) ``grace`` s later, and requests the stop with the reason
     ``'parent gone'``. The main thread, once its loop has ended, calls `end_if_gone`: a
@@ -228,9 +236,17 @@ class ParentWatch:
         self._thread.start()
 
     def gone(self) -> bool:
-        """Whether the parent has ended."""
-        return not (os.getppid() == self.parent or (
-            self._started is not None and process_start_ticks(self.parent) == self._started))
+        """Whether the parent has ended or is ending.
+
+        Judged by the parent process itself, not by ``getppid``: the parent-death signal
+        comes when the thread that started this process ends, and while the parent's other
+        threads are still being torn down this process is handed to one of them, so
+        ``getppid`` still names the parent that is dying. Only a parent whose start time was
+        not known (gone already, or not readable) is judged by ``getppid``.
+        """
+        if self._started is not None:
+            return process_start_ticks(self.parent) != self._started
+        return os.getppid() != self.parent
 
     def arm(self) -> None:
         """Kill this process (SIGALRM) ``grace`` s from now, unless armed already."""
@@ -320,10 +336,9 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if watch is not None:
-            watch.end_if_gone()  # an orphan: nobody is left to shut down for
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        steps = [executor.shutdown] if executor is not None else []
+        steps += [node.destroy_node] if node is not None else []
+        for step in [*steps, rclpy.try_shutdown]:
+            if watch is not None:
+                watch.end_if_gone()  # an orphan: nobody is left to shut down for
+            step()
