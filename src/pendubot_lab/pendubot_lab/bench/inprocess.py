@@ -33,6 +33,7 @@ import time
 
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.cli.shared_options import add_rate
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.rig.launcher import checkout_pythonpath
 from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
@@ -125,7 +126,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=None,
                         help='simulated seconds per run (default 60, or 5 with --quick)')
-    parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ, help='sample rate [Hz]')
+    add_rate(parser)
     parser.add_argument('--repeats', type=int, default=None,
                         help='runs to time; the median is reported (default 3, 1 with --quick)')
     parser.add_argument('--mode', choices=MODES, default='conditional')
@@ -324,7 +325,7 @@ def ensemble_rows(trees: dict[str, Path | None], runs: int, duration: float,
 def add_section_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--duration', type=float,
                         help='simulated seconds per run (default 60, quick 5)')
-    parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ, help='sample rate [Hz]')
+    add_rate(parser)
     parser.add_argument('--ensemble-runs', type=int,
                         help='runs of the ensemble rows (default 16, quick 4)')
     parser.add_argument('--ensemble-repeats', type=int,

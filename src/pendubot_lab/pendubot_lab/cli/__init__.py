@@ -1,5 +1,8 @@
-"""What the command-line tools share: refusing bad option values before anything starts.
+"""What the command-line tools share: the options several take, and refusing bad values.
 
+- `shared_options`: the options several tools take (``--namespace``, ``--domain-id``,
+  ``--clock``, ``--rate``, ``--nice``, ``--workers``, ``--dask-scheduler``), each declared
+  once with its help, default and check;
 - `option_refusals`: the one-line refusal of a bad option value (`LabArgumentParser`,
   ranges, namespaces, domain ids, ports, commands, outputs);
 - `parameter_checks`: an option or a ``-p`` ROS argument that becomes a node parameter,

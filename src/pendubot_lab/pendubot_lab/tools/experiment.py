@@ -56,6 +56,7 @@ from pendubot_lab.cli.option_refusals import (
     shown,
 )
 from pendubot_lab.cli.parameter_checks import check_law, check_node_values, node_spec, spec_refusal
+from pendubot_lab.cli.shared_options import add_pool_options
 from pendubot_lab.loop.ensemble import lab_executor
 from pendubot_lab.loop.overrides import (
     CONTROLLER_DEFAULTS,
@@ -122,11 +123,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--runs', type=int, default=16,
                         help='ensemble size per case or sweep value; 1 = the unperturbed '
                         'run alone (default 16)')
-    parser.add_argument('--workers', type=int, default=None,
-                        help='local processes for in-process runs (default: one per core)')
-    parser.add_argument('--dask-scheduler', metavar='ADDRESS',
-                        help='send in-process runs to this Dask distributed scheduler '
-                        '(e.g. tcp://host:8786) instead of a local process pool')
+    add_pool_options(parser)
     parser.add_argument('--plant', action='append', metavar='NAME=VALUE',
                         help='a rig setting of every case, by its sim parameter name, e.g. '
                         'coulomb=0.15,0 viscous=0.02,0 th_scale=1.1,1,1,0.9,1 delay_samples=1 '
@@ -156,7 +153,6 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         check_own_controller_options(parser, args)
     check_range(parser, '--duration', args.duration, 0.0, unit='s', above=True)
     check_range(parser, '--runs', args.runs, 1)
-    check_range(parser, '--workers', args.workers, 1)
     check_law(parser, '--law', args.law)
     if args.law is not None and args.sweep:
         refuse(parser, '--law', args.law, 'not with --sweep (a sweep varies --base)')

@@ -12,8 +12,9 @@ an integer given for a double parameter is sent as a double; ``--type`` forces a
 Put ``--`` before a value like ``-1e-3`` that would read as an option.
 
 Exit status: 0 done; 1 refused (the node's reason is printed), parameter not declared or
-bad value; 2 node not found, or no answer, within ``--timeout``. Discovery is limited to
-this machine unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says otherwise.
+bad value; 2 node not found, or no answer, within ``--timeout``, or a bad option (refused
+in one line before anything starts, e.g. a ``--domain-id`` outside 0..232). Discovery is
+limited to this machine unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says otherwise.
 """
 
 import argparse
@@ -25,6 +26,8 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 
+from pendubot_lab.cli.option_refusals import LabArgumentParser
+from pendubot_lab.cli.shared_options import add_domain_id
 from pendubot_lab.rig.param_client import (
     TYPE_NAMES,
     NoAnswerError,
@@ -89,13 +92,13 @@ def run(client: ParamClient, args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = LabArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog='\n'.join(__doc__.splitlines()[2:]),
     )
     parser.add_argument('--timeout', type=float, default=5.0,
                         help='seconds to find the node and for each answer (default 5)')
-    parser.add_argument('--domain-id', type=int, help="ROS_DOMAIN_ID (default: the environment's)")
+    add_domain_id(parser)
     sub = parser.add_subparsers(dest='command', required=True)
     sub.add_parser('list', help='names of all parameters').add_argument('node')
     for command in ('get', 'describe'):

@@ -31,11 +31,10 @@ from rclpy.signals import SignalHandlerOptions
 
 from pendubot_lab.cli.option_refusals import (
     LabArgumentParser,
-    check_domain_id,
-    check_namespace,
     check_range,
     check_recording_output,
 )
+from pendubot_lab.cli.shared_options import add_rig_options
 from pendubot_lab.recording.bag import csv_path_for
 from pendubot_lab.recording.bag_writer import open_writer
 from pendubot_lab.recording.reading import export_csv
@@ -67,9 +66,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help="log times on the rig's /clock (lockstep; default: wall clock)")
     parser.add_argument('--duration', type=float, default=0.0,
                         help="seconds of the sim's time to record (0 = until stopped)")
-    parser.add_argument('--namespace', default='', help='namespace of the rig')
-    parser.add_argument('--domain-id', type=int, default=None,
-                        help="ROS_DOMAIN_ID (default: the environment's)")
+    add_rig_options(parser)
     parser.add_argument('--no-csv', action='store_true', help='write no CSV export')
     parser.add_argument('--no-controller-state', action='store_true',
                         help="record no controller_state, for a controller of one's own that "
@@ -78,8 +75,6 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     args = parser.parse_args(argv)
     check_recording_output(parser, '--output', args.output)
     check_range(parser, '--duration', args.duration, 0.0, unit='s')
-    check_namespace(parser, '--namespace', args.namespace)
-    check_domain_id(parser, '--domain-id', args.domain_id)
     return args
 
 

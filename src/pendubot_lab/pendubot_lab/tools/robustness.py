@@ -23,6 +23,7 @@ import time
 
 from pendubot_lab.cli.option_refusals import LabArgumentParser, check_output, check_range, refuse
 from pendubot_lab.cli.parameter_checks import check_law
+from pendubot_lab.cli.shared_options import add_pool_options
 from pendubot_lab.loop.ensemble import lab_executor
 from pendubot_lab.studies.robustness import (
     CRITERIA,
@@ -49,9 +50,7 @@ def main(argv: list[str] | None = None) -> int:
                         'as its integrator mode (a line of its own in every table and plot)')
     parser.add_argument('--runs', type=int, default=4, help='ensemble size per condition')
     parser.add_argument('--duration', type=float, default=20.0, help='simulated s per run')
-    parser.add_argument('--workers', type=int, default=None, help='local processes')
-    parser.add_argument('--dask-scheduler', metavar='ADDRESS',
-                        help='run on this Dask distributed scheduler instead')
+    add_pool_options(parser)
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     for option, text, known in (('--criteria', args.criteria, CRITERIA_BY_KEY),
                                 ('--laws', args.laws, LAWS)):
@@ -68,7 +67,6 @@ def main(argv: list[str] | None = None) -> int:
     check_range(parser, '--runs', args.runs, 1)
     check_range(parser, '--duration', args.duration, MIN_DURATION, unit='s (swing-up and '
                 'balance)', above=True)
-    check_range(parser, '--workers', args.workers, 1)
     check_output(parser, '--output', args.output)
     start = time.monotonic()
 

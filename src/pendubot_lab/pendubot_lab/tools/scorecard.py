@@ -28,6 +28,7 @@ import time
 
 from pendubot_lab.cli.option_refusals import LabArgumentParser, check_output, check_range, refuse
 from pendubot_lab.cli.parameter_checks import check_law
+from pendubot_lab.cli.shared_options import add_pool_options
 from pendubot_lab.loop.ensemble import lab_executor
 from pendubot_lab.studies.robustness import CRITERIA, CRITERIA_BY_KEY
 from pendubot_lab.studies.scorecard import run_scorecard
@@ -55,11 +56,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         'robustness runs)')
     parser.add_argument('--output', type=Path, default=Path('out/scorecard'),
                         help='output folder (default out/scorecard)')
-    parser.add_argument('--workers', type=int, default=None,
-                        help='local processes (default: one per core)')
-    parser.add_argument('--dask-scheduler', metavar='ADDRESS',
-                        help='run on this Dask distributed scheduler (e.g. tcp://host:8786) '
-                        'instead of a local process pool')
+    add_pool_options(parser)
     args = parser.parse_args(argv)
     check_law(parser, '--law', args.law)
     check_range(parser, '--runs', args.runs, 1)
@@ -68,7 +65,6 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     check_range(parser, '--robustness-runs', args.robustness_runs, 1)
     check_range(parser, '--robustness-duration', args.robustness_duration, MIN_DURATION,
                 unit='s (swing-up and balance)', above=True)
-    check_range(parser, '--workers', args.workers, 1)
     keys = [] if args.criteria == 'none' else args.criteria.split(',')
     unknown = [k for k in keys if k not in CRITERIA_BY_KEY]
     if unknown:

@@ -41,10 +41,11 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from pendubot_lab.cli.option_refusals import LabArgumentParser
+from pendubot_lab.cli.shared_options import add_nice, add_rate, add_rig_options
 from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
 from pendubot_model.model import upright_error
-from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
@@ -128,23 +129,20 @@ class SoakMonitor(Node):
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = LabArgumentParser(description=__doc__,
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--minutes', type=float, default=10.0, help='soak length (default 10)')
-    parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ, help='sample rate [Hz]')
+    add_rate(parser, real_time=True)
     parser.add_argument('--interval', type=float, default=5.0,
                         help='seconds between memory and diagnostics samples (default 5)')
     parser.add_argument('--change-every', type=float, default=3.0,
                         help='seconds between parameter changes (default 3; 0 = none)')
     parser.add_argument('--json', type=Path, default=Path('out/soak.json'))
     parser.add_argument('--plot', default='out/soak.png', help='PNG plot (empty: none)')
-    parser.add_argument('--nice', type=int, default=-10,
-                        help='niceness of the node processes (default -10: a busy machine '
-                        'must not set the pace of the rig; needs the privilege)')
+    add_nice(parser, -10)
     parser.add_argument('--log', type=Path, default=None,
                         help="the nodes' output (default: next to the JSON, .log)")
-    parser.add_argument('--namespace', default='')
-    parser.add_argument('--domain-id', type=int, default=None)
+    add_rig_options(parser)
     parser.add_argument('--catch-timeout', type=float, default=120.0,
                         help='wall seconds to wait for the first catch')
     return parser.parse_args(argv)

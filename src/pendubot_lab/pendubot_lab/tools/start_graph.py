@@ -39,8 +39,6 @@ from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.cli.option_refusals import (
     LabArgumentParser,
     check_command,
-    check_domain_id,
-    check_namespace,
     check_port,
     check_range,
     check_recording_output,
@@ -52,9 +50,15 @@ from pendubot_lab.cli.parameter_checks import (
     check_ros_args,
     check_spec,
 )
+from pendubot_lab.cli.shared_options import (
+    DefaultsHelpFormatter,
+    add_clock,
+    add_nice,
+    add_rate,
+    add_rig_options,
+)
 from pendubot_lab.rig.isolation import localhost_only_env
 from pendubot_lab.rig.launcher import (
-    NICE_RANGE,
     GraphOptions,
     GraphProcesses,
     executable,
@@ -65,7 +69,6 @@ from pendubot_lab.rig.launcher import (
 from pendubot_lab.rig.status_monitor import LateWatch, StatusMonitor
 from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
 from pendubot_lab.view.live_view import DEFAULT_PORT
-from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 from pendubot_msgs_py.node_tools import SignalStop
 
@@ -75,25 +78,13 @@ DEFAULTS = SupervisorSettings()
 MU = CONDITIONAL_PARAMETERS['mu']
 
 
-class HelpFormatter(argparse.RawDescriptionHelpFormatter,
-                    argparse.ArgumentDefaultsHelpFormatter):
-    """The docstring as written, and every option's default after its help."""
-
-    def _get_help_string(self, action: argparse.Action) -> str:
-        if action.default is argparse.SUPPRESS or not action.option_strings:
-            return action.help or ''
-        return f'{action.help} (default: {action.default!r})'
-
-
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     ros_args: list[str] = []
     if '--' in argv:
         i = argv.index('--')
         argv, ros_args = argv[:i], argv[i + 1:]
-    parser = LabArgumentParser(description=__doc__, formatter_class=HelpFormatter)
-    parser.add_argument('--clock', choices=('realtime', 'lockstep'), default='realtime',
-                        help='realtime: wall-clock sampling like the hardware; lockstep: one '
-                        'step per answer, on simulated time (/clock)')
+    parser = LabArgumentParser(description=__doc__, formatter_class=DefaultsHelpFormatter)
+    add_clock(parser)
     parser.add_argument('--law', '--mode', dest='mode', metavar='SPEC',
                         default=DEFAULTS.integrator_mode,
                         help=f"balance law: {', '.join(MODES)}, or package.module:attr or "
@@ -103,18 +94,13 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument('--disturbance', type=float, default=DEFAULTS.disturbance_voltage,
                         help='disturbance added to the balance law [V] (thesis: '
                         f'{THESIS_DISTURBANCE:g})')
-    parser.add_argument('--rate', type=float, default=SAMPLE_RATE_HZ,
-                        help='sample rate [Hz] (200 Hz to 1 kHz keep real time)')
+    add_rate(parser, real_time=True)
     parser.add_argument('--duration', type=float, default=0.0,
                         help='simulated seconds, then stop (0 = until stopped)')
-    parser.add_argument('--namespace', default='', help='namespace of the whole rig')
-    parser.add_argument('--domain-id', type=int, default=None,
-                        help="ROS_DOMAIN_ID (None: the environment's)")
+    add_rig_options(parser)
     parser.add_argument('--restart', action='store_true',
                         help='restart a node that died instead of stopping the graph')
-    parser.add_argument('--nice', type=int, default=None,
-                        help='niceness of the nodes, e.g. -10 to keep real time on a busy '
-                        'machine (negative values need the privilege; None: unchanged)')
+    add_nice(parser, None)
     parser.add_argument('--quiet', action='store_true', help='no live status line')
     parser.add_argument('--view', action='store_true',
                         help='serve the rig to Foxglove over its WebSocket protocol')
@@ -141,11 +127,7 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
     check_spec(parser, '--mu', args.mu, MU)
     check_parameter(parser, '--disturbance', args.disturbance, CONTROLLER_NODE,
                     'disturbance_voltage')
-    check_parameter(parser, '--rate', args.rate, SIM_NODE, 'rate_hz')
     check_range(parser, '--duration', args.duration, 0.0, unit='s')
-    check_namespace(parser, '--namespace', args.namespace)
-    check_domain_id(parser, '--domain-id', args.domain_id)
-    check_range(parser, '--nice', args.nice, *NICE_RANGE)
     check_port(parser, '--view-port', args.view_port)
     if args.record is not None:
         check_recording_output(parser, '--record', args.record)

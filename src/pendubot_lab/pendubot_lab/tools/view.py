@@ -14,13 +14,8 @@ import sys
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from pendubot_lab.cli.option_refusals import (
-    LabArgumentParser,
-    check_domain_id,
-    check_namespace,
-    check_port,
-    check_range,
-)
+from pendubot_lab.cli.option_refusals import LabArgumentParser, check_port, check_range
+from pendubot_lab.cli.shared_options import DefaultsHelpFormatter, add_rig_options
 from pendubot_lab.view.live_view import DEFAULT_MAX_RATE, DEFAULT_PORT, VIEW_NICENESS, LiveView
 from pendubot_lab.view.rig_parameters import rig_prefix
 from pendubot_msgs_py.node_tools import (
@@ -34,16 +29,14 @@ from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = LabArgumentParser(
-        description='Serve a running Pendubot rig to Foxglove over its WebSocket protocol '
+        description='Serve a running Pendubot rig to Foxglove over its WebSocket protocol\n'
         '(Foxglove: Open connection > Foxglove WebSocket > ws://HOST:PORT).',
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument('--namespace', default='', help='namespace of the rig')
+        formatter_class=DefaultsHelpFormatter)
+    add_rig_options(parser)
     parser.add_argument('--port', type=int, default=DEFAULT_PORT,
                         help='WebSocket port (0: any free)')
     parser.add_argument('--host', default='127.0.0.1',
                         help='address to listen on (0.0.0.0: every interface)')
-    parser.add_argument('--domain-id', type=int, default=None,
-                        help="ROS_DOMAIN_ID (None: the environment's)")
     parser.add_argument('--max-rate', type=float, default=DEFAULT_MAX_RATE,
                         help='[Hz] each watched topic is polled this often (wall clock) and its '
                         'newest sample sent (0: every message; true_state and joint_states '
@@ -51,9 +44,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--nice', type=int, default=VIEW_NICENESS,
                         help='niceness added to the view, so that the loop comes first')
     args = parser.parse_args(argv)
-    check_namespace(parser, '--namespace', args.namespace)
     check_port(parser, '--port', args.port)
-    check_domain_id(parser, '--domain-id', args.domain_id)
     check_range(parser, '--max-rate', args.max_rate, 0.0, unit='Hz')
     return args
 
