@@ -20,11 +20,10 @@ import gymnasium as gym
 import numpy as np
 
 from pendubot_controller.gains import thesis_gains
-from pendubot_controller.settings import law_params_of
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.learning import ENV_ID
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
-from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
+from pendubot_lab.studies.thesis import THESIS_DISTURBANCE
 
 HELP = 'a step of the Gymnasium environment beside a sample of the in-process loop'
 GOAL_RATIO = 1.5
@@ -37,10 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def loop_cpu_per_sample(seconds: float) -> float:
     """[s] CPU time per sample of the thesis run of ``seconds``."""
-    settings = SupervisorSettings(
-        integrator_mode='conditional', disturbance_voltage=THESIS_DISTURBANCE,
-        law_params=law_params_of('conditional',
-                                 {'mu': CONDITIONAL_PARAMETERS['mu'].default}))
+    settings = SupervisorSettings(integrator_mode='conditional',
+                                  disturbance_voltage=THESIS_DISTURBANCE)  # mu 0.25
     config = LoopConfig(duration=seconds, supervisor=settings)
     start = time.process_time()
     trajectory = simulate(config)
