@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from pendubot_controller.settings import law_params_of
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.rig.launcher import NODES, GraphOptions
@@ -26,7 +27,8 @@ def lockstep(mode: str = 'conditional', disturbance: float = -1.6, **kw: object)
 def in_process(duration: float, mode: str = 'conditional', disturbance: float = -1.6,
                mu: float = 0.25):
     return simulate(LoopConfig(duration=duration, supervisor=SupervisorSettings(
-        integrator_mode=mode, mu=mu, disturbance_voltage=disturbance)))
+        integrator_mode=mode, disturbance_voltage=disturbance,
+        law_params=law_params_of(mode, {'mu': mu}))))
 
 
 @pytest.mark.parametrize('mode', ['none', 'integral', 'conditional'])

@@ -33,7 +33,7 @@ CHANGED = LoopConfig(
         th_scale=(1.1, 0.9, 1.0, 1.0, 1.05), amplifier_time_constant=0.002, delay_samples=1,
         dac_bits=12, torque_noise=0.05, pulse_amplitude=1.0, pulse_width=0.1,
         pulse_interval=3.0, effects_seed=7),
-    supervisor=SupervisorSettings(integrator_mode='integral', mu=0.15,
+    supervisor=SupervisorSettings(integrator_mode='integral',
                                   disturbance_voltage=-1.6, target_q1=1.2,
                                   gain_source='model', swing_up_method='energy'))
 
@@ -56,15 +56,17 @@ def test_every_field_of_a_run_reaches_a_node_parameter_of_the_right_type() -> No
     assert len(changed) == len([f for f in fields(LoopConfig)
                                 if f.name not in ('duration', 'supervisor', 'plant', 'x0',
                                                   'encoder_zero_offset', 'controller', 'rig')]
-               ) + len(fields(RigSettings)) + 1 + 2 + 2 + 6 + 1
+               ) + len(fields(RigSettings)) + 1 + 2 + 2 + 5 + 1
     assert {f.name for f in fields(SupervisorSettings)} - {'law_params'} | {'rate_hz'} == \
         set(params[CONTROLLER_NODE])
 
 
 def test_a_laws_own_parameters_reach_the_controller_as_law_parameters() -> None:
-    config = LoopConfig(supervisor=SupervisorSettings(law_params=(('gamma', 2.5),)))
+    config = LoopConfig(supervisor=SupervisorSettings(law_params=(('mu', 0.15),
+                                                                  ('gamma', 2.5))))
     params = node_parameters(config)[CONTROLLER_NODE]
-    assert params['law.gamma'] == 2.5 and 'law_params' not in params
+    assert params['law.mu'] == 0.15 and params['law.gamma'] == 2.5
+    assert 'law_params' not in params and 'mu' not in params
     assert controller_node.settings_from(params) == config.supervisor
 
 

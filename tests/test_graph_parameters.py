@@ -44,6 +44,7 @@ REFUSED = [
     ('pendubot_controller', 'mu', -0.5, 'range'),
     ('pendubot_controller', 'mu', math.nan, ''),
     ('pendubot_controller', 'mu', 'wide', ''),
+    ('pendubot_controller', 'law.mu', 0.0, 'range'),
     ('pendubot_controller', 'disturbance_voltage', math.inf, ''),
     ('pendubot_controller', 'gain_source', 'guess', 'not one of'),
     ('pendubot_sim', 'clock_mode', 'realtime', 'read-only'),
@@ -72,6 +73,22 @@ def test_refused_values_come_back_unsuccessful_and_change_nothing() -> None:
         run.run_for(run.sim_time() + 2.0, timeout=60)
         assert run.phase() == 'balance'
         assert all(c['mode'] == 'conditional' for c in run.controller)
+
+
+def test_mu_and_law_mu_are_one_parameter() -> None:
+    opts = GraphOptions(clock='lockstep', mode='conditional', disturbance=-1.6, mu=0.2)
+    with GraphRun(opts) as run:
+        run.run_for(1.5, timeout=60)
+        both = ('mu', 'law.mu')
+        assert run.get_parameters('pendubot_controller', *both) == {'mu': 0.2, 'law.mu': 0.2}
+        assert run.set_parameters('pendubot_controller', mu=0.15)[0].successful
+        assert run.get_parameters('pendubot_controller', *both) == {'mu': 0.15, 'law.mu': 0.15}
+        assert run.set_parameters('pendubot_controller', **{'law.mu': 0.3})[0].successful
+        assert run.get_parameters('pendubot_controller', *both) == {'mu': 0.3, 'law.mu': 0.3}
+        result = run.set_parameters_atomically('pendubot_controller', mu=0.1,
+                                               **{'law.mu': 0.4})
+        assert not result.successful and 'another name of law.mu' in result.reason
+        assert run.get_parameters('pendubot_controller', *both) == {'mu': 0.3, 'law.mu': 0.3}
 
 
 @pytest.mark.parametrize('name, value', [('mu', 0.15), ('disturbance_voltage', -1.0),

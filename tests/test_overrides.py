@@ -60,3 +60,19 @@ def test_bad_settings_are_refused_with_the_reason(plant, controller, match):
 def test_no_settings_change_nothing():
     config = LoopConfig()
     assert Overrides.parse().loop_config(config) is config
+
+
+@pytest.mark.parametrize('name', ['law.mu', 'mu'])
+def test_a_law_parameter_reaches_the_law_that_declares_it(name):
+    # mu is law.mu by the interface's name; the integral law declares neither.
+    ov = Overrides.parse([], [f'{name}=0.15', 'law.gamma=2'])
+    conditional, integral = (ov.on_case(c) for c in THESIS_CASES[3:1:-1])
+    assert conditional.settings().law_values() == {'mu': 0.15, 'gamma': 2.0}
+    assert (integral.settings().integrator_mode, integral.settings().law_params) == (
+        'integral', ())
+    ctl = ' '.join(node_commands(conditional.graph_options(None))[CONTROLLER_NODE])
+    assert 'law.mu:=0.15' in ctl and 'law.gamma:=2.0' in ctl
+    switched = Overrides.parse([], [f'{name}=0.15', 'integrator_mode=none'])
+    assert switched.on_case(THESIS_CASES[3]).settings().law_params == ()
+    with pytest.raises(ValueError, match='unknown controller setting'):
+        Overrides.parse([], ['law.mux=0.15'])

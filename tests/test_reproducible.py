@@ -61,7 +61,7 @@ fingerprint = float((a @ b).sum()) + sum(
     float(rng.standard_normal(257) @ rng.standard_normal(257)) for _ in range(200))
 runs = {
     'conditional, thesis gains': LoopConfig(duration=20.0, supervisor=SupervisorSettings(
-        integrator_mode='conditional', mu=0.25, disturbance_voltage=-1.6)),
+        integrator_mode='conditional', law_params=(('mu', 0.25),), disturbance_voltage=-1.6)),
     'integral, model gains': LoopConfig(duration=20.0, supervisor=SupervisorSettings(
         integrator_mode='integral', gain_source='model', disturbance_voltage=-1.6)),
 }
@@ -136,6 +136,6 @@ def test_numpy_really_disabled_what_it_was_told_to(results) -> None:
 @pytest.mark.slow
 def test_this_process_gives_the_same_bits(results) -> None:
     config = LoopConfig(duration=20.0, supervisor=SupervisorSettings(
-        integrator_mode='conditional', mu=0.25, disturbance_voltage=-1.6))
+        integrator_mode='conditional', law_params=(('mu', 0.25),), disturbance_voltage=-1.6))
     assert simulate(config).digest() == \
         results['defaults']['digests']['conditional, thesis gains']

@@ -156,10 +156,12 @@ def test_non_finite_time_is_refused_and_changes_nothing():
 BAD_CHANGES = [
     {'integrator_mode': 'pid'},
     {'integrator_mode': None},
-    {'mu': 0.0},
-    {'mu': -0.25},
-    {'mu': math.nan},
-    {'mu': math.inf},
+    {'law_params': (('mu', 0.0),)},
+    {'law_params': (('mu', -0.25),)},
+    {'law_params': (('mu', math.nan),)},
+    {'law_params': (('mu', math.inf),)},
+    {'law_params': (('mu', 0.15), ('mu', 0.2))},
+    {'mu': 0.15},  # the conditional law's parameter, not a supervisor setting
     {'target_q1': TARGET_60},  # the thesis's gains exist only at 75 deg
     {'gain_source': 'factory'},
     {'gain_source': 'model', 'target_q1': 0.0},  # uncontrollable there
@@ -171,7 +173,7 @@ BAD_CHANGES = [
     {'swing_up_kp': 0.0},
     {'swing_up_kd': math.inf},
     {'kp': 60.0},
-    {'integrator_mode': 'integral', 'mu': -1.0},  # a good change with a bad one
+    {'integrator_mode': 'conditional', 'law_params': (('mu', -1.0),)},  # good with bad
     {'integrator_mode': 'none', 'gain_source': 'thesis', 'target_q1': TARGET_60},
 ]
 
@@ -194,8 +196,8 @@ def test_configure_refuses_bad_values_and_changes_nothing(mode, changes):
 def test_configure_mu_changes_the_running_conditional_law_in_place():
     sup, _, _ = balancing('conditional')
     law = sup.law
-    sup.configure(mu=0.15)
-    assert sup.settings.mu == 0.15
+    sup.configure(law_params=(('mu', 0.15),))
+    assert sup.settings.law_values() == {'mu': 0.15, 'gamma': 1.0}
     assert sup.law is law and law.integrator.mu == 0.15
 
 
@@ -217,7 +219,7 @@ def test_configure_disturbance_applies_from_the_next_sample():
 
 def test_settings_refuse_bad_values_at_construction():
     for changes in BAD_CHANGES:
-        if 'kp' in changes:
+        if 'kp' in changes or 'mu' in changes:  # no such fields: a TypeError here
             continue
         with pytest.raises(ValueError):
             Supervisor(SupervisorSettings(**changes))
@@ -339,7 +341,7 @@ def test_mode_change_with_encoders_keeps_the_arm_up_and_the_step_ordinary(source
 
 def test_mu_change_with_exact_sensing_keeps_the_voltage_continuous():
     base = lab_run('conditional', 0.25, ideal_sensing=True)
-    run = switched_run('conditional', None, True, duration=10.5, mu=0.15)
+    run = switched_run('conditional', None, True, duration=10.5, law_params=(('mu', 0.15),))
     k = SWITCH_K
     assert run.phase[k] == BALANCE
     assert abs(run.voltage[k] - base.voltage[k]) < 0.005
@@ -349,8 +351,8 @@ def test_mu_change_with_exact_sensing_keeps_the_voltage_continuous():
 def test_mu_change_with_encoders_is_an_ordinary_step():
     # The law is matched to the last output, so the step at the change is an ordinary
     # sample-to-sample step of the new, higher-gain law.
-    runs = [switched_run('conditional', None, False, duration=10.5, run=i, mu=0.15)
-            for i in ENSEMBLE]
+    runs = [switched_run('conditional', None, False, duration=10.5, run=i,
+                         law_params=(('mu', 0.15),)) for i in ENSEMBLE]
     at, later = switch_steps(runs)
     print(f'mu 0.25 -> 0.15 (encoders): step median {np.median(at):.4f} V, 99th percentile '
           f'of the next second {np.percentile(later, 99):.4f} V')

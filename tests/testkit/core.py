@@ -17,6 +17,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from pendubot_controller.gains import BalanceGains
+from pendubot_controller.settings import law_params_of
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, Trajectory, simulate
 from pendubot_lab.loop.ensemble import lab_executor, map_runs
@@ -73,8 +74,8 @@ def lab_run(mode: str, mu: float = 0.25, duration: float = 60.0,
     """
     if not ideal_sensing and duration == 60.0 and (mode, mu) in CASE_KEYS:
         return lab_ensemble(mode, mu)[0]
-    settings = SupervisorSettings(integrator_mode=mode, mu=mu,
-                                  disturbance_voltage=THESIS_DISTURBANCE)
+    settings = SupervisorSettings(integrator_mode=mode, disturbance_voltage=THESIS_DISTURBANCE,
+                                  law_params=law_params_of(mode, {'mu': mu}))
     if ideal_sensing:
         config = LoopConfig(duration=duration, supervisor=settings, counts_per_rev=None,
                             epsilon=None)

@@ -21,16 +21,17 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from pendubot_controller.law_api import law_parameters
-from pendubot_controller.laws import MODES
+from pendubot_controller.laws import MODES, ConditionalLaw
 from pendubot_controller.settings import (
+    LAW_ALIASES,
     LAW_PREFIX,
     SETTING_NAMES,
     SETTING_SPECS,
-    SHARED_LAW_PARAMETERS,
     SupervisorSettings,
 )
 from pendubot_controller.supervisor import Supervisor
@@ -56,7 +57,15 @@ from pendubot_msgs_py.wire import decode_joint_states, encode_controller_state, 
 #: The supervisor's settings as ROS parameters of the same names (declared once, in
 #: pendubot_controller.settings).
 SUPERVISOR_PARAMETERS = list(SETTING_SPECS)
-PARAMETERS = SUPERVISOR_PARAMETERS + [
+#: The interface's other names of law parameters (settings.LAW_ALIASES: ``mu`` is
+#: ``law.mu``), declared as their law declares them. Setting either name sets both, so both
+#: always read back the same value.
+ALIASES = LAW_ALIASES
+_MU = next(p for p in ConditionalLaw.parameters if p.name == 'mu')
+ALIAS_PARAMETERS = [replace(_MU, description=f'{_MU.description} (another name of law.mu: '
+                            'setting either sets both)')]
+_ALIAS_DEFAULTS = {spec.name: spec.default for spec in ALIAS_PARAMETERS}
+PARAMETERS = SUPERVISOR_PARAMETERS + ALIAS_PARAMETERS + [
     # 0.2 s, not less: on a busy machine a node is sometimes held up for 50-70 ms, and a
     # hiccup taken for lost estimates drops a balanced arm. The amplifier's own watchdog
     # (the sim's command_timeout) has applied 0 V long before.
@@ -71,7 +80,7 @@ PARAMETERS = SUPERVISOR_PARAMETERS + [
 def law_parameter_specs(laws: Iterable[str]) -> list[ParamSpec]:
     """The ``law.<name>`` parameters of the laws ``laws`` (specs; a law that does not load
     is skipped). A name declared by several laws is one parameter, described and ranged
-    by the first; a law parameter that is a supervisor setting (mu) is that setting."""
+    by the first."""
     specs: dict[str, ParamSpec] = {}
     for law in laws:
         try:
@@ -79,16 +88,36 @@ def law_parameter_specs(laws: Iterable[str]) -> list[ParamSpec]:
         except ValueError:
             continue
         for p in declared:
-            if p.name not in SHARED_LAW_PARAMETERS:
-                specs.setdefault(p.name, replace(p, name=LAW_PREFIX + p.name))
+            specs.setdefault(p.name, replace(p, name=LAW_PREFIX + p.name))
     return list(specs.values())
+
+
+def joined(alias: str, values: Mapping[str, ParamValue]) -> ParamValue | None:
+    """The one value of ``alias`` and its law parameter in ``values`` (None if neither is
+    there): the one given, or the one that is not the default; ValueError if both are
+    given, differ, and neither is the default."""
+    a, b = values.get(alias), values.get(ALIASES[alias])
+    if a is None or a == b:
+        return b
+    if b is None or b == _ALIAS_DEFAULTS[alias]:
+        return a
+    if a == _ALIAS_DEFAULTS[alias]:
+        return b
+    raise ValueError(f'{alias} is another name of {ALIASES[alias]}: they cannot be set to '
+                     f'different values ({a!r}, {b!r})')
 
 
 def settings_from(values: Mapping[str, ParamValue]) -> SupervisorSettings:
     """The supervisor settings that the node's parameter ``values`` give (ValueError as
-    SupervisorSettings): every setting of the same name, the law's ``law.*`` values."""
+    SupervisorSettings): every setting of the same name, the law's ``law.*`` values (an
+    alias's, `joined`, for its law parameter)."""
     mode = values.get('integrator_mode', SupervisorSettings.integrator_mode)
-    names = [p.name for p in law_parameters(mode) if p.name not in SHARED_LAW_PARAMETERS]
+    values = dict(values)
+    for alias, name in ALIASES.items():
+        value = joined(alias, values)
+        if value is not None:
+            values[name] = value
+    names = [p.name for p in law_parameters(mode)]
     law_params = tuple((n, values[LAW_PREFIX + n]) for n in names if LAW_PREFIX + n in values)
     return SupervisorSettings(law_params=law_params, **{
         k: v for k, v in values.items() if k in SETTING_NAMES and k != 'law_params'})
@@ -107,11 +136,13 @@ class PendubotController(Node):
     def __init__(self, **node_kw: Any) -> None:
         """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
         super().__init__(CONTROLLER_NODE, **node_kw)
+        self.add_pre_set_parameters_callback(self._set_aliases_together)
         self.ros_params = ParameterBank(self, PARAMETERS, validate_settings, self._apply)
         self._declare_law_parameters()
         values = self.ros_params.values
         self.supervisor = Supervisor(settings_from(values), NOMINAL,
                                      sample_period=sample_period_ns(values['rate_hz']) * 1e-9)
+        self._join_aliases()
         self.rejects = RejectCounter(self)
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
@@ -134,6 +165,34 @@ class PendubotController(Node):
         """law.<p> for every registered law's parameters and the selected law's."""
         laws = [*MODES, self.ros_params['integrator_mode']]
         self.ros_params.declare_more(law_parameter_specs(laws))
+
+    def _join_aliases(self) -> None:
+        """At start-up, an alias and its law parameter take their `joined` value (``-p
+        mu:=0.15`` and ``-p law.mu:=0.15`` alike; ValueError if both are given, differ)."""
+        for alias, name in ALIASES.items():
+            value = joined(alias, self.ros_params.values)
+            if value is not None and (value, value) != (self.ros_params[alias],
+                                                        self.ros_params.values.get(name)):
+                self.set_parameters([Parameter(alias, value=value)])
+
+    def _set_aliases_together(self, params: list[Parameter]) -> list[Parameter]:
+        """Pre-set: setting an alias or its law parameter sets both to its value (a request
+        that names both sets both to their `joined` value, or keeps both to be refused)."""
+        named = {p.name: p for p in params}
+        out = [p for p in params if p.name not in ALIASES and p.name not in ALIASES.values()]
+        for alias, name in ALIASES.items():
+            given = {n: named[n].value for n in (alias, name) if n in named}
+            if not given:
+                continue
+            try:
+                value = joined(alias, given)
+            except ValueError:
+                out += [named[alias], named[name]]
+                continue
+            first = [n for n in (alias, name) if n in named]  # a refusal names these first
+            out += [Parameter(n, value=value)
+                    for n in first + [n for n in (alias, name) if n not in first]]
+        return out
 
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
         if 'integrator_mode' in changes:

@@ -3,20 +3,20 @@
 `SupervisorSettings` is the in-process form (a frozen dataclass, validated on creation);
 `SETTING_SPECS` are the same declarations as `ParamSpec`s, from which the controller node
 makes its ROS parameters and the tools check their options. The balance law's own
-parameters (docs/controllers.md) travel in ``law_params``; a law parameter named ``mu`` is
-the setting ``mu`` (the interface has always called the conditional integrator's
-boundary layer so), so the conditional law's declaration of mu is this setting's.
+parameters (docs/controllers.md), the conditional law's mu and gamma among them, are
+declared by the law and travel in ``law_params``; the controller node makes each the ROS
+parameter ``law.<name>``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 import math
 from typing import Any
 
 from pendubot_controller.gains import GAIN_SOURCES
 from pendubot_controller.law_api import law_factory, law_parameters, law_values
-from pendubot_controller.laws import ConditionalLaw
 from pendubot_model.model import THESIS_TARGET_Q1
 from pendubot_model.param_spec import ParamSpec, ParamValue
 
@@ -25,9 +25,10 @@ from pendubot_model.param_spec import ParamSpec, ParamValue
 SWING_UP_METHODS = ('pfl', 'energy')
 #: A balance law's own parameter p is the controller node's ROS parameter law.p.
 LAW_PREFIX = 'law.'
-#: A law parameter of this name is the supervisor setting of the same name.
-SHARED_LAW_PARAMETERS = ('mu',)
-_MU = next(p for p in ConditionalLaw.parameters if p.name == 'mu')
+#: Other names of law parameters that the interface fixes (docs/interface.md): the
+#: controller's ROS parameter ``mu`` (and the starter's ``--mu``) is ``law.mu``, the
+#: conditional law's boundary layer. Setting either sets both.
+LAW_ALIASES = {'mu': LAW_PREFIX + 'mu'}
 
 
 def setting(default: ParamValue, description: str, **bounds: Any) -> Any:
@@ -44,13 +45,13 @@ class SupervisorSettings:
     The energy swing-up (swing_up_method 'energy', docs/swing-up.md) uses every
     ``swing_up_*``, ``catch_rate*``, ``capture_time`` and ``retry_energy_step``; the pfl
     swing-up only swing_up_kp, swing_up_kd and catch_window. law_params: ((name, value),
-    ...) for the parameters the balance law declares, other than mu.
+    ...) for parameters the balance law declares (the others keep their defaults), e.g.
+    (('mu', 0.15),) for the conditional law; `law_params_of` picks them from a mapping.
     """
 
     integrator_mode: str = setting(
         'conditional', 'balance law: a registered name (the lab has none, integral and '
         'conditional), package.module:attr or path/file.py:attr (docs/controllers.md)')
-    mu: float = field(default=_MU.default, metadata={'spec': _MU})
     disturbance_voltage: float = setting(
         0.0, 'constant disturbance d added to the balance law output, V = u_law + d [V] '
         '(thesis experiment: -1.6)', float_range=(-10.0, 10.0))
@@ -127,27 +128,23 @@ class SupervisorSettings:
 
     def law_values(self) -> dict[str, ParamValue]:
         """Every parameter of the balance law with its value (ValueError: a value out of
-        its declared range, a name it does not declare, or a shared one in law_params)."""
+        its declared range or a name it does not declare)."""
         given = dict(self.law_params)
         if len(given) != len(self.law_params):
             raise ValueError(f'law_params names a parameter twice: {self.law_params!r}')
-        shared = sorted(set(given) & set(SHARED_LAW_PARAMETERS))
-        if shared:
-            raise ValueError(f'{shared} are supervisor settings: set them directly, not in '
-                             'law_params')
-        declared = {p.name for p in law_parameters(self.integrator_mode)}
-        for name in SHARED_LAW_PARAMETERS:
-            if name in declared:
-                given[name] = getattr(self, name)
         return law_values(self.integrator_mode, given)
 
 
+def law_params_of(spec: str, values: Mapping[str, ParamValue]
+                  ) -> tuple[tuple[str, ParamValue], ...]:
+    """`SupervisorSettings.law_params` for the balance law ``spec`` from ``values``: the
+    values of the parameters it declares, in its order; any other is left out (e.g. the
+    thesis cases' mu for the integral law). LawSpecError if the law does not load."""
+    return tuple((p.name, values[p.name]) for p in law_parameters(spec) if p.name in values)
+
+
 def _spec_of(f: Any) -> ParamSpec:
-    spec = f.metadata['spec']
-    if isinstance(spec, ParamSpec):
-        return ParamSpec(f.name, f.default, spec.description, spec.float_range,
-                         spec.int_range, spec.choices, spec.read_only)
-    return ParamSpec(f.name, f.default, **spec)
+    return ParamSpec(f.name, f.default, **f.metadata['spec'])
 
 
 #: Every supervisor setting but law_params as a ParamSpec, in field order.

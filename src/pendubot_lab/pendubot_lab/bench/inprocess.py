@@ -32,6 +32,7 @@ import tempfile
 import time
 
 from pendubot_controller.laws import MODES
+from pendubot_controller.settings import law_params_of
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.cli.shared_options import add_rate
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
@@ -58,7 +59,8 @@ def measure_inprocess(duration: float = 60.0, rate_hz: float = SAMPLE_RATE_HZ, r
     if not (duration > 0 and repeats >= 1):
         raise ValueError(f'need duration > 0 and repeats >= 1, got {duration!r}, {repeats!r}')
     sample_period_ns(rate_hz)  # validates the rate
-    settings = SupervisorSettings(integrator_mode=mode, mu=mu, disturbance_voltage=disturbance)
+    settings = SupervisorSettings(integrator_mode=mode, disturbance_voltage=disturbance,
+                                  law_params=law_params_of(mode, {'mu': mu}))
     config = LoopConfig(duration=duration, rate_hz=rate_hz, supervisor=settings)
     simulate(LoopConfig(duration=0.2, rate_hz=rate_hz, supervisor=settings))  # warm-up
     walls, cpus = [], []

@@ -4,9 +4,12 @@
     --controller target_q1=1.9199 --controller gain_source=model
 
 Plant names are the sim's rig parameters (pendubot_sim.effects.RIG_DEFAULTS) plus
-``hidden_torque`` and ``voltage_limit``; controller names are the supervisor's settings
-(the controller node's parameters of the same names). A value is read as its parameter's
-type: comma-separated floats for arrays, ``true``/``false`` for booleans.
+``hidden_torque`` and ``voltage_limit``; controller names are the controller node's
+parameters: the supervisor's settings, ``law.<name>`` for a parameter of a registered
+balance law (``law.mu``, ``law.gamma``, ...) and ``mu``, the interface's other name of
+``law.mu``. A law parameter reaches the run's law if it declares it (as on the rig, where
+the node keeps every law's parameters). A value is read as its parameter's type:
+comma-separated floats for arrays, ``true``/``false`` for booleans.
 """
 
 from __future__ import annotations
@@ -15,6 +18,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass, fields, replace
 from typing import TypeVar
 
+from pendubot_controller.law_api import law_parameters
+from pendubot_controller.laws import MODES
+from pendubot_controller.settings import LAW_ALIASES, LAW_PREFIX, law_params_of
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig
 from pendubot_sim.effects import RIG_DEFAULTS
@@ -22,9 +28,28 @@ from pendubot_sim.effects import RIG_DEFAULTS
 #: Plant settings by name with their defaults (their types are the values' types).
 PLANT_DEFAULTS: dict[str, object] = {**RIG_DEFAULTS, 'hidden_torque': 0.0,
                                      'voltage_limit': 10.0}
-#: Controller settings by name with their defaults.
-CONTROLLER_DEFAULTS: dict[str, object] = {f.name: f.default
-                                          for f in fields(SupervisorSettings)}
+
+
+def law_defaults() -> dict[str, object]:
+    """``law.<name>`` -> default of every registered balance law's parameters (the first
+    law's that declares a name; a law that does not load is skipped), and each alias's."""
+    defaults: dict[str, object] = {}
+    for law in MODES:
+        try:
+            declared = law_parameters(law)
+        except ValueError:
+            continue
+        for p in declared:
+            defaults.setdefault(LAW_PREFIX + p.name, p.default)
+    defaults.update({alias: defaults[name] for alias, name in LAW_ALIASES.items()
+                     if name in defaults})
+    return defaults
+
+
+#: Controller settings by name with their defaults: the supervisor's settings and the
+#: registered laws' parameters.
+CONTROLLER_DEFAULTS: dict[str, object] = {
+    **{f.name: f.default for f in fields(SupervisorSettings)}, **law_defaults()}
 
 Settings = tuple[tuple[str, object], ...]
 T = TypeVar('T')
@@ -85,8 +110,22 @@ class Overrides:
         return ov
 
     def settings(self, base: SupervisorSettings) -> SupervisorSettings:
-        """``base`` with the controller settings."""
-        return replace(base, **dict(self.controller)) if self.controller else base
+        """``base`` with the controller settings; its law gets the law parameters it
+        declares, ``base``'s and these (those of another law are left out, e.g. after a
+        change of integrator_mode)."""
+        if not self.controller:
+            return base
+        law: dict[str, object] = {}
+        settings: dict[str, object] = {}
+        for name, value in self.controller:
+            name = LAW_ALIASES.get(name, name)
+            if name.startswith(LAW_PREFIX):
+                law[name.removeprefix(LAW_PREFIX)] = value
+            else:
+                settings[name] = value
+        mode = str(settings.get('integrator_mode', base.integrator_mode))
+        given = {**dict(base.law_params), **law}
+        return replace(base, **settings, law_params=law_params_of(mode, given))
 
     def loop_config(self, config: LoopConfig) -> LoopConfig:
         """``config`` with the plant and controller settings."""

@@ -31,8 +31,10 @@ from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 from rclpy.executors import Executor
 from rclpy.task import Future
 
+from pendubot_controller.law_api import law_values
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.rig.isolation import localhost_only_env
+from pendubot_model.param_spec import number
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_msgs_py.node_tools import PARENT_PID_ENV
@@ -50,7 +52,8 @@ class GraphOptions:
 
     clock: str = 'realtime'
     mode: str = SupervisorSettings.integrator_mode
-    mu: float = SupervisorSettings.mu
+    #: The controller's ``mu`` (``law.mu``, the conditional law's boundary layer).
+    mu: float = number(law_values('conditional', {}), 'mu')
     disturbance: float = SupervisorSettings.disturbance_voltage
     rate: float = SAMPLE_RATE_HZ
     namespace: str = ''

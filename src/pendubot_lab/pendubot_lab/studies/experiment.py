@@ -28,6 +28,7 @@ from rclpy.context import Context
 
 from pendubot_controller.gains import gains_for
 from pendubot_controller.law_api import law_parameters
+from pendubot_controller.settings import law_params_of
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, Trajectory, simulate
 from pendubot_lab.loop.ensemble import perturbed
@@ -85,7 +86,8 @@ class Case:
         """The supervisor's settings: the case's, then its overrides; gamma goes to the
         law that runs if it declares gamma (ValueError if gamma is set and it does not)."""
         settings = self.overrides.settings(SupervisorSettings(
-            integrator_mode=self.mode, mu=self.mu, disturbance_voltage=self.disturbance))
+            integrator_mode=self.mode, disturbance_voltage=self.disturbance,
+            law_params=law_params_of(self.mode, {'mu': self.mu})))
         declared = {p.name for p in law_parameters(settings.integrator_mode)}
         if 'gamma' not in declared:
             if self.gamma != CONDITIONAL_PARAMETERS['gamma'].default:

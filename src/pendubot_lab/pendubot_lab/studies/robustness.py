@@ -28,6 +28,7 @@ from typing import Any
 from matplotlib.figure import Figure
 import numpy as np
 
+from pendubot_controller.settings import law_params_of
 from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.loop.ensemble import distribution, map_runs, perturbed
@@ -35,8 +36,9 @@ from pendubot_lab.studies.metrics import balance_metrics
 from pendubot_lab.studies.thesis import THESIS_DISTURBANCE, THESIS_LAWS
 from pendubot_model.model import wrap_angle
 
-#: (integrator mode, mu) of a law.
-LawSetting = tuple[str, float]
+#: (integrator mode, mu) of a law; mu None: the law's own default, and mu goes only to a
+#: law that declares it.
+LawSetting = tuple[str, float | None]
 #: Law key -> (integrator mode, mu): the thesis's laws.
 LAWS: dict[str, LawSetting] = {key: (spec, mu) for key, (_, spec, mu) in THESIS_LAWS.items()}
 
@@ -74,10 +76,10 @@ METRICS = ('e_ss_deg', 'iae_rad_s', 'voltage_rms_v')
 def with_law(spec: str, laws: Mapping[str, LawSetting] = LAWS
              ) -> tuple[str, dict[str, LawSetting]]:
     """The key of the law named by ``spec`` (an integrator mode, passed on unchanged as
-    `SupervisorSettings.integrator_mode`, with the default mu) and ``laws`` with it:
+    `SupervisorSettings.integrator_mode`, with its own defaults) and ``laws`` with it:
     the key is ``spec``, or ``'<spec> (--law)'`` where ``laws`` has a law of that name."""
     key = spec if spec not in laws else f'{spec} (--law)'
-    return key, {**laws, key: (spec, SupervisorSettings().mu)}
+    return key, {**laws, key: (spec, None)}
 
 
 def base_config(law: str, duration: float, laws: Mapping[str, LawSetting] = LAWS
@@ -86,8 +88,8 @@ def base_config(law: str, duration: float, laws: Mapping[str, LawSetting] = LAWS
     gains and target, -1.6 V in balance."""
     mode, mu = laws[law]
     return LoopConfig(duration=duration, supervisor=SupervisorSettings(
-        integrator_mode=mode, mu=mu, disturbance_voltage=THESIS_DISTURBANCE,
-        swing_up_method='energy'))
+        integrator_mode=mode, law_params=law_params_of(mode, {} if mu is None else {'mu': mu}),
+        disturbance_voltage=THESIS_DISTURBANCE, swing_up_method='energy'))
 
 
 def condition_config(criterion: Criterion, level: int, law: str, run: int,
