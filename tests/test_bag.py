@@ -27,7 +27,8 @@ from pendubot_lab.loop.closed_loop import simulate
 from pendubot_lab.recording.bag import csv_path_for, recording_files
 from pendubot_lab.recording.bag_writer import BagWriter
 from pendubot_lab.recording.reading import read_messages, sample_table
-from pendubot_lab.studies.experiment import THESIS_CASES, run_on_graph
+from pendubot_lab.studies.case_recording import run_on_graph
+from pendubot_lab.studies.experiment import THESIS_CASES
 from pendubot_msgs_py.controller_state import make_controller_state, parse_controller_state
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.wire import encode_encoders, encode_joint_states, encode_voltage

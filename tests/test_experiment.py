@@ -13,15 +13,14 @@ import pytest
 
 from pendubot_lab.recording.reading import read_csv, write_csv
 from pendubot_lab.studies import experiment_runs
+from pendubot_lab.studies.case_recording import commands_applied, run_on_graph
 from pendubot_lab.studies.experiment import (
     FIGURES,
     THESIS_CASES,
     case_metrics,
-    commands_applied,
     law_case,
     parse_sweep,
     run_in_process,
-    run_on_graph,
     table_from_trajectory,
     trajectory_from_table,
 )

@@ -24,7 +24,7 @@ from pendubot_controller.supervisor import PHASES
 from pendubot_lab.loop.closed_loop import simulate
 from pendubot_lab.recording.bag import csv_path_for
 from pendubot_lab.recording.reading import read_csv
-from pendubot_lab.studies.experiment import run_on_graph
+from pendubot_lab.studies.case_recording import run_on_graph
 from pendubot_lab.studies.experiment_command import COMMAND_CASES
 from pendubot_model.model import upright_error
 

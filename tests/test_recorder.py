@@ -24,7 +24,8 @@ from pendubot_lab.recording.reading import read_messages, sample_table
 from pendubot_lab.recording.recorder import RECORDED_TOPICS
 from pendubot_lab.rig.isolation import localhost_only_env
 from pendubot_lab.rig.launcher import GraphOptions, GraphProcesses
-from pendubot_lab.studies.experiment import THESIS_CASES, record_case
+from pendubot_lab.studies.case_recording import record_case
+from pendubot_lab.studies.experiment import THESIS_CASES
 from pendubot_msgs_py.controller_state import make_controller_state
 from pendubot_msgs_py.conversions import make_encoders, make_true_state
 from pendubot_msgs_py.wire import header_stamp_ns

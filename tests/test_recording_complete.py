@@ -25,7 +25,8 @@ import yaml
 from pendubot_lab.recording.reading import read_messages, sample_table
 from pendubot_lab.recording.recorder import metadata_key
 from pendubot_lab.rig.launcher import GraphProcesses
-from pendubot_lab.studies.experiment import THESIS_CASES, run_in_process, run_on_graph
+from pendubot_lab.studies.case_recording import run_on_graph
+from pendubot_lab.studies.experiment import THESIS_CASES, run_in_process
 from pendubot_msgs_py.names import SIM_NODE
 from pendubot_msgs_py.wire import header_stamp_ns
 

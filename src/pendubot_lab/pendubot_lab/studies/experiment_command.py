@@ -37,11 +37,13 @@ import numpy as np
 from rclpy.node import Node
 
 from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.loop.progress_bar import ProgressBar
 from pendubot_lab.recording.bag import csv_path_for
 from pendubot_lab.recording.recorder import Recorder
 from pendubot_lab.rig.isolation import claim_free_domain_id
 from pendubot_lab.rig.param_client import ParamClient, ParamClientError
-from pendubot_lab.studies.experiment import THESIS_DISTURBANCE, Case, ProgressBar, run_on_graph
+from pendubot_lab.studies.case_recording import run_on_graph
+from pendubot_lab.studies.experiment import THESIS_DISTURBANCE, Case
 from pendubot_lab.studies.experiment_runs import (
     CaseEnsemble,
     RunOutcome,

@@ -27,18 +27,18 @@ import numpy as np
 from pendubot_controller.gains import gains_for
 from pendubot_lab.loop.closed_loop import Trajectory
 from pendubot_lab.loop.ensemble import distribution, map_runs, median_run
+from pendubot_lab.loop.progress_bar import ProgressBar
 from pendubot_lab.recording.bag import csv_path_for
 from pendubot_lab.recording.reading import write_csv
 from pendubot_lab.rig.isolation import claim_free_domain_id
+from pendubot_lab.studies.case_recording import run_on_graph
 from pendubot_lab.studies.experiment import (
     FIGURES,
     SWEEP_BASE,
     THESIS_CASES,
     Case,
-    ProgressBar,
     run_in_process,
     run_metrics,
-    run_on_graph,
     table_from_trajectory,
 )
 from pendubot_lab.studies.figures import Band, plot_cases, plot_sweep, write_report

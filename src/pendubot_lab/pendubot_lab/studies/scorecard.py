@@ -33,10 +33,10 @@ import numpy as np
 from pendubot_controller.supervisor import BALANCE, PHASES
 from pendubot_lab.loop.closed_loop import Trajectory
 from pendubot_lab.loop.ensemble import distribution, map_runs
+from pendubot_lab.loop.progress_bar import ProgressBar
 from pendubot_lab.studies.experiment import (
     THESIS_CASES,
     Case,
-    ProgressBar,
     case_metrics,
     law_case,
     run_in_process,
