@@ -7,6 +7,7 @@ import json
 import math
 import os
 from pathlib import Path
+import statistics
 import subprocess
 import sys
 
@@ -40,7 +41,7 @@ def bench(tmp_path_factory) -> dict:
 def test_every_section_prints_a_table_and_records_the_machine(bench: dict) -> None:
     assert bench['meta']['rmw'] and bench['meta']['cpus'] >= 1
     assert set(bench['sections']) == {'ring', 'lockstep', 'realtime', 'inprocess', 'breakdown',
-                                      'view'}
+                                      'view', 'learning'}
     for name in bench['sections']:
         assert f'== {name}: ' in bench['stdout']
         assert bench['sections'][name]['config']['quick'] is True
@@ -123,6 +124,14 @@ def test_inprocess_reports_the_real_time_factor_and_the_ensemble_rates(bench: di
     for r in (single, double):
         assert finite_positive(r['runs_per_s']) and finite_positive(r['real_time_factor'])
     assert double['speedup'] == pytest.approx(double['runs_per_s'] / single['runs_per_s'])
+
+
+def test_learning_puts_an_env_step_beside_a_loop_sample(bench: dict) -> None:
+    section = bench['sections']['learning']
+    loop, env = section['rows']
+    assert finite_positive(loop['us']) and finite_positive(env['us'])
+    assert env['ratio'] == pytest.approx(statistics.median(section['config']['ratios']))
+    assert any('median' in note for note in section['notes'])
 
 
 def test_breakdown_gives_each_node_its_share_of_a_step(bench: dict) -> None:
