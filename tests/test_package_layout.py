@@ -168,10 +168,11 @@ def test_a_wing_imports_only_the_wings_below_it(wing: str) -> None:
 
 def test_the_lab_modules_import_no_circle() -> None:
     modules = {lab_module(p): p for p in LAB.rglob('*.py')}
+    imports = {name: lab_imports(path) for name, path in modules.items()}  # each parsed once
     edges = {name: {m for m in modules
-                    if any(i == m or i.startswith(m + '.') for i in lab_imports(path))
+                    if any(i == m or i.startswith(m + '.') for i in imports[name])
                     and m != name and not m.endswith('__init__')}
-             for name, path in modules.items()}
+             for name in modules}
     done: set[str] = set()
 
     def visit(name: str, path: tuple[str, ...]) -> None:
