@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import fields, replace
 import math
 
 import numpy as np
 import pytest
 
+from pendubot_controller.settings import SETTING_SPECS
 from pendubot_controller.supervisor import BALANCE, PHASES, SupervisorSettings
 from pendubot_controller.swing_up.capture import (
     CAPTURE_POLES,
@@ -16,7 +17,13 @@ from pendubot_controller.swing_up.capture import (
     in_capture_basin,
     unstable_mode,
 )
-from pendubot_controller.swing_up.energy import EnergyGains, EnergySwingUp, LinkTwoEstimate
+from pendubot_controller.swing_up.energy import (
+    EnergyGains,
+    EnergyStrategy,
+    EnergySwingUp,
+    LinkTwoEstimate,
+)
+from pendubot_controller.swing_up.pfl import PflStrategy, SwingUpGains
 from pendubot_controller.swing_up.shared import LinkOneDisturbance, link2_energy
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.loop.ensemble import perturbed
@@ -205,10 +212,11 @@ def test_the_input_error_observer_follows_a_constant_error_with_its_time_constan
 def test_the_link_2_estimate_finds_a_pendulum_frequency_10_percent_off():
     # Link 1 held still: link 2 swings as a pendulum w' = -a cos(theta); fine RK4 steps
     # of that, sampled at 500 Hz, must give back a (the b regressor is zero, b stays);
-    # near hanging sin(theta) hardly changes, so the prior weighs, 2 % of a off at most.
+    # near hanging sin(theta) hardly changes, so the prior weighs, 2 % of a off at most
+    # (without the dead zone, which would keep 1 % of a back).
     a0, b0 = 58.3, 0.9
     a_true = 1.1 * a0
-    est = LinkTwoEstimate(a0, b0)
+    est = LinkTwoEstimate(a0, b0, dead_zone=0.0)
     q1, theta, w, h = 0.3, -math.pi / 2 + 2.8, 0.0, 0.002 / 20  # a swing of 160 deg
 
     def f(th, om):
@@ -295,3 +303,61 @@ def test_bad_swing_up_settings_are_refused():
         SupervisorSettings(swing_up_timeout=0.0)
     with pytest.raises(ValueError, match='retry_energy_step'):
         replace(SupervisorSettings(), retry_energy_step=-0.1)
+
+
+# ----------------------------------------------------------- defaults declared once
+SPECS = {spec.name: spec for spec in SETTING_SPECS}
+
+
+def strategies(settings: SupervisorSettings) -> tuple[PflStrategy, EnergyStrategy]:
+    q1 = settings.target_q1
+    return PflStrategy(settings, q1, NOMINAL), EnergyStrategy(settings, q1, NOMINAL)
+
+
+def setting_fields(record) -> dict[str, str]:
+    """field -> the supervisor setting it is, of a gain record."""
+    return {f.name: f.metadata['setting'] for f in fields(record) if 'setting' in f.metadata}
+
+
+def test_each_strategy_built_from_the_default_settings_has_the_settings_defaults():
+    pfl, energy = strategies(SupervisorSettings())
+    assert setting_fields(SwingUpGains) == {'kp': 'swing_up_kp', 'kd': 'swing_up_kd'}
+    assert setting_fields(EnergyGains) == {
+        'kp': 'swing_up_kp', 'kd': 'swing_up_kd', 'ke': 'swing_up_ke',
+        'a_max': 'swing_up_a_max', 'energy_ratio': 'swing_up_energy',
+        'coast_angle': 'swing_up_coast', 'apex_gain': 'swing_up_apex_gain'}
+    for record in (pfl.gains(), energy.pump.gains, SwingUpGains(), EnergyGains()):
+        for name, setting in setting_fields(record).items():
+            assert getattr(record, name) == SPECS[setting].default, (record, name)
+    assert pfl.gains() == SwingUpGains() and energy.pump.gains == EnergyGains()
+    assert energy.dob.bandwidth == LinkOneDisturbance().bandwidth == SPECS['swing_up_dob'].default
+    assert SPECS['swing_up_apex_gain'].default == 0.5 and SPECS['swing_up_dob'].default == 50.0
+
+
+def test_each_strategy_takes_every_gain_from_the_setting_its_record_names():
+    # Every setting a record's field is moved off its default, within its range: the
+    # strategies' records must show each moved value in the field that names it.
+    names = {*setting_fields(SwingUpGains).values(), *setting_fields(EnergyGains).values(),
+             'swing_up_dob'}
+    moved = {}
+    for name in names:
+        low, high = SPECS[name].float_range
+        moved[name] = SPECS[name].default + 0.25 * (min(high, 2 * SPECS[name].default + 1)
+                                                    - SPECS[name].default)
+        assert low <= moved[name] <= high and moved[name] != SPECS[name].default
+    pfl, energy = strategies(SupervisorSettings(**moved))
+    for record in (pfl.gains(), energy.pump.gains):
+        for field_name, setting in setting_fields(record).items():
+            assert getattr(record, field_name) == moved[setting], (record, field_name)
+    assert energy.dob.bandwidth == moved['swing_up_dob']
+
+
+@pytest.mark.parametrize('record', [SwingUpGains, EnergyGains])
+def test_a_gain_outside_its_settings_range_is_refused_by_the_record_too(record):
+    for name, setting in setting_fields(record).items():
+        low, high = SPECS[setting].float_range
+        for bad in (low - 1e-3 - abs(low), high * 1.5 + 1.0, math.nan):
+            with pytest.raises(ValueError, match=setting):
+                record(**{name: bad})
+    with pytest.raises(ValueError, match='swing_up_dob'):
+        LinkOneDisturbance(0.0)

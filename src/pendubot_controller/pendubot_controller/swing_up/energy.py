@@ -20,8 +20,11 @@ from pendubot_controller.swing_up.capture import PflCapture, in_capture_basin
 from pendubot_controller.swing_up.shared import (
     LinkOneDisturbance,
     State,
+    check_settings_fields,
+    from_setting,
     link2_energy,
     pfl_terms,
+    setting_range,
 )
 from pendubot_model.model import (
     NOMINAL,
@@ -53,11 +56,13 @@ class LinkTwoEstimate:
 
     (q1'' is the link-1 acceleration asked of the feedback linearisation). The windows'
     normal equations are summed with a prior at the nominal (a0, b0) of weight ``prior``
-    [rad^2] so the estimate starts there; the swing itself then moves it.
+    [rad^2] so the estimate starts there; the swing itself then moves it. ``dead_zone``
+    (a fraction of the nominal): how far the estimate must be off before it moves the
+    model (the energy swing-up's: 1 %).
     """
 
     def __init__(self, a0: float, b0: float, window: int = 25, prior: float = 0.5,
-                 dead_zone: float = 0.0) -> None:
+                 dead_zone: float = 0.01) -> None:
         self.a0, self.b0, self.window, self.prior = a0, b0, window, prior
         self.dead_zone = dead_zone
         self.a, self.b = a0, b0
@@ -106,23 +111,34 @@ class EnergyGains:
     """Energy swing-up: link 1 PD on the target (kp [1/s^2], kd [1/s]) plus energy
     pumping of link 2 (ke [1/(V rad s^2)], pump acceleration at most a_max [rad/s^2])
     towards ``energy_ratio`` times the upright energy th5 g0, off within coast_angle
-    [rad] of upright."""
+    [rad] of upright; apex_gain: the energy-target correction at link 2's turning points
+    within apex_window [rad] of upright (`EnergySwingUp`, 0: off).
 
-    kp: float = 60.0
-    kd: float = 9.0
-    ke: float = 400.0
-    a_max: float = 150.0
-    energy_ratio: float = 1.0
-    coast_angle: float = 0.6
-    apex_gain: float = 0.0
+    Every field but apex_window is a supervisor setting (swing_up_kp, swing_up_kd,
+    swing_up_ke, swing_up_a_max, swing_up_energy, swing_up_coast, swing_up_apex_gain),
+    whose default and range it takes.
+    """
+
+    kp: float = from_setting('swing_up_kp')
+    kd: float = from_setting('swing_up_kd')
+    ke: float = from_setting('swing_up_ke')
+    a_max: float = from_setting('swing_up_a_max')
+    energy_ratio: float = from_setting('swing_up_energy')
+    coast_angle: float = from_setting('swing_up_coast')
+    apex_gain: float = from_setting('swing_up_apex_gain')
     apex_window: float = 1.0
 
     def __post_init__(self) -> None:
-        for f in ('kp', 'kd', 'ke', 'a_max', 'energy_ratio', 'coast_angle', 'apex_gain',
-                  'apex_window'):
-            value = getattr(self, f)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'energy swing-up gain {f} must be >= 0, got {value!r}')
+        check_settings_fields(self)
+        if not (math.isfinite(self.apex_window) and self.apex_window >= 0.0):
+            raise ValueError(f'EnergyGains.apex_window must be >= 0, got {self.apex_window!r}')
+
+    @classmethod
+    def of(cls, settings: SupervisorSettings, energy_ratio: float) -> EnergyGains:
+        """The gains of ``settings`` with the energy target ``energy_ratio`` (a retry's)."""
+        s = settings
+        return cls(s.swing_up_kp, s.swing_up_kd, s.swing_up_ke, s.swing_up_a_max,
+                   energy_ratio, s.swing_up_coast, s.swing_up_apex_gain)
 
 
 class EnergySwingUp:
@@ -217,8 +233,7 @@ class EnergyStrategy:
                  params: PendubotParams) -> None:
         self.params = params
         self.dob = LinkOneDisturbance(settings.swing_up_dob)
-        self.estimate = LinkTwoEstimate(link2_pendulum(params), params.th3 / params.th2,
-                                        dead_zone=0.01)
+        self.estimate = LinkTwoEstimate(link2_pendulum(params), params.th3 / params.th2)
         self.pump: EnergySwingUp | None = None
         self.reconfigure(settings, q1_ref, 0)
 
@@ -234,10 +249,9 @@ class EnergyStrategy:
         s = self.settings
         k = (attempt + 1) // 2
         offset = k * s.retry_energy_step * (1.0 if attempt % 2 else -1.0)
-        pump = EnergySwingUp(self.q1_ref, EnergyGains(
-            s.swing_up_kp, s.swing_up_kd, s.swing_up_ke, s.swing_up_a_max,
-            max(s.swing_up_energy + offset, 0.1), s.swing_up_coast, s.swing_up_apex_gain),
-            self.params, self.dob)
+        low, high = setting_range('swing_up_energy')
+        ratio = min(max(s.swing_up_energy + offset, low), high)
+        pump = EnergySwingUp(self.q1_ref, EnergyGains.of(s, ratio), self.params, self.dob)
         if self.pump is not None:
             pump.trim = self.pump.trim
         if s.swing_up_estimate:

@@ -16,22 +16,26 @@ import math
 
 from pendubot_controller.settings import SupervisorSettings
 from pendubot_controller.swing_up.capture import PflCapture
-from pendubot_controller.swing_up.shared import State, hanging_still, pfl_parts
+from pendubot_controller.swing_up.shared import (
+    State,
+    check_settings_fields,
+    from_setting,
+    hanging_still,
+    pfl_parts,
+)
 from pendubot_model.model import NOMINAL, PendubotParams, upright_error, wrap_angle
 
 
 @dataclass(frozen=True)
 class SwingUpGains:
-    """kp [1/s^2], kd [1/s] of the link-1 reference response (both > 0)."""
+    """kp [1/s^2], kd [1/s] of the link-1 reference response: the settings swing_up_kp
+    and swing_up_kd (defaults and ranges from there)."""
 
-    kp: float = 60.0
-    kd: float = 9.0
+    kp: float = from_setting('swing_up_kp')
+    kd: float = from_setting('swing_up_kd')
 
     def __post_init__(self) -> None:
-        for name in ('kp', 'kd'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'swing-up gain {name} must be positive, got {value!r}')
+        check_settings_fields(self)
 
 
 def pfl_voltage(x: State | list[float], q1_ref: float, gains: SwingUpGains,

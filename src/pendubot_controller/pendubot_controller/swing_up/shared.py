@@ -9,15 +9,50 @@ Partial feedback linearisation of link 1 (nominal model):
 with h = C(q, qdot) qdot and phi = g(q): link 1 then has the acceleration v [rad/s^2] and
 link 2 swings freely. States x: (4,) [q1, q1dot, q2, q2dot] in rad, rad/s; voltages in V.
 Plain floats per sample.
+
+A gain that is a supervisor setting is declared there alone (settings.py): `from_setting`
+makes a gain record's field of it (default from there) and `check_settings_fields` checks
+the record's values against the settings' ranges.
 """
 
 from __future__ import annotations
 
+from dataclasses import field, fields
 import math
+from typing import Any
 
+from pendubot_controller.settings import SETTING_SPECS, SupervisorSettings
 from pendubot_model.model import NOMINAL, PendubotParams, dynamics_terms, wrap_angle
 
 State = tuple[float, float, float, float]
+_SPECS = {spec.name: spec for spec in SETTING_SPECS}
+
+
+def from_setting(name: str) -> Any:
+    """A gain record's field that is the supervisor setting ``name``: its default is the
+    setting's, and `check_settings_fields` checks it against the setting's range."""
+    return field(default=_SPECS[name].default, metadata={'setting': name})
+
+
+def setting_range(name: str) -> tuple[float, float]:
+    """(low, high): the range of the float supervisor setting ``name``."""
+    bounds = _SPECS[name].float_range
+    if bounds is None:
+        raise ValueError(f'the setting {name} has no float range')
+    return bounds
+
+
+def check_settings_fields(record: Any) -> None:
+    """ValueError naming the field and its setting if a field of the dataclass ``record``
+    made by `from_setting` is outside that setting's range."""
+    for f in fields(record):
+        name = f.metadata.get('setting')
+        if name is not None:
+            try:
+                _SPECS[name].check(getattr(record, f.name))
+            except ValueError as err:
+                raise ValueError(f'{type(record).__name__}.{f.name} (the setting {name}): '
+                                 f'{err}') from None
 
 
 def hanging_still(x: State) -> bool:
@@ -67,10 +102,11 @@ class LinkOneDisturbance:
     friction or wrong parameters, divided by d11bar), xi' = v + d_hat and
     d_hat = L (q1dot - xi) give d_hat' = L (d - d_hat): d_hat follows d with time
     constant 1/L [s]. `command` applies v - d_hat, so link 1 sees the v asked for.
-    bandwidth: L [1/s].
+    bandwidth: L [1/s], the setting swing_up_dob (its default and range).
     """
 
-    def __init__(self, bandwidth: float = 30.0) -> None:
+    def __init__(self, bandwidth: float = SupervisorSettings.swing_up_dob) -> None:
+        _SPECS['swing_up_dob'].check(bandwidth)
         self.bandwidth = bandwidth
         self.xi: float | None = None
         self.d_hat = 0.0
