@@ -162,8 +162,10 @@ def test_a_controller_that_ends_at_once_ends_the_run_with_an_error() -> None:
      "cannot be run: no such file 'no_such_controller.py'"),
     (['--controller-command', "python 'unclosed"], 'cannot be split into words'),
     (['--controller-command', ' '], 'names no program'),
-    (['--controller-command', 'python -V', '--mode', 'integral'],
-     "--mode integral: sets the lab's controller"),
+    (['--controller-command', 'python -V', '--law', 'integral'],
+     "--law integral: sets the lab's controller"),
+    (['--controller-command', 'python -V', '--mode', 'integral'],  # --law's other name
+     "--law integral: sets the lab's controller"),
     (['--controller-command', 'python -V', '--mu', '0.15'], "--mu 0.15: sets the lab's"),
 ])
 def test_a_command_that_cannot_run_is_refused_before_anything_starts(args, why) -> None:

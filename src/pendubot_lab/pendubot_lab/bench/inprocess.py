@@ -131,7 +131,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     add_rate(parser)
     parser.add_argument('--repeats', type=int, default=None,
                         help='runs to time; the median is reported (default 3, 1 with --quick)')
-    parser.add_argument('--mode', choices=MODES, default='conditional')
+    parser.add_argument('--law', '--mode', dest='mode', choices=MODES, default='conditional',
+                        help='balance law (--mode: another name of --law)')
     parser.add_argument('--mu', type=float, default=THESIS_MU)
     parser.add_argument('--disturbance', type=float, default=THESIS_DISTURBANCE,
                         help='[V], in balance')

@@ -15,7 +15,7 @@ Anything after ``--`` is passed to every node as ROS arguments, e.g.
 refuse (an option's or a ``-p`` one's) is refused before anything starts: one line naming
 it and the valid range, exit status 2.
 
-    scripts/start_graph.py --clock lockstep --mode conditional --mu 0.15 \\
+    scripts/start_graph.py --clock lockstep --law conditional --mu 0.15 \\
         --disturbance -1.6 --duration 60
 """
 
@@ -88,9 +88,11 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument('--law', '--mode', dest='mode', metavar='SPEC',
                         default=DEFAULTS.integrator_mode,
                         help=f"balance law: {', '.join(MODES)}, or package.module:attr or "
-                        'path/file.py:attr of your own (docs/controllers.md)')
+                        'path/file.py:attr of your own (docs/controllers.md); --mode is '
+                        'another name of --law')
     parser.add_argument('--mu', type=float, default=MU.default,
-                        help='boundary layer of the conditional integrator')
+                        help="boundary layer of the conditional integrator, the controller's "
+                        'law.mu (set as its alias mu)')
     parser.add_argument('--disturbance', type=float, default=DEFAULTS.disturbance_voltage,
                         help='disturbance added to the balance law [V] (thesis: '
                         f'{THESIS_DISTURBANCE:g})')
@@ -139,11 +141,11 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
 def controller_words(parser: argparse.ArgumentParser, args: argparse.Namespace
                      ) -> list[str] | None:
     """The words of --controller-command (None without it), `check_command`-ed; refuses a
-    --mode or --mu with it, which only the lab's controller has."""
+    --law (--mode) or --mu with it, which only the lab's controller has."""
     if args.controller_command is None:
         return None
     words = check_command(parser, '--controller-command', args.controller_command)
-    for name, value, default in (('--mode', args.mode, DEFAULTS.integrator_mode),
+    for name, value, default in (('--law', args.mode, DEFAULTS.integrator_mode),
                                  ('--mu', args.mu, MU.default)):
         if value != default:
             refuse(parser, name, value, "sets the lab's controller, which --controller-command "
