@@ -11,6 +11,7 @@ from pendubot_lab.studies.robustness import (
     CRITERIA_BY_KEY,
     LAWS,
     Criterion,
+    base_config,
     condition_config,
     run_benchmark,
     with_law,
@@ -55,8 +56,11 @@ def test_a_small_grid_succeeds_and_writes_a_figure_and_a_table(tmp_path):
 def test_a_law_by_its_spec_is_benchmarked_as_one_more_line(tmp_path, capsys):
     """``robustness --law integral``: a line of its own, the very numbers of the built-in
     law with the same settings (the spec reaches the controller unchanged)."""
+    # A law by its spec runs with its own defaults: the conditional law's mu is 0.25.
     assert with_law('conditional') == ('conditional', {**LAWS, 'conditional': ('conditional',
-                                                                              0.25)})
+                                                                              None)})
+    mine = base_config('conditional', 7.0, with_law('conditional')[1]).supervisor
+    assert mine.law_values() == base_config('conditional_mu0.25', 7.0).supervisor.law_values()
     assert with_law('integral')[0] == 'integral (--law)'
     assert robustness_tool.main(['--law', 'integral', '--laws', 'integral,none',
                                  '--criteria', 'delay', '--runs', '1', '--duration', '7',
