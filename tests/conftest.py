@@ -6,7 +6,8 @@ inherit the environment. Every process group a test started through
 `testkit.processes.spawn` is stopped after the test, and the session fails if a process of
 the project that it started is still running at its end (`testkit.processes`). Every test is
 marked ``unit`` or ``graph``, and a ``unit`` test that starts a process or an rclpy context
-fails (`testkit.markers`).
+fails (`testkit.markers`). A session with graph tests has Fast DDS load the probes' UDP
+profile before its first test (`testkit.graph.load_udp_profile`).
 """
 
 import os
@@ -16,6 +17,7 @@ import pytest
 from pendubot_lab.rig.isolation import claim_free_domain_id
 
 from testkit import markers, processes
+from testkit.graph import load_udp_profile
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -26,6 +28,12 @@ def pytest_configure(config: pytest.Config) -> None:
     for plugin, name in ((processes, 'testkit.processes'), (markers, 'testkit.markers')):
         if not config.pluginmanager.is_registered(plugin):
             config.pluginmanager.register(plugin, name)
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Before the first test of a session that runs graph tests: the probes' UDP profile."""
+    if any(markers.kind_of(item) == 'graph' for item in session.items):
+        load_udp_profile()
 
 
 @pytest.fixture(autouse=True)

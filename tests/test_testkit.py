@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import io
+import os
 from pathlib import Path
 import subprocess
 import sys
@@ -13,7 +14,10 @@ import time
 import pytest
 from rclpy.context import Context
 
+from pendubot_lab.rig.launcher import GraphOptions
+
 from testkit import markers
+from testkit.graph import GraphRun
 from testkit.waiting import after, read_until, wait_until
 
 TESTS = Path(__file__).resolve().parent
@@ -119,3 +123,21 @@ def test_every_collected_test_is_unit_or_graph(request: pytest.FixtureRequest) -
     kinds = {item.nodeid: markers.kind_of(item) for item in request.session.items}
     assert set(kinds.values()) <= set(markers.KINDS) and None not in kinds.values()
     assert kinds[request.node.nodeid] == 'unit'
+
+
+def shared_memory_maps(pid: int) -> set[str]:
+    """The Fast DDS shared-memory segments and ports process ``pid`` maps."""
+    with open(f'/proc/{pid}/maps') as f:
+        return {line.split()[-1] for line in f if '/dev/shm/fastrtps' in line}
+
+
+@pytest.mark.graph
+def test_a_graph_probe_reads_over_udp_alone_and_the_nodes_keep_shared_memory() -> None:
+    before = shared_memory_maps(os.getpid())
+    with GraphRun(GraphOptions(clock='lockstep')) as run:
+        run.run_for(1.0, timeout=60)
+        probe = shared_memory_maps(os.getpid()) - before
+        nodes = {node: shared_memory_maps(pid) for node, pid in run.graph.pids().items()}
+    assert run.sim_time() >= 1.0
+    assert not probe, f'the probe reads through shared memory: {sorted(probe)}'
+    assert all(nodes.values()), f'a node maps no shared memory: {nodes}'

@@ -1,9 +1,21 @@
 """The graph harness: the real graph up in separate processes, watched from the test process
-by a probe node (`GraphRun`), and the balance checks on what the probe recorded."""
+by a probe node (`GraphRun`), and the balance checks on what the probe recorded.
+
+The probe reads over UDP alone, as the recorder does (`pendubot_lab.rig.dds_transport`):
+on a busy machine the test process is the one starved of CPU (the nodes may run at a raised
+priority), and a shared-memory reader that does not answer a writer's health check in time
+(1 s) gets its port marked broken by that writer and may never hear from it again (a probe
+that got no ``true_state`` from the sim at all). `load_udp_profile` must run before any
+rclpy context of the session (conftest.py calls it), `on_udp_alone` is the environment of
+the probe's context while it is made; the nodes, started with the environment outside it,
+stay on shared memory.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+import os
 
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
@@ -19,12 +31,45 @@ from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
+from pendubot_lab.rig.dds_transport import udp_transport_env
 from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses
 from pendubot_model.model import upright_error as model_upright_error
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.names import CONTROLLER_STATE_TOPIC, SIM_NODE, TRUE_STATE_TOPIC
 from pendubot_msgs_py.qos import RECORD_QOS
 from pendubot_msgs_py.wire import decode_joint_states
+
+
+@contextmanager
+def on_udp_alone() -> Iterator[None]:
+    """While inside, an rclpy context made in this process (its init and its first node)
+    takes part in the graph over UDP alone, on this machine only (the variables of
+    ``dds_transport.udp_transport_env``, put back on leaving)."""
+    changes = udp_transport_env(os.environ)
+    saved = {name: os.environ.get(name) for name in changes}
+    os.environ.update(changes)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def load_udp_profile() -> None:
+    """Make Fast DDS load the UDP profile in this process: it reads its profile file once,
+    for the process's first participant, so this must come before any other rclpy context
+    of the session. The profile is then every participant's default; a context made outside
+    `on_udp_alone` (with ``LOCALHOST``) still gets the shared memory rmw_fastrtps adds."""
+    with on_udp_alone():
+        context = Context()
+        rclpy.init(context=context)
+        try:
+            Node('testkit_udp_profile', context=context).destroy_node()
+        finally:
+            rclpy.shutdown(context=context)
 
 
 class GraphRun:
@@ -39,6 +84,12 @@ class GraphRun:
     probe spins the EventsExecutor (in slices, see ``node_tools.spin_until_stopped``),
     keeps the serialized bytes (raw subscriptions) and decodes them when `states` or
     `controller` is read.
+
+    The probe keeps one parameter client per node (`parameter_client`): a service client
+    is ready as soon as the probe has matched the node's service, but the node answers it
+    only once it has matched the client's reply reader in turn (rmw_fastrtps waits a short
+    while for that, then drops the answer), so on a busy machine a call on a client made
+    just before could go unanswered.
     """
 
     #: Name of the probe node.
@@ -60,12 +111,14 @@ class GraphRun:
         self._controller: list[dict] = []
         self._state_bytes: list[bytes] = []
         self._controller_bytes: list[bytes] = []
+        self._parameter_clients: dict[str, AsyncParameterClient] = {}
 
     def __enter__(self) -> GraphRun:
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=self.graph.opts.domain_id)
-        self.node = Node(self.PROBE_NAME, context=self.context,
-                         namespace=self.graph.opts.namespace or None)
+        with on_udp_alone():
+            rclpy.init(context=self.context, domain_id=self.graph.opts.domain_id)
+            self.node = Node(self.PROBE_NAME, context=self.context,
+                             namespace=self.graph.opts.namespace or None)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._controller_sub = None
@@ -131,9 +184,13 @@ class GraphRun:
         return future.result()
 
     def parameter_client(self, node_name: str) -> AsyncParameterClient:
-        client = AsyncParameterClient(self.node, node_name)
-        self.spin_until(lambda: client.services_are_ready(), 30,
-                        f'the parameter services of {node_name}')
+        """The probe's parameter client of a graph node (made once, when first asked for,
+        and ready: its services matched)."""
+        client = self._parameter_clients.get(node_name)
+        if client is None:
+            client = AsyncParameterClient(self.node, node_name)
+            self._parameter_clients[node_name] = client
+        self.spin_until(client.services_are_ready, 30, f'the parameter services of {node_name}')
         return client
 
     def set_parameters(self, node_name: str, **values: object) -> list[SetParametersResult]:
