@@ -21,6 +21,7 @@ import yaml
 
 from pendubot_controller import controller_node
 from pendubot_controller.laws import MODES
+from pendubot_controller.settings import law_params_of
 from pendubot_controller.supervisor import Supervisor, SupervisorSettings
 from pendubot_lab.cli.option_refusals import range_text, refuse
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
@@ -74,7 +75,8 @@ def spec_refusal(spec: ParamSpec, value: object) -> str | None:
             return f'must be {len(spec.default)} numbers, each {each}'
         numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
         if bounds and numeric and type(value) is type(spec.default):
-            return range_text(*bounds, unit=spec_unit(spec))
+            low, high = bounds
+            return range_text(low, high, unit=spec_unit(spec))
         return str(err)
     return None
 
@@ -120,7 +122,7 @@ def check_node_values(parser: argparse.ArgumentParser, what: str, node: str,
     specs, validate = NODE_PARAMETERS[node]
     if validate is None:
         return
-    candidate = {name: spec.default for name, spec in specs.items()}
+    candidate: dict[str, object] = {name: spec.default for name, spec in specs.items()}
     candidate.update({k: specs[k].coerce(v) if k in specs else v for k, v in values.items()
                       if k in specs or is_law_parameter(node, k)})
     try:
@@ -186,22 +188,39 @@ def check_ros_args(parser: argparse.ArgumentParser, ros_args: Sequence[str],
         check_node_values(parser, '-p ' + ' -p '.join(items), node, merged[node])
 
 
-def law_refusal(spec: str) -> str | None:
+def law_arguments(ros_args: Sequence[str]) -> dict[str, object]:
+    """The balance-law parameters (``law.<name>``, without the prefix) that ``-p``
+    arguments give the controller, read as YAML as ROS reads them."""
+    found: dict[str, object] = {}
+    for item, node, name, text in parameter_overrides(ros_args):
+        if item and is_law_parameter(node, name):
+            try:
+                found[name[len(controller_node.LAW_PREFIX):]] = yaml.safe_load(text)
+            except yaml.YAMLError:
+                found[name[len(controller_node.LAW_PREFIX):]] = text
+    return found
+
+
+def law_refusal(spec: str, law_args: Mapping[str, object] | None = None) -> str | None:
     """Why no supervisor balances with the law ``spec`` (its integrator mode, passed on
-    unchanged), None if one does: a supervisor is built with it, so the law's own checks
-    speak (a user's law may raise anything while it is built)."""
+    unchanged) and those of ``law_args`` (name -> value) that it declares, None if one
+    does: a supervisor is built with it, so the law's own checks speak (a user's law may
+    raise anything while it is built)."""
     try:
-        Supervisor(SupervisorSettings(integrator_mode=spec))
+        params = law_params_of(spec, dict(law_args or {}))
+        Supervisor(SupervisorSettings(integrator_mode=spec, law_params=params))
     except Exception as err:  # noqa: BLE001 - the reason is the refusal
         return str(err) or type(err).__name__
     return None
 
 
-def check_law(parser: argparse.ArgumentParser, option: str, spec: str | None) -> None:
-    """Refuse a balance law (``--law SPEC``) the supervisor cannot be built with; None
-    (the option not given) passes."""
+def check_law(parser: argparse.ArgumentParser, option: str, spec: str | None,
+              law_args: Mapping[str, object] | None = None) -> None:
+    """Refuse a balance law (``--law SPEC``) the supervisor cannot be built with, given
+    the law parameters ``law_args`` (e.g. `law_arguments` of the ROS arguments); None (the
+    option not given) passes."""
     if spec is None:
         return
-    why = law_refusal(spec)
+    why = law_refusal(spec, law_args)
     if why:
         refuse(parser, option, spec, why)

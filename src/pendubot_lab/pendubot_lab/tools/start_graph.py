@@ -49,6 +49,7 @@ from pendubot_lab.cli.parameter_checks import (
     check_parameter,
     check_ros_args,
     check_spec,
+    law_arguments,
 )
 from pendubot_lab.cli.shared_options import (
     DefaultsHelpFormatter,
@@ -124,7 +125,7 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
                   ros_args: list[str]) -> None:
     """Refuse a value a node would refuse, or the starter cannot use, before anything
     starts (one line, exit status 2)."""
-    check_law(parser, '--law', args.mode)
+    check_law(parser, '--law', args.mode, law_arguments(ros_args))
     args.controller_words = controller_words(parser, args)
     check_spec(parser, '--mu', args.mu, MU)
     check_parameter(parser, '--disturbance', args.disturbance, CONTROLLER_NODE,
@@ -260,7 +261,8 @@ def main(argv: list[str] | None = None) -> int:
         codes = graph.stop()
         if view is not None:
             stop_child(view, 3.0)
-        if recorder is not None:  # after the nodes: it takes what they sent last
+        # the recorder after the nodes: it takes what they sent last
+        if recorder is not None and record_log is not None:
             stop_child(recorder, RECORDER_STOP_TIMEOUT)
             record_log.seek(0)
             for line in record_log.read().splitlines():
