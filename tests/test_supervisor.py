@@ -193,12 +193,42 @@ def test_configure_refuses_bad_values_and_changes_nothing(mode, changes):
     assert sup.update(t, x) == reference.update(t, x)
 
 
-def test_configure_mu_changes_the_running_conditional_law_in_place():
-    sup, _, _ = balancing('conditional')
-    law = sup.law
+def test_configure_mu_gives_the_running_conditional_law_its_new_mu():
+    sup, t, x = balancing('conditional')
+    law, last = sup.law, sup.last_u_law
     sup.configure(law_params=(('mu', 0.15),))
     assert sup.settings.law_values() == {'mu': 0.15, 'gamma': 1.0}
-    assert sup.law is law and law.integrator.mu == 0.15
+    assert isinstance(sup.law, ConditionalLaw) and sup.law.integrator.mu == 0.15
+    assert law.integrator.mu == 0.25, 'the running law was changed, not a copy of it'
+    assert sup.update(t, x).u_law == pytest.approx(last, abs=1e-12)
+
+
+def test_a_prepared_change_changes_nothing_until_it_is_committed():
+    sup, t, x = balancing('conditional')
+    before = snapshot(sup)
+    with pytest.raises(ValueError):
+        sup.prepare(integrator_mode='pid')
+    job = sup.prepare(integrator_mode='integral', law_params=())
+    change = job()  # the work, e.g. on another thread
+    assert_unchanged(sup, before)
+    sup.update(t + DT, x)  # the loop goes on meanwhile
+    sup.commit(change)
+    assert isinstance(sup.law, IntegralLaw) and sup.settings.integrator_mode == 'integral'
+    with pytest.raises(ValueError, match='changed since'):
+        sup.commit(change)  # prepared from settings no longer in force
+
+
+def test_a_law_that_refuses_its_new_parameters_in_the_job_changes_nothing():
+    sup, _, _ = balancing('conditional')
+
+    def refuse(**values):
+        raise ValueError('no such design')
+    sup.law.set_parameters = refuse  # the job's copy of the running law refuses too
+    before = snapshot(sup)
+    job = sup.prepare(law_params=(('mu', 0.15),))
+    with pytest.raises(ValueError, match='no such design'):
+        job()
+    assert_unchanged(sup, before)
 
 
 def test_configure_mode_while_balancing_continues_from_the_last_output():

@@ -6,7 +6,11 @@ pendubot_msgs_py.wire) and, while anyone subscribes, one ``controller_state``
 message (phase, mode, u_law, sigma/zeta; see pendubot_msgs_py.controller_state; sent as
 serialized bytes too, and not built at all with no reader). The supervisor's
 settings are ROS parameters of the same names, changeable while it runs; a refused value
-changes nothing.
+changes nothing. A change that needs work (a balance law built or designed again, new
+gains) is checked at once and made off the sample path, in force from a sample boundary
+(live_change.py): the loop never waits for it. A law that then does not build for the new
+values changes nothing: its parameters are set back, with an error in the log and on
+``/diagnostics``.
 When estimates stop for ``estimate_timeout`` the controller commands 0 V and, once they
 return, recovers from hanging (settle, then a fresh swing-up). Malformed or absurd
 estimates (beyond the plausibility bounds of node_tools) and stamps going backwards or far
@@ -16,7 +20,8 @@ ahead of the node's clock are dropped and counted; they never reach the supervis
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import fields, replace
+from dataclasses import replace
+import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -25,8 +30,15 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from pendubot_controller.gains import gains_for
 from pendubot_controller.law_api import law_parameters
 from pendubot_controller.laws import MODES, ConditionalLaw
+from pendubot_controller.live_change import (
+    SWITCH_INTERVAL,
+    WORK_SETTINGS,
+    LiveChanges,
+    differences,
+)
 from pendubot_controller.settings import (
     LAW_ALIASES,
     LAW_PREFIX,
@@ -130,18 +142,42 @@ def validate_settings(values: Mapping[str, ParamValue]) -> None:
                sample_period=sample_period_ns(values.get('rate_hz', SAMPLE_RATE_HZ)) * 1e-9)
 
 
+def check_settings(values: Mapping[str, ParamValue]) -> None:
+    """`validate_settings` but for the work: a setting out of range, a law that does not
+    load, a law parameter out of its range, gains that do not exist (a design from the
+    model, cached, about 1 ms); not whether the law builds, which `LiveChanges` finds off
+    the sample path."""
+    settings = settings_from(values)
+    gains_for(settings.gain_source, settings.target_q1, NOMINAL)
+
+
+def parameter_values(settings: SupervisorSettings) -> dict[str, ParamValue]:
+    """The node's parameters that give the ``WORK_SETTINGS`` of ``settings``: the law, its
+    ``law.*`` parameters (and their aliases), the target and the gains."""
+    values: dict[str, ParamValue] = {name: getattr(settings, name)
+                                     for name in sorted(WORK_SETTINGS - {'law_params'})}
+    law = settings.law_values()
+    values.update({LAW_PREFIX + name: value for name, value in law.items()})
+    values.update({alias: law[name[len(LAW_PREFIX):]] for alias, name in ALIASES.items()
+                   if name[len(LAW_PREFIX):] in law})
+    return values
+
+
 class PendubotController(Node):
     """Swing-up, balance with the selected integrator mode, fall and loss recovery."""
 
     def __init__(self, **node_kw: Any) -> None:
         """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
         super().__init__(CONTROLLER_NODE, **node_kw)
+        self.stale = False
+        self._last_receive_ns = None
         self.add_pre_set_parameters_callback(self._set_aliases_together)
-        self.ros_params = ParameterBank(self, PARAMETERS, validate_settings, self._apply)
+        self.ros_params = ParameterBank(self, PARAMETERS, self._validate, self._apply)
         self._declare_law_parameters()
         values = self.ros_params.values
         self.supervisor = Supervisor(settings_from(values), NOMINAL,
                                      sample_period=sample_period_ns(values['rate_hz']) * 1e-9)
+        self.changes = LiveChanges(self.supervisor)
         self._join_aliases()
         self.rejects = RejectCounter(self)
         self.stamps = StampGuard()
@@ -155,8 +191,6 @@ class PendubotController(Node):
         self.last_command = None
         self._law_faults_logged = 0
         self.samples = 0
-        self.stale = False
-        self._last_receive_ns = None
         self._last_check_ns = None
         self.create_timer(0.01, self._check_estimates)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -194,6 +228,15 @@ class PendubotController(Node):
                     for n in first + [n for n in (alias, name) if n not in first]]
         return out
 
+    def loop_running(self) -> bool:
+        """Estimates are coming in: a change must not hold the loop up."""
+        return self._last_receive_ns is not None and not self.stale
+
+    def _validate(self, values: Mapping[str, ParamValue]) -> None:
+        """The on-set check: in full while the loop is not running, else all but whether
+        the law builds (`check_settings`; `LiveChanges` finds that off the sample path)."""
+        (check_settings if self.loop_running() else validate_settings)(values)
+
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
         if 'integrator_mode' in changes:
             try:
@@ -204,12 +247,22 @@ class PendubotController(Node):
         if not any(k in SETTING_NAMES or k.startswith(LAW_PREFIX) for k in changes):
             return
         new = settings_from(self.ros_params.values)
-        old = self.supervisor.settings
-        settings = {f.name: getattr(new, f.name) for f in fields(new)
-                    if getattr(new, f.name) != getattr(old, f.name)}
+        settings = differences(new, self.changes.wanted)
         if settings:
-            self.supervisor.configure(**settings)
-            self.get_logger().info(f'settings changed: {settings}')
+            self.changes.request(new, running=self.loop_running())
+            when = 'from a sample boundary, once made' if self.changes.pending else 'now'
+            self.changes.off_loop(self.get_logger().info, f'settings changed ({when}): {settings}')
+
+    def _change_failed(self, reason: str) -> None:
+        """A change prepared off the loop did not build: nothing changed; its parameters
+        are set back to the settings in force."""
+        self.get_logger().error(f'a settings change was not made (the law did not build): '
+                                f'{reason}; its parameters are set back')
+        back = parameter_values(self.supervisor.settings)
+        back = {k: v for k, v in back.items()
+                if k in self.ros_params.values and self.ros_params[k] != v}
+        if back:
+            self.set_parameters([Parameter(k, value=v) for k, v in back.items()])
 
     def _on_estimate(self, data: bytes) -> None:
         """data: a serialized ``joint_states`` message."""
@@ -224,11 +277,14 @@ class PendubotController(Node):
             if self.stamps.check(stamp_ns, JOINT_STATES_TOPIC) is StampVerdict.RESTART:
                 self.get_logger().warning('estimate clock restarted: recovering from hanging')
                 self.supervisor.notify_estimates_lost()
+            failed = self.changes.at_sample() if self.changes.pending else None
             cmd = self.supervisor.update(stamp_ns * 1e-9, x)
         except (MessageError, ValueError) as err:
             self.rejects.reject(JOINT_STATES_TOPIC, str(err))
             return
         self.voltage_pub.publish(encode_voltage(cmd.voltage))  # first: the loop waits for it
+        if failed is not None:
+            self._change_failed(failed)
         self._last_receive_ns = received_ns
         self.stale = False
         self.samples += 1
@@ -267,6 +323,10 @@ class PendubotController(Node):
                 f'no joint_states for {age:.3f} s: commanding 0 V; will settle and swing '
                 'up again when estimates return')
 
+    def destroy_node(self) -> None:
+        self.changes.close()
+        super().destroy_node()
+
     def _publish_diagnostics(self) -> None:
         cmd = self.last_command
         sup = self.supervisor
@@ -280,11 +340,16 @@ class PendubotController(Node):
             {'mode': sup.settings.integrator_mode, 'samples': self.samples,
              'catches': sup.catches, 'falls': sup.falls, 'law_faults': sup.law_faults,
              'last_law_fault': sup.last_law_fault, 'estimates_stale': self.stale,
+             'changes_made_off_the_loop': self.changes.committed,
+             'changes_not_made': self.changes.failed,
              **self.rejects.as_values()},
             errors={'estimates stale': self.stale})
 
 
 def main(args: list[str] | None = None) -> None:
+    # A change made off the loop holds the GIL while it works: the loop's thread gets it
+    # back within this, not Python's 5 ms (live_change.py).
+    sys.setswitchinterval(SWITCH_INTERVAL)
     spin_node(PendubotController, args)
 
 

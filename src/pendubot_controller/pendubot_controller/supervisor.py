@@ -19,18 +19,22 @@ the arm moves, is settled first.
 Time t [s] and estimate x: (4,) [q1, q1dot, q2, q2dot] in rad, rad/s come in once a sample;
 a `Command` goes out. Settings change through `configure`, which validates everything
 first and changes nothing if a value is refused; a change while balancing keeps the
-voltage continuous (the new law's state is matched to the last output).
+voltage continuous (the new law's state is matched to the last output). `configure` is
+`prepare` (the check, then a job that does the work: gains, a law designed again) and
+`commit` (quick): the controller node runs the job off the sample path and commits at a
+sample boundary (live_change.py).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+import copy
 from dataclasses import dataclass, field, fields, replace
 import math
 from typing import Any
 
 from pendubot_controller.gains import BalanceGains, gains_for
-from pendubot_controller.law_api import build_law, finite_output, make_context
+from pendubot_controller.law_api import LawContext, build_law, finite_output, make_context
 from pendubot_controller.settings import SWING_UP_METHODS, SupervisorSettings
 from pendubot_controller.swing_up import STRATEGIES, SwingUpStrategy
 from pendubot_controller.swing_up.capture import PflCapture
@@ -39,7 +43,7 @@ from pendubot_model.model import NOMINAL, PendubotParams, upright_error, wrap_an
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 
 __all__ = ['BALANCE', 'PHASES', 'SETTLE', 'SWING_UP', 'SWING_UP_METHODS', 'Command',
-           'Supervisor', 'SupervisorSettings', 'finite_state']
+           'Reconfiguration', 'Supervisor', 'SupervisorSettings', 'finite_state']
 
 SWING_UP, BALANCE, SETTLE = 'swing_up', 'balance', 'settle'
 PHASES = (SWING_UP, BALANCE, SETTLE)
@@ -91,6 +95,20 @@ class Command:
         return self.state.get('zeta', math.nan)
 
 
+@dataclass(frozen=True)
+class Reconfiguration:
+    """A change of settings made ready by `Supervisor.prepare`: the settings it was
+    prepared from and the new ones, their gains and law context, the balance law's
+    parameter values, and the law to install (None: the running one stays)."""
+
+    based_on: SupervisorSettings
+    settings: SupervisorSettings
+    gains: BalanceGains
+    context: LawContext
+    values: dict[str, Any]
+    law: Any | None
+
+
 class Supervisor:
     """Swing-up, catch, balance, fall detection and recovery for the nominal model."""
 
@@ -127,32 +145,61 @@ class Supervisor:
     # ----------------------------------------------------------------------- settings
     def configure(self, **changes: object) -> None:
         """Change settings by name; raises ValueError (changing nothing) on a bad value,
-        a balance law that does not build included."""
+        a balance law that does not build included. `prepare` and `commit` in one."""
+        self.commit(self.prepare(**changes)())
+
+    def prepare(self, **changes: object) -> Callable[[], Reconfiguration]:
+        """A change of settings by name, made ready in two steps: the names and values are
+        checked at once (ValueError, changing nothing); the job returned does the work
+        they need (new gains, a balance law designed or built again) and may run on
+        another thread, for it changes nothing of this supervisor; `commit` puts its
+        result in force. The job raises ValueError if the law does not build or refuses
+        its new parameters (a law of one's own may take long for either; see
+        docs/controllers.md)."""
         unknown = set(changes) - {f.name for f in fields(SupervisorSettings)}
         if unknown:
             raise ValueError(f'unknown supervisor setting(s): {sorted(unknown)}')
-        new = replace(self.settings, **changes)
-        gains, context = self.gains, self._context
-        if (new.gain_source, new.target_q1) != (self.settings.gain_source,
-                                                self.settings.target_q1):
-            gains = gains_for(new.gain_source, new.target_q1, self.params)
-            context = make_context(gains, self.params, self.sample_period)
+        old = self.settings
+        new = replace(old, **changes)
         values = new.law_values()
-        rebuild = gains is not self.gains or new.integrator_mode != self.settings.integrator_mode
-        law = build_law(new.integrator_mode, context, values) if rebuild else None
-        # Everything is validated; now commit.
+        regain = (new.gain_source, new.target_q1) != (old.gain_source, old.target_q1)
+        rebuild = regain or new.integrator_mode != old.integrator_mode
         changed = {k: v for k, v in values.items() if v != self._law_values.get(k)}
-        self.settings, self.gains, self._context, self._law_values = new, gains, context, values
-        if law is not None:
-            self._install(law)
-        elif changed:
-            setter = getattr(self.law, 'set_parameters', None)
-            if setter is None or not setter(**changed):
-                self._install(self._new_law())
-            elif self.phase == BALANCE and self._last_e is not None:
-                self.law.match_output(self.last_u_law, self._last_e)
+        running = None
+        if not rebuild and changed and getattr(self.law, 'set_parameters', None) is not None:
+            try:  # the law takes its new values itself, keeping its state, in a copy
+                running = copy.deepcopy(self.law)
+            except Exception:  # noqa: BLE001 - a law of one's own may not copy: built anew
+                running = None
+        gains, context, params, dt = self.gains, self._context, self.params, self.sample_period
+
+        def job() -> Reconfiguration:
+            g, c = gains, context
+            if regain:
+                g = gains_for(new.gain_source, new.target_q1, params)
+                c = make_context(g, params, dt)
+            law = None
+            if rebuild or (changed and (running is None
+                                        or not running.set_parameters(**changed))):
+                law = build_law(new.integrator_mode, c, values)
+            elif changed:
+                law = running
+            return Reconfiguration(old, new, g, c, values, law)
+        return job
+
+    def commit(self, change: Reconfiguration) -> None:
+        """Put a prepared change in force (quick: the work was done by `prepare`'s job),
+        e.g. at a sample boundary; while balancing the new law's state is matched to the
+        last output. ValueError (changing nothing) if the settings changed since it was
+        prepared."""
+        if change.based_on is not self.settings:
+            raise ValueError('the settings changed since this change was prepared')
+        self.settings, self.gains = change.settings, change.gains
+        self._context, self._law_values = change.context, change.values
+        if change.law is not None:
+            self._install(change.law)
         for strategy in self._strategies.values():
-            strategy.reconfigure(new, gains.q_ref[0], self.attempts)
+            strategy.reconfigure(change.settings, change.gains.q_ref[0], self.attempts)
 
     @property
     def swing_up(self) -> SwingUpStrategy:

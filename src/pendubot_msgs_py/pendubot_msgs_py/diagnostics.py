@@ -38,8 +38,10 @@ class RejectCounter:
 
 #: Counters whose rise within a diagnostics period makes the status WARN (besides every
 #: ``dropped_<topic>``): the machine could not keep the rate, a watchdog applied 0 V, the
-#: observer restarted at the measurement.
-WARN_COUNTERS = ('late_samples', 'watchdog_events', 'restarts', 'recorders_dropped')
+#: observer restarted at the measurement, a live change was not made (its law did not
+#: build for the new values).
+WARN_COUNTERS = ('late_samples', 'watchdog_events', 'restarts', 'recorders_dropped',
+                 'changes_not_made')
 #: Counters whose rise makes it ERROR: the arm fell, the balance law failed (raised or gave
 #: no finite voltage).
 ERROR_COUNTERS = ('falls', 'law_faults')
@@ -56,16 +58,22 @@ def status_name(node_name: str, task: str) -> str:
 
 
 def assess(previous: Mapping[str, Any], values: Mapping[str, Any],
-           errors: Mapping[str, bool] | None = None) -> tuple[bytes, list[str]]:
+           errors: Mapping[str, bool] | None = None,
+           warnings: Mapping[str, bool] | None = None) -> tuple[bytes, list[str]]:
     """Level and reasons of a diagnostics report from its counters.
 
     ERROR if a condition in ``errors`` holds (name -> holds) or an `ERROR_COUNTERS` counter
-    rose since ``previous`` (the last report's values); else WARN if a `WARN_COUNTERS`,
-    ``dropped_*`` or ``lost_*`` counter rose; else OK. reasons: the conditions that hold, then each
-    counter that rose as ``'<name> +<rise>'``.
+    rose since ``previous`` (the last report's values); else WARN if a condition in
+    ``warnings`` holds or a `WARN_COUNTERS`, ``dropped_*`` or ``lost_*`` counter rose; else
+    OK. reasons: the conditions that hold (errors first), then each counter that rose as
+    ``'<name> +<rise>'``.
     """
     reasons = [name for name, holds in (errors or {}).items() if holds]
     level = DiagnosticStatus.ERROR if reasons else DiagnosticStatus.OK
+    warned = [name for name, holds in (warnings or {}).items() if holds]
+    if warned and level != DiagnosticStatus.ERROR:
+        level = DiagnosticStatus.WARN
+    reasons += warned
     for key, value in values.items():
         watched = (key in WARN_COUNTERS or key in ERROR_COUNTERS
                    or key.startswith(('dropped_', 'lost_')))
@@ -132,9 +140,11 @@ class Diagnostics:
         self.last: DiagnosticStatus | None = None
 
     def publish(self, message: str, values: Mapping[str, Any],
-                errors: Mapping[str, bool] | None = None) -> None:
-        """message: the node's state; errors: conditions that make it ERROR (name -> holds)."""
-        level, reasons = assess(self._previous, values, errors)
+                errors: Mapping[str, bool] | None = None,
+                warnings: Mapping[str, bool] | None = None) -> None:
+        """message: the node's state; errors, warnings: conditions that make it ERROR, WARN
+        (name -> holds)."""
+        level, reasons = assess(self._previous, values, errors, warnings)
         self._previous = dict(values)
         status = DiagnosticStatus(
             level=level, name=self.name, hardware_id=self.hardware_id,
