@@ -166,12 +166,12 @@ class PendubotSim(Node):
         self.ros_params = ParameterBank(self, PARAMETERS, validate_rig, self._apply)
         p = self.ros_params
         self.lockstep = p['clock_mode'] == 'lockstep'
-        x0 = (p['initial_q1'], 0.0, p['initial_q2'], 0.0)
+        x0 = (p.number('initial_q1'), 0.0, p.number('initial_q2'), 0.0)
         true_params, effects = rig_from_parameters(p.values)
-        self.plant = Plant(true_params, x0, p['hidden_torque'], effects)
-        self.encoders = Encoders(p['encoder_counts_per_rev'],
-                                 (x0[0] + p['encoder_zero_offset_q1'],
-                                  x0[2] + p['encoder_zero_offset_q2']))
+        self.plant = Plant(true_params, x0, p.number('hidden_torque'), effects)
+        self.encoders = Encoders(p.integer('encoder_counts_per_rev'),
+                                 (x0[0] + p.number('encoder_zero_offset_q1'),
+                                  x0[2] + p.number('encoder_zero_offset_q2')))
         self.rejects = RejectCounter(self)
         self.diagnostics = Diagnostics(self)
         self.encoders_pub = self.create_publisher(JointState, ENCODERS_TOPIC,
@@ -191,12 +191,12 @@ class PendubotSim(Node):
         self.watchdog_events = 0
         self.unexpected_commands = 0
         self._commands_since_tick = 0
-        self._last_command_stamp = None  # realtime: sample time [ns] of the last command
+        self._last_command_stamp: int | None = None  # realtime: last command's sample time [ns]
         self._timed_out = False
-        self._sent_time = None
+        self._sent_time: int | None = None
         self._next_start_warning = 5.0
         self.latency = LatencyWindow()
-        self.recorder_gate = RecorderGate(p['recorder_window'])  # lockstep: recorders
+        self.recorder_gate = RecorderGate(p.integer('recorder_window'))  # lockstep: recorders
         if self.lockstep:
             self._progress_sub = self.create_subscription(
                 Header, RECORDER_PROGRESS_TOPIC, self._on_progress, RECORDER_PROGRESS_QOS)
@@ -210,7 +210,7 @@ class PendubotSim(Node):
             f'counts/rev, start at q = ({x0[0]:.4f}, {x0[2]:.4f}) rad')
 
     def _dt_ns(self) -> int:
-        return sample_period_ns(self.ros_params['rate_hz'])
+        return sample_period_ns(self.ros_params.number('rate_hz'))
 
     # ------------------------------------------------------------------ parameters
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
@@ -218,9 +218,9 @@ class PendubotSim(Node):
         if 'voltage_limit' in changes:
             self.plant.params = self.plant.params.with_changes(voltage_limit=p['voltage_limit'])
         if 'hidden_torque' in changes:
-            self.plant.set_hidden_torque(p['hidden_torque'])
+            self.plant.set_hidden_torque(p.number('hidden_torque'))
         if 'encoder_counts_per_rev' in changes:
-            self.encoders = Encoders(p['encoder_counts_per_rev'], self.encoders.initial)
+            self.encoders = Encoders(p.integer('encoder_counts_per_rev'), self.encoders.initial)
         if 'rate_hz' in changes and not self.lockstep:
             self._sample_timer.cancel()
             self.destroy_timer(self._sample_timer)
@@ -264,12 +264,13 @@ class PendubotSim(Node):
             # Measured in sample time, not on the wall clock: when this process itself was
             # held up, the arm's time stood still with it, and the commands that came
             # meanwhile may still be queued behind this tick.
-            if self.t_ns - self._last_command_stamp > self.ros_params['command_timeout'] * 1e9:
+            timeout = self.ros_params.number('command_timeout')
+            if self.t_ns - self._last_command_stamp > timeout * 1e9:
                 if not self._timed_out:
                     self._timed_out = True
                     self.watchdog_events += 1
                     self.get_logger().warning(
-                        f"no motor_voltage for {self.ros_params['command_timeout']:g} s: "
+                        f'no motor_voltage for {timeout:g} s: '
                         'applying 0 V until commands resume')
                 self.command = 0.0
                 self.latency.forget_unanswered()
@@ -281,8 +282,8 @@ class PendubotSim(Node):
         ready = (self.encoders_pub.get_subscription_count() > 0
                  and self.voltage_sub.get_publisher_count() > 0
                  and self.true_state_pub.get_subscription_count()
-                 >= self.ros_params['wait_for_true_state_subscribers']
-                 and len(self.recorder_gate) >= self.ros_params['wait_for_recorders'])
+                 >= self.ros_params.integer('wait_for_true_state_subscribers')
+                 and len(self.recorder_gate) >= self.ros_params.integer('wait_for_recorders'))
         if not ready:
             return
         self._start_timer.cancel()
@@ -305,9 +306,9 @@ class PendubotSim(Node):
         if not self.started or self._sent_time is None:
             return
         waited = (self.get_clock().now().nanoseconds - self._sent_time) * 1e-9
-        timeout = self.ros_params['lockstep_timeout']
+        timeout = self.ros_params.number('lockstep_timeout')
         if self.k == 0:
-            timeout = self.ros_params['lockstep_start_timeout']
+            timeout = self.ros_params.number('lockstep_start_timeout')
             if waited > self._next_start_warning and waited <= timeout:
                 self._next_start_warning += 5.0
                 self.get_logger().warning(
@@ -350,7 +351,8 @@ class PendubotSim(Node):
         """While the loop waits for a recorder: drop recorders that left or went silent."""
         for gone in self.recorder_gate.sweep(self._progress_sub.get_publisher_count(),
                                              time.monotonic(),
-                                             self.ros_params['recorder_timeout'], self._dt_ns()):
+                                             self.ros_params.number('recorder_timeout'),
+                                             self._dt_ns()):
             if gone.left:
                 self.get_logger().info(f'recorder {gone.name} left at step {self.k}')
             else:
@@ -363,7 +365,7 @@ class PendubotSim(Node):
         arrival_ns = time.monotonic_ns()
         try:
             command = decode_voltage(data)
-            if abs(command) > self.ros_params['max_command']:
+            if abs(command) > self.ros_params.number('max_command'):
                 raise MessageError(f"|{command:g}| V exceeds max_command "
                                    f"{self.ros_params['max_command']:g} V")
         except MessageError as err:
