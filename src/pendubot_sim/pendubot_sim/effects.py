@@ -25,10 +25,10 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, fields, make_dataclass
+from dataclasses import Field, dataclass, fields, make_dataclass
 import math
 import random
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from pendubot_model.model import PendubotParams
 from pendubot_model.param_spec import ParamSpec, ParamValue, floats, integer, number
@@ -75,10 +75,24 @@ RIG_DEFAULTS: dict[str, ParamValue] = {spec.name: spec.default for spec in RIG_S
 #: Every rig setting as one frozen value (``RigSettings(delay_samples=2)``): a field per
 #: `RIG_SPECS` entry, named and defaulted as there (the in-process loop's
 #: ``LoopConfig.rig``). Checked by `build_rig`, with the sim's ranges.
-RigSettings = make_dataclass(
-    'RigSettings', [(spec.name, type(spec.default), spec.default) for spec in RIG_SPECS],
-    frozen=True, namespace={'__doc__': "Rig settings by name, as the sim's parameters "
-                                       '(RIG_SPECS).', '__module__': __name__})
+if TYPE_CHECKING:
+    class RigSettings:
+        """What a type checker knows of the class made below from `RIG_SPECS`: a frozen
+        dataclass whose fields, set by keyword, are rig settings' values."""
+
+        __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
+
+        def __init__(self, **settings: ParamValue) -> None:
+            ...
+
+        def __getattr__(self, name: str) -> ParamValue:
+            ...
+else:
+    RigSettings = make_dataclass(
+        'RigSettings', [(spec.name, type(spec.default), spec.default) for spec in RIG_SPECS],
+        frozen=True, namespace={'__doc__': "Rig settings by name, as the sim's parameters "
+                                           '(RIG_SPECS).', '__module__': __name__})
+
 #: The friction and model-mismatch settings (the arm's, not the motor path's).
 FRICTION_DEFAULTS: dict[str, tuple[float, ...]] = {
     name: floats(RIG_DEFAULTS, name)

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 import hashlib
 import math
+from typing import Any, cast
 import warnings
 
 import numpy as np
@@ -87,7 +88,7 @@ class LoopConfig:
         """A setting by name: a rig setting's (`RIG_SPECS`) from ``rig``, any other field."""
         return getattr(self.rig if name in RIG_DEFAULTS else self, name)
 
-    def with_changes(self, **changes: object) -> LoopConfig:
+    def with_changes(self, **changes: Any) -> LoopConfig:
         """This run with settings changed by name: a rig setting's name (``delay_samples``,
         ``viscous``, ... as `RIG_SPECS`) changes ``rig``, any other a field of its own."""
         rig = {name: changes.pop(name) for name in list(changes) if name in RIG_DEFAULTS}
@@ -175,7 +176,7 @@ class LoopRun:
     @property
     def k(self) -> int:
         """Index of the next sample."""
-        return self._next[0]
+        return cast(int, self._next[0])
 
     @property
     def applied(self) -> float:
@@ -227,7 +228,7 @@ class LoopRun:
 
 
 def simulate(config: LoopConfig = LoopConfig(),
-             on_sample: Callable[[int, Supervisor], None] | None = None,
+             on_sample: Callable[[int, Any], None] | None = None,
              progress: Callable[[int, int], None] | None = None) -> Trajectory:
     """Run the closed loop for config.duration and return the trajectory.
 
@@ -265,7 +266,7 @@ def simulate(config: LoopConfig = LoopConfig(),
         column = law_state[name] = np.full(n, math.nan)
         column[list(values)] = list(values.values())
     faults = 0 if own is None else own.faults
-    if faults:
+    if own is not None and faults:
         warnings.warn(f'{own.first_fault}: taken as 0 V ({faults} such samples in the run)',
                       stacklevel=2)
     return Trajectory(table[:, 0], table[:, 1:5], table[:, 5:7], table[:, 7:11], table[:, 11],
