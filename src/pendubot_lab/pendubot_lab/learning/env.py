@@ -37,13 +37,18 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import replace
 import math
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
 
-from pendubot_controller.supervisor import SupervisorSettings
-from pendubot_lab.learning.action_law import ACTION_CONTROLLER, ACTION_LAW
+from pendubot_controller.supervisor import Supervisor, SupervisorSettings
+from pendubot_lab.learning.action_law import (
+    ACTION_CONTROLLER,
+    ACTION_LAW,
+    ActionController,
+    ActionLaw,
+)
 from pendubot_lab.loop.closed_loop import LoopConfig, LoopRun
 from pendubot_lab.loop.ensemble import perturbed
 from pendubot_model.model import THESIS_TARGET_Q1, upright_equilibrium, wrap_angle
@@ -146,7 +151,8 @@ class PendubotLabEnv(gym.Env):
         config = replace(config, supervisor=settings,
                          controller=None if balance else ACTION_CONTROLLER)
         run = self.run = LoopRun(config)
-        self._controller: Any = run.controller
+        controller = run.controller
+        self._controller: Any = controller
         if balance:
             while self._controller.phase != 'balance':
                 if run.k * run.dt > CATCH_WITHIN:
@@ -155,7 +161,9 @@ class PendubotLabEnv(gym.Env):
                 run.sample()
         #: What holds the action: the balance law (the catch's, for the whole episode) or
         #: the whole controller.
-        self._holder = self._controller.law if balance else self._controller.controller
+        self._holder: ActionLaw | ActionController = (
+            cast(ActionLaw, controller.law) if isinstance(controller, Supervisor)
+            else cast(ActionController, controller.controller))
         self._previous = self._holder.action
         self._start_k = run.k
         self._end_k = run.k + int(round(self.duration / run.dt))
