@@ -25,7 +25,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
-from typing import Any
+from typing import Any, TypedDict
 
 from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
@@ -33,10 +33,12 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from pendubot_controller.law_api import law_values
 from pendubot_lab.bench.lateness import lateness_by_cause
 from pendubot_lab.rig.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
-from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
+from pendubot_lab.studies.thesis import THESIS_DISTURBANCE
+from pendubot_model.param_spec import number
 from pendubot_model.run_defaults import sample_period_ns
 from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import DIAGNOSTICS_TOPIC, SIM_NODE
@@ -45,9 +47,20 @@ from pendubot_msgs_py.qos import DIAGNOSTICS_QOS
 from pendubot_msgs_py.stamps import stamp_to_ns
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
-#: The graph as the thesis experiment runs it.
-THESIS_RUN = {'mode': 'conditional', 'mu': CONDITIONAL_PARAMETERS['mu'].default,
-              'disturbance': THESIS_DISTURBANCE}
+
+
+class ThesisRun(TypedDict):
+    """The `GraphOptions` fields that make a graph the thesis experiment's."""
+
+    mode: str
+    mu: float
+    disturbance: float
+
+
+#: The graph as the thesis experiment runs it: the conditional law at its own mu.
+THESIS_RUN: ThesisRun = {'mode': 'conditional',
+                         'mu': number(law_values('conditional', {}), 'mu'),
+                         'disturbance': THESIS_DISTURBANCE}
 START_TIMEOUT = 60.0  # [s] wall clock until the sim reports its first step
 
 
@@ -68,7 +81,9 @@ class NodeSet:
 class SimReport:
     """One ``/diagnostics`` report of the sim: its values and the probe's CPU readings."""
 
-    def __init__(self, values: dict[str, str], stamp_ns: int, cpu_s: dict[str, float]) -> None:
+    def __init__(self, values: dict[str, object], stamp_ns: int, cpu_s: dict[str, float]
+                 ) -> None:
+        """values: the report's values by key, strings (`status_values`)."""
         self.values = values
         self.stamp_ns = stamp_ns
         self.cpu_s = cpu_s
@@ -76,7 +91,7 @@ class SimReport:
     def number(self, key: str) -> float:
         """The value of ``key`` as a float (nan when the sim does not report it)."""
         try:
-            return float(self.values[key])
+            return float(str(self.values[key]))
         except (KeyError, ValueError):
             return math.nan
 
@@ -161,15 +176,18 @@ class GraphProbe:
         first = next(i for i, r in enumerate(self.reports) if r.number('step') > 0)
         t_first = self.reports[first].stamp_ns
 
-        def index_after(t_ns: float) -> int | None:
-            return next((i for i, r in enumerate(self.reports) if r.stamp_ns >= t_ns), None)
+        def reached(t_ns: float) -> bool:
+            return any(r.stamp_ns >= t_ns for r in self.reports)
 
-        self.spin_until(lambda: index_after(t_first + warmup * 1e9) is not None,
-                        warmup + 10.0, 'the end of the warm-up')
+        def index_after(t_ns: float) -> int:  # once reached
+            return next(i for i, r in enumerate(self.reports) if r.stamp_ns >= t_ns)
+
+        self.spin_until(lambda: reached(t_first + warmup * 1e9), warmup + 10.0,
+                        'the end of the warm-up')
         start = index_after(t_first + warmup * 1e9)
         t_start = self.reports[start].stamp_ns
-        self.spin_until(lambda: index_after(t_start + (seconds - 0.5) * 1e9) is not None,
-                        seconds + 10.0, 'the end of the measurement')
+        self.spin_until(lambda: reached(t_start + (seconds - 0.5) * 1e9), seconds + 10.0,
+                        'the end of the measurement')
         end = index_after(t_start + (seconds - 0.5) * 1e9)
         return self.reports[start], self.reports[end], self.reports[start + 1:end + 1]
 

@@ -31,18 +31,20 @@ import sys
 import tempfile
 import time
 
+from pendubot_controller.law_api import law_values
 from pendubot_controller.laws import MODES
 from pendubot_controller.settings import law_params_of
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.cli.shared_options import add_rate
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
 from pendubot_lab.rig.launcher import checkout_pythonpath
-from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE
+from pendubot_lab.studies.thesis import THESIS_DISTURBANCE
+from pendubot_model.param_spec import number
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 
 DEFAULT_JSON = Path('out') / 'bench_inprocess.json'
 #: The conditional law's own mu [-], the thesis run's.
-THESIS_MU = CONDITIONAL_PARAMETERS['mu'].default
+THESIS_MU = number(law_values('conditional', {}), 'mu')
 GOAL_REAL_TIME_FACTOR = 50.0
 QUICK_DURATION = 5.0
 
