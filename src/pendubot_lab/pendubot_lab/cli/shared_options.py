@@ -93,6 +93,7 @@ def add_rate(parser: argparse.ArgumentParser, real_time: bool = False) -> argpar
     """``--rate HZ``: the sample rate, checked against the sim's ``rate_hz``; ``real_time``:
     the tool runs the real-time graph, and the help says which rates keep up."""
     spec = node_spec(SIM_NODE, 'rate_hz')
+    assert spec.float_range is not None, 'the sim declares rate_hz with its range'
     low, high = spec.float_range
     pace = '; 200 Hz to 1 kHz keep real time' if real_time else ''
 

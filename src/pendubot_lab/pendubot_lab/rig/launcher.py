@@ -25,7 +25,7 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Any
+from typing import IO, Any
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 from rclpy.executors import Executor
@@ -234,10 +234,11 @@ def start_child(command: list[str], env: dict[str, str] | None = None,
 
 
 class GraphProcesses:
-    """The three node processes of one graph."""
+    """The three node processes of one graph; ``stdout``: where their output goes (a file
+    or descriptor, their stderr too; None: this process's)."""
 
     def __init__(self, opts: GraphOptions, order: tuple[str, ...] = NODES,
-                 stdout: int | None = None) -> None:
+                 stdout: int | IO[Any] | None = None) -> None:
         self.opts = opts
         self.order = order
         self.stdout = stdout
