@@ -164,7 +164,7 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
     if args.base not in [c.key for c in THESIS_CASES]:
         refuse(parser, '--base', args.base, 'unknown case; the cases are '
                f"{', '.join(c.key for c in THESIS_CASES)}")
-    settings = {}
+    settings: dict[str, dict[str, object]] = {}
     for option, items, defaults, node, what in (
             ('--plant', args.plant, PLANT_DEFAULTS, SIM_NODE, 'plant'),
             ('--controller', args.controller, CONTROLLER_DEFAULTS, CONTROLLER_NODE,
