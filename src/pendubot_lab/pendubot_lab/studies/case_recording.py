@@ -41,8 +41,8 @@ from pendubot_msgs_py.names import (
 from pendubot_msgs_py.node_tools import make_executor, spin_slice
 
 #: The topics with one message per sample that a graph run records complete.
-SAMPLE_TOPICS_RECORDED = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC,
-                          CONTROLLER_STATE_TOPIC)
+SAMPLE_TOPICS_RECORDED: tuple[str, ...] = (ENCODERS_TOPIC, JOINT_STATES_TOPIC, TRUE_STATE_TOPIC,
+                                           CONTROLLER_STATE_TOPIC)
 
 
 def commands_applied(traj: Trajectory, limit: float = NOMINAL.voltage_limit) -> bool:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 from matplotlib.figure import Figure
 import numpy as np
@@ -64,7 +65,8 @@ def plot_cases(path: Path | str, bands: Sequence[Band], joint: int, target: floa
     for i, band in enumerate(bands):
         q, low, high = (np.degrees(v) for v in (band.q, band.low, band.high))
         colour = COLOURS[i % len(COLOURS)]
-        style = dict(color=colour, linestyle=STYLES[i % len(STYLES)], linewidth=1.2)
+        style: dict[str, Any] = dict(color=colour, linestyle=STYLES[i % len(STYLES)],
+                                     linewidth=1.2)
         label = band.label + (f' (median of {band.runs}, p5-p95 shaded)' if band.runs > 1
                               else '')
         for ax in (full, early, zoom):

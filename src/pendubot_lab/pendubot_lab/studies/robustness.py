@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from matplotlib.figure import Figure
 import numpy as np
@@ -117,7 +117,8 @@ def run_one(config: LoopConfig) -> dict[str, Any]:
         return {**out, **dict.fromkeys(METRICS)}
     q_ref = (config.supervisor.target_q1, math.pi / 2 - config.supervisor.target_q1)
     m = balance_metrics(traj.t, traj.x[:, 0], traj.x[:, 2], traj.voltage, caught, q_ref)
-    return {**out, 'e_ss_deg': abs(m['q1_ss_error_deg']), 'iae_rad_s': m['q1_iae_rad_s'],
+    e_ss = cast(float, m['q1_ss_error_deg'])  # a number: the arm was caught
+    return {**out, 'e_ss_deg': abs(e_ss), 'iae_rad_s': m['q1_iae_rad_s'],
             'voltage_rms_v': m['voltage_rms_v']}
 
 

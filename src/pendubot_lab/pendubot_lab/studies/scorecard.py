@@ -26,7 +26,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -133,7 +133,7 @@ def run_metrics(case: Case, traj: Trajectory) -> dict[str, Any]:
         np.all(traj.phase[traj.t >= catch] == PHASES.index(BALANCE)))
     out: dict[str, Any] = {
         'success': float(success), 'catch_s': catch,
-        'e_ss_deg': None if catch is None else abs(m['q1_ss_error_deg']),
+        'e_ss_deg': None if catch is None else abs(cast(float, m['q1_ss_error_deg'])),
         'iae_rad_s': m['q1_iae_rad_s'], 'peak_deg': m['q1_peak_deg'],
         'within_2deg_s': m['q1_reach_s'], 'voltage_rms_v': m['voltage_rms_v'],
         'voltage_peak_v': m['voltage_peak_v'], **effort}
