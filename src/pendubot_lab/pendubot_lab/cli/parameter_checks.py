@@ -207,7 +207,8 @@ def law_refusal(spec: str, law_args: Mapping[str, object] | None = None) -> str 
     does: a supervisor is built with it, so the law's own checks speak (a user's law may
     raise anything while it is built)."""
     try:
-        params = law_params_of(spec, dict(law_args or {}))
+        given: dict[str, Any] = dict(law_args or {})  # as typed: the law checks them
+        params = law_params_of(spec, given)
         Supervisor(SupervisorSettings(integrator_mode=spec, law_params=params))
     except Exception as err:  # noqa: BLE001 - the reason is the refusal
         return str(err) or type(err).__name__
