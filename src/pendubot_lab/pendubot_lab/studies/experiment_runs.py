@@ -248,6 +248,13 @@ def run_experiment(out_dir: Path | str, duration: float = 60.0, graph_runs: int 
     return stats
 
 
+def sweep_cases(base: Case, name: str, values: Sequence[float]) -> list[Case]:
+    """The cases of a sweep of ``name``: ``base`` with each value, keys (file stems)
+    ``<base key>_<name>_<value>``."""
+    return [replace(base, key=f'{base.key}_{name}_{v:g}', label=f'{name} = {v:g}', **{name: v})
+            for v in values]
+
+
 def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
               duration: float = 60.0, graph_runs: int | str = 1, base: Case = SWEEP_BASE,
               runs: int = 16, executor: Executor | None = None) -> list[dict]:
@@ -259,8 +266,7 @@ def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cases = [replace(base, key=f'{base.key}_{name}_{v:g}', label=f'{name} = {v:g}', **{name: v})
-             for v in values]
+    cases = sweep_cases(base, name, values)
     ensembles = run_ensembles(cases, duration, runs, out_dir, graph_runs, executor=executor,
                               csv=False)
     stats = [ensembles[c.key].statistics() for c in cases]

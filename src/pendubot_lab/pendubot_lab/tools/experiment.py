@@ -6,8 +6,10 @@ Every run goes through the in-process loop; the first --graph-runs of each case 
 1: run 0, the thesis run) also run on the lockstep graph, on a ROS domain of their own
 (localhost only), recorded (bag + CSV), and each must equal its in-process twin digest for
 digest, else the experiment fails. Writes fig_4_3.png, fig_4_4.png, fig_4_5.png (median
-run, p5-p95 band; the caption says which runs came from the graph), metrics.md and
-metrics.json (median, p5, p95, min, max and every run's value) to --output.
+run, p5-p95 band; the caption says which runs came from the graph; each only when every case
+it draws was run), metrics.md and metrics.json (median, p5, p95, min, max and every run's
+value) to --output, and when done says what it wrote there, which figures and why not the
+others, and which files of earlier runs in --output it left as they were.
 
     scripts/experiment.py                         # 16 x 60 s per case, run 0 on the graph
     scripts/experiment.py --graph-runs all        # every run on the graph (slow)
@@ -64,13 +66,26 @@ from pendubot_lab.loop.overrides import (
     Overrides,
     parse_settings,
 )
-from pendubot_lab.studies.experiment import SWEEP_BASE, THESIS_CASES, law_case, parse_sweep
+from pendubot_lab.studies.experiment import (
+    FIGURES,
+    SWEEP_BASE,
+    THESIS_CASES,
+    law_case,
+    parse_sweep,
+)
 from pendubot_lab.studies.experiment_command import (
     COMMAND_CASES,
     command_cases,
     run_command_experiment,
 )
-from pendubot_lab.studies.experiment_runs import run_experiment, run_sweep
+from pendubot_lab.studies.experiment_runs import run_experiment, run_sweep, sweep_cases
+from pendubot_lab.studies.output_folder import (
+    Snapshot,
+    case_of,
+    figures_not_drawn,
+    report_lines,
+    saved_cases,
+)
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
 #: The node parameter each sweepable setting (experiment.SWEEPABLE) becomes on the graph
@@ -226,8 +241,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run(args: argparse.Namespace, executor: Executor) -> int:
-    """Run what the (checked) options ask for."""
+    """Run what the (checked) options ask for; say what it wrote to ``--output``."""
     overrides = args.overrides
+    before = Snapshot.take(args.output)
     if args.command is not None:
         cases = [overrides.on_case(c) for c in command_cases(args.cases.split(','))]
         try:
@@ -236,16 +252,17 @@ def run(args: argparse.Namespace, executor: Executor) -> int:
         except RuntimeError as err:  # the program failed or does not take the disturbance
             print(f'\nexperiment: error: {err}', file=sys.stderr, flush=True)
             return 1
-        print(f'wrote {args.output}/metrics.md and the figures: every run on the lockstep '
-              f'graph with {shlex.join(args.command)} (no in-process twin)', flush=True)
+        say_written(args, before, [c.key for c in cases], {})
+        print(f'every run on the lockstep graph with {shlex.join(args.command)} (no '
+              'in-process twin)', flush=True)
         print((args.output / 'metrics.md').read_text().split('## Definitions')[0])
     elif args.swept:
         name, values = args.swept
         base = overrides.on_case({c.key: c for c in THESIS_CASES}[args.base])
         results = run_sweep(name, values, args.output, args.duration, args.graph_runs,
                             base=base, runs=args.runs, executor=executor)
-        print(f'sweep of {name} over {len(results)} values written to {args.output}',
-              flush=True)
+        print(f'sweep of {name} over {len(results)} values', flush=True)
+        say_written(args, before, [c.key for c in sweep_cases(base, name, values)], {})
     else:
         wanted = args.cases.split(',')
         cases = [overrides.on_case(c) for c in THESIS_CASES if c.key in wanted]
@@ -253,9 +270,22 @@ def run(args: argparse.Namespace, executor: Executor) -> int:
             cases.append(overrides.on_case(law_case(args.law)))
         run_experiment(args.output, args.duration, args.graph_runs, cases, runs=args.runs,
                        reuse=args.replot, executor=executor)
-        print(f'wrote {args.output}/metrics.md and the figures', flush=True)
+        keys = [c.key for c in cases]
+        say_written(args, before, keys, figures_not_drawn(FIGURES, keys))
         print((args.output / 'metrics.md').read_text().split('## Definitions')[0])
     return 0
+
+
+def say_written(args: argparse.Namespace, before: Snapshot, keys: list[str],
+                missing: dict[str, list[str]]) -> None:
+    """Print what the run wrote to ``--output`` (per case of ``keys``, the figures, and
+    the figures of ``missing`` not drawn and why) and what was there before that it left
+    as it was; with ``--replot`` the saved runs it read are no such leftover."""
+    changes = before.changes()
+    known = [*keys, *saved_cases(changes.left)]  # linear_dist's files are not linear's
+    inputs = [n for n in changes.left if case_of(n, known) in keys] if args.replot else []
+    for line in report_lines(args.output, changes, keys, missing, inputs):
+        print(line, flush=True)
 
 
 if __name__ == '__main__':
