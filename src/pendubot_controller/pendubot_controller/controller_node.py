@@ -172,8 +172,10 @@ class PendubotController(Node):
         self.stale = False
         self._last_receive_ns = None
         self.add_pre_set_parameters_callback(self._set_aliases_together)
+        self._laws_declared = False  # until then the law's own parameters are not known
         self.ros_params = ParameterBank(self, PARAMETERS, self._validate, self._apply)
         self._declare_law_parameters()
+        self._laws_declared = True
         values = self.ros_params.values
         self.supervisor = Supervisor(settings_from(values), NOMINAL,
                                      sample_period=sample_period_ns(values['rate_hz']) * 1e-9)
@@ -234,8 +236,12 @@ class PendubotController(Node):
 
     def _validate(self, values: Mapping[str, ParamValue]) -> None:
         """The on-set check: in full while the loop is not running, else all but whether
-        the law builds (`check_settings`; `LiveChanges` finds that off the sample path)."""
-        (check_settings if self.loop_running() else validate_settings)(values)
+        the law builds (`check_settings`; `LiveChanges` finds that off the sample path). At
+        start-up, before the law's own parameters are declared (a law may need one, as
+        ``policy`` its ``law.policy_file``), nothing: the supervisor built next checks
+        the whole set, with them."""
+        if self._laws_declared:
+            (check_settings if self.loop_running() else validate_settings)(values)
 
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
         if 'integrator_mode' in changes:

@@ -14,7 +14,11 @@ and optionally ``step(e, dt)`` (``output`` then ``advance``, in one call), ``mat
 e)`` (set its state so that ``output(e) == u``: the switch into this law is bumpless),
 ``state() -> dict[str, float]`` (its internal states by name, recorded and shown live) and
 ``set_parameters(**values) -> bool`` (take new parameter values live, True if it did;
-otherwise the lab builds it again and matches its output). `BalanceLaw` is a base class
+otherwise the lab builds it again and matches its output). The factory may also have
+``check_parameters(values)``, called with every set of its values the lab is given (at
+start-up, on a live change, before the change's work): it raises ValueError, with the
+reason, for values it cannot be built with, and must be quick (a file's header read, not a
+design). `BalanceLaw` is a base class
 with those defaults.
 
 The supervisor keeps the swing-up, the catch, the disturbance, saturation, fall detection
@@ -138,8 +142,8 @@ def law_parameters(spec: str) -> tuple[ParamSpec, ...]:
 def law_values(spec: str, given: Mapping[str, ParamValue]) -> dict[str, ParamValue]:
     """The values of every parameter of ``spec``'s law: ``given`` over the defaults.
 
-    ValueError naming the parameter for a value out of its declared range or choices, or
-    a name the law does not declare.
+    ValueError naming the parameter for a value out of its declared range or choices, a
+    name the law does not declare, or values its ``check_parameters`` refuses.
     """
     declared = {p.name: p for p in law_parameters(spec)}
     unknown = sorted(set(given) - set(declared))
@@ -151,6 +155,12 @@ def law_values(spec: str, given: Mapping[str, ParamValue]) -> dict[str, ParamVal
         value = p.coerce(given.get(name, p.default))
         p.check(value)
         values[name] = value
+    check = getattr(law_factory(spec), 'check_parameters', None)
+    if check is not None:
+        try:
+            check(values)
+        except ValueError as err:
+            raise ValueError(f'law {spec!r}: {err}') from err
     return values
 
 

@@ -23,6 +23,7 @@ layers of 32).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
 from pathlib import Path
 from typing import Any
@@ -150,6 +151,12 @@ class PolicyLaw(BalanceLaw):
 
     parameters = (ParamSpec('policy_file', '', 'policy file (.npz, format pendubot-mlp-1) '
                             'the law runs'),)
+
+    @staticmethod
+    def check_parameters(values: Mapping[str, ParamValue]) -> None:
+        """PolicyFileError (a ValueError) if ``values['policy_file']`` is not a policy file
+        the law runs: at once, when the file is named."""
+        Policy(str(values.get('policy_file', '')))
 
     def __init__(self, context: LawContext, **params: ParamValue) -> None:
         super().__init__(context, **params)
