@@ -24,12 +24,13 @@ what the law can produce): used to switch laws or parameters without a jump.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 
 from pendubot_controller.law_api import BalanceLaw, Error, LawContext
 from pendubot_controller.law_registry import registered_names
-from pendubot_model.param_spec import ParamSpec
+from pendubot_model.param_spec import ParamSpec, ParamValue
 
 #: The registered balance laws' names (the lab's three and any installed package's).
 MODES = registered_names()
@@ -107,7 +108,7 @@ class ConditionalIntegrator:
         self.sigma = self._clip(sigma)
 
 
-def check_mu(mu: float) -> float:
+def check_mu(mu: object) -> float:
     """mu as a float; refuses a non-finite or non-positive value."""
     if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not math.isfinite(mu) \
             or mu <= 0.0:
@@ -123,8 +124,10 @@ def dot4(gains: tuple[float, float, float, float], e: Error) -> float:
     return gains[0] * e[0] + gains[1] * e[1] + gains[2] * e[2] + gains[3] * e[3]
 
 
-def _floats(values: np.ndarray) -> tuple[float, ...]:
-    return tuple(float(v) for v in values)
+def _row4(values: np.ndarray) -> tuple[float, float, float, float]:
+    """The (4,) gains ``values`` as plain floats, the operand of `dot4`."""
+    g0, g1, g2, g3 = (float(v) for v in values)
+    return g0, g1, g2, g3
 
 
 class NoneLaw(BalanceLaw):
@@ -133,7 +136,7 @@ class NoneLaw(BalanceLaw):
     def __init__(self, context: LawContext) -> None:
         super().__init__(context)
         self.gains = gains = context.gains
-        self._K = _floats(gains.K)
+        self._K = _row4(gains.K)
         self._u_e = float(gains.u_e)
 
     def output(self, e: Error) -> float:
@@ -150,23 +153,24 @@ class IntegralLaw(BalanceLaw):
     def __init__(self, context: LawContext) -> None:
         super().__init__(context)
         self.gains = gains = context.gains
-        self._K_a = _floats(gains.K_a)
+        self._K_e = _row4(gains.K_a[:4])  # on e
+        self._K_zeta = float(gains.K_a[4])
         self._u_e = float(gains.u_e)
         self.zeta = 0.0
 
     def output(self, e: Error) -> float:
-        return self._u_e - dot4(self._K_a, e) - self._K_a[4] * self.zeta
+        return self._u_e - dot4(self._K_e, e) - self._K_zeta * self.zeta
 
     def advance(self, e: Error, dt: float) -> None:
         self.zeta += dt * float(e[0])
 
     def step(self, e: Error, dt: float) -> float:
-        u = self._u_e - dot4(self._K_a, e) - self._K_a[4] * self.zeta
+        u = self._u_e - dot4(self._K_e, e) - self._K_zeta * self.zeta
         self.zeta += dt * float(e[0])
         return u
 
     def match_output(self, u: float, e: Error) -> None:
-        self.zeta = (self._u_e - dot4(self._K_a, e) - u) / self._K_a[4]
+        self.zeta = (self._u_e - dot4(self._K_e, e) - u) / self._K_zeta
 
     def state(self) -> dict[str, float]:
         return {'zeta': self.zeta}
@@ -187,33 +191,35 @@ class ConditionalLaw(BalanceLaw):
     def __init__(self, context: LawContext, mu: float, gamma: float) -> None:
         super().__init__(context, mu=mu, gamma=gamma)
         self.gains = gains = context.gains
-        self._h = _floats(gains.h)
+        self._h = _row4(gains.h)
         self._k = float(gains.k)
-        self.integrator = ConditionalIntegrator(mu, gamma)
+        self.integrator = ConditionalIntegrator(mu, gamma)  # scalar: sigma, u are floats
 
     def output(self, e: Error) -> float:
-        return self.integrator.output(dot4(self._h, e), self._k)
+        return cast(float, self.integrator.output(dot4(self._h, e), self._k))
 
     def advance(self, e: Error, dt: float) -> None:
         self.integrator.advance(dot4(self._h, e), dt)
 
     def step(self, e: Error, dt: float) -> float:
-        return self.integrator.step(dot4(self._h, e), self._k, dt)
+        return cast(float, self.integrator.step(dot4(self._h, e), self._k, dt))
 
     def match_output(self, u: float, e: Error) -> None:
         mu = self.integrator.mu
         z = min(max(-u / self._k, -1.0), 1.0)
         self.integrator.sigma = min(max(mu * z - dot4(self._h, e), -mu), mu)
 
-    def set_parameters(self, **values: float) -> bool:
+    def set_parameters(self, **values: ParamValue) -> bool:
         """mu keeps (y + sigma) / mu, and so the output, where |sigma| allows; gamma
         changes the rate from the next sample. ValueError (nothing changed) on a bad value
         or name."""
         unknown = set(values) - {'mu', 'gamma'}
         if unknown:
             raise ValueError(f'the conditional law has no parameter(s) {sorted(unknown)}')
-        check = ConditionalIntegrator(values.get('mu', self.integrator.mu),
-                                      values.get('gamma', self.integrator.gamma))
+        gamma = values.get('gamma', self.integrator.gamma)
+        if not isinstance(gamma, (int, float)):
+            raise ValueError(f'gamma must be positive, got {gamma!r}')
+        check = ConditionalIntegrator(check_mu(values.get('mu', self.integrator.mu)), gamma)
         if 'gamma' in values:
             self.integrator.gamma = check.gamma
         if 'mu' in values:
@@ -222,4 +228,4 @@ class ConditionalLaw(BalanceLaw):
         return True
 
     def state(self) -> dict[str, float]:
-        return {'sigma': self.integrator.sigma}
+        return {'sigma': cast(float, self.integrator.sigma)}
