@@ -88,14 +88,16 @@ def _check_controllable(A: np.ndarray, B: np.ndarray, q1_ref: float) -> None:
             ' choose another point of the equilibrium manifold')
 
 
-def place_linear(A: np.ndarray, B: np.ndarray, poles=LINEAR_POLES) -> np.ndarray:
+def place_linear(A: np.ndarray, B: np.ndarray,
+                 poles: tuple[complex, ...] = LINEAR_POLES) -> np.ndarray:
     """K: (4,) placing the eigenvalues of A - B K at ``poles``."""
-    return np.array(place_single_input(to_matrix(A), B.ravel().tolist(), poles))
+    return np.array(place_single_input(to_matrix(A.tolist()), B.ravel().tolist(), poles))
 
 
-def place_integral(A: np.ndarray, B: np.ndarray, poles=INTEGRAL_POLES) -> np.ndarray:
+def place_integral(A: np.ndarray, B: np.ndarray,
+                   poles: tuple[complex, ...] = INTEGRAL_POLES) -> np.ndarray:
     """K_a: (5,) for the system augmented with zeta' = e1 (q1 error integral)."""
-    Aa = [row + [0.0] for row in to_matrix(A)] + [[1.0, 0.0, 0.0, 0.0, 0.0]]
+    Aa = [row + [0.0] for row in to_matrix(A.tolist())] + [[1.0, 0.0, 0.0, 0.0, 0.0]]
     return np.array(place_single_input(Aa, B.ravel().tolist() + [0.0], poles))
 
 
@@ -103,7 +105,7 @@ def conditional_output(A: np.ndarray, B: np.ndarray, K: np.ndarray,
                        q: float = LYAPUNOV_Q) -> np.ndarray:
     """h = 2 B^T P: (4,), with (A - B K)^T P + P (A - B K) = -q I."""
     b = B.ravel().tolist()
-    Acl = add(to_matrix(A), [[bi * k for k in K.tolist()] for bi in b], -1.0)
+    Acl = add(to_matrix(A.tolist()), [[bi * k for k in K.tolist()] for bi in b], -1.0)
     P = solve_lyapunov(Acl, scaled(identity(4), q))
     return np.array([2.0 * v for v in matvec(transpose(P), b)])
 
