@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from typing import Protocol, cast
 
 import numpy as np
 
@@ -39,7 +40,14 @@ from pendubot_controller.supervisor import PHASES
 NAN = math.nan
 
 
-def make_controller(spec: str) -> object:
+class Controller(Protocol):
+    """What a controller object is known to have: ``update(t, xhat)``, returning
+    anything (`command_of` judges it)."""
+
+    def update(self, t: float, xhat: np.ndarray, /) -> object: ...
+
+
+def make_controller(spec: str) -> Controller:
     """A fresh controller object of ``spec``: the class or factory it names, called with
     no arguments. LawSpecError with the reason if the spec names nothing loadable, not a
     callable, if the call raises, or if what it makes has no callable ``update``."""
@@ -55,7 +63,7 @@ def make_controller(spec: str) -> object:
     if not callable(getattr(controller, 'update', None)):
         raise LawSpecError(f'{spec!r} made a {type(controller).__name__} without an '
                            'update(t, xhat) method')
-    return controller
+    return cast(Controller, controller)
 
 
 def command_of(value: object) -> float | None:
