@@ -31,6 +31,7 @@ from std_msgs.msg import Float64
 from pendubot_controller.controller_node import SUPERVISOR_PARAMETERS
 from pendubot_controller.law_registry import LawSpecError
 from pendubot_controller.own_controller import OwnController
+from pendubot_model.param_spec import flag, number
 from pendubot_msgs_py.controller_state import make_controller_state
 from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import (
@@ -75,9 +76,9 @@ class ControllerHost(Node):
 
     def _apply(self, changes: Mapping[str, ParamValue]) -> None:
         if 'disturbance_voltage' in changes:
-            self.own.disturbance = float(changes['disturbance_voltage'])
+            self.own.disturbance = number(changes, 'disturbance_voltage')
         if 'disturbance_in_swing_up' in changes:
-            self.own.in_swing_up = bool(changes['disturbance_in_swing_up'])
+            self.own.in_swing_up = flag(changes, 'disturbance_in_swing_up')
 
     def _on_estimate(self, data: bytes) -> None:
         """data: a serialized ``joint_states`` message."""
