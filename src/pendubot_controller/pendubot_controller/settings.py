@@ -11,7 +11,7 @@ parameter ``law.<name>``.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 import math
 from typing import Any
 
@@ -141,6 +141,16 @@ def law_params_of(spec: str, values: Mapping[str, ParamValue]
     values of the parameters it declares, in its order; any other is left out (e.g. the
     thesis cases' mu for the integral law). LawSpecError if the law does not load."""
     return tuple((p.name, values[p.name]) for p in law_parameters(spec) if p.name in values)
+
+
+def settings_with(values: Mapping[str, object], base: SupervisorSettings | None = None
+                  ) -> SupervisorSettings:
+    """The settings ``values`` names (law_params among them) and ``base``'s, or the
+    defaults, for the others. A value of any type is taken: the settings check each on
+    creation against its declaration (ValueError if it is of another type or out of range;
+    TypeError for a name that is no setting)."""
+    given: dict[str, Any] = dict(values)
+    return SupervisorSettings(**given) if base is None else replace(base, **given)
 
 
 def _spec_of(f: Any) -> ParamSpec:
