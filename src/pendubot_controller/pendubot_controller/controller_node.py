@@ -45,9 +45,11 @@ from pendubot_controller.settings import (
     SETTING_NAMES,
     SETTING_SPECS,
     SupervisorSettings,
+    settings_with,
 )
-from pendubot_controller.supervisor import Supervisor
+from pendubot_controller.supervisor import Command, Supervisor
 from pendubot_model.model import NOMINAL
+from pendubot_model.param_spec import number, text
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, SAMPLE_RATE_RANGE_HZ, sample_period_ns
 from pendubot_msgs_py.controller_state import state_values
 from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
@@ -123,7 +125,8 @@ def settings_from(values: Mapping[str, ParamValue]) -> SupervisorSettings:
     """The supervisor settings that the node's parameter ``values`` give (ValueError as
     SupervisorSettings): every setting of the same name, the law's ``law.*`` values (an
     alias's, `joined`, for its law parameter)."""
-    mode = values.get('integrator_mode', SupervisorSettings.integrator_mode)
+    mode = (text(values, 'integrator_mode') if 'integrator_mode' in values
+            else SupervisorSettings.integrator_mode)
     values = dict(values)
     for alias, name in ALIASES.items():
         value = joined(alias, values)
@@ -131,15 +134,15 @@ def settings_from(values: Mapping[str, ParamValue]) -> SupervisorSettings:
             values[name] = value
     names = [p.name for p in law_parameters(mode)]
     law_params = tuple((n, values[LAW_PREFIX + n]) for n in names if LAW_PREFIX + n in values)
-    return SupervisorSettings(law_params=law_params, **{
-        k: v for k, v in values.items() if k in SETTING_NAMES and k != 'law_params'})
+    return settings_with({'law_params': law_params, **{
+        k: v for k, v in values.items() if k in SETTING_NAMES and k != 'law_params'}})
 
 
 def validate_settings(values: Mapping[str, ParamValue]) -> None:
     """Raise ValueError if the candidate parameter values are not a valid supervisor: a
     setting out of range, a law that does not load or construct, gains that do not exist."""
-    Supervisor(settings_from(values), NOMINAL,
-               sample_period=sample_period_ns(values.get('rate_hz', SAMPLE_RATE_HZ)) * 1e-9)
+    rate_hz = number(values, 'rate_hz') if 'rate_hz' in values else SAMPLE_RATE_HZ
+    Supervisor(settings_from(values), NOMINAL, sample_period=sample_period_ns(rate_hz) * 1e-9)
 
 
 def check_settings(values: Mapping[str, ParamValue]) -> None:
@@ -170,7 +173,7 @@ class PendubotController(Node):
         """node_kw: keyword arguments of rclpy's Node (e.g. context, parameter_overrides)."""
         super().__init__(CONTROLLER_NODE, **node_kw)
         self.stale = False
-        self._last_receive_ns = None
+        self._last_receive_ns: int | None = None
         self.add_pre_set_parameters_callback(self._set_aliases_together)
         self._laws_declared = False  # until then the law's own parameters are not known
         self.ros_params = ParameterBank(self, PARAMETERS, self._validate, self._apply)
@@ -178,7 +181,8 @@ class PendubotController(Node):
         self._laws_declared = True
         values = self.ros_params.values
         self.supervisor = Supervisor(settings_from(values), NOMINAL,
-                                     sample_period=sample_period_ns(values['rate_hz']) * 1e-9)
+                                     sample_period=sample_period_ns(
+                                         self.ros_params.number('rate_hz')) * 1e-9)
         self.changes = LiveChanges(self.supervisor)
         self._join_aliases()
         self.rejects = RejectCounter(self)
@@ -190,16 +194,16 @@ class PendubotController(Node):
                                                RECORD_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_estimate, LOOP_QOS,
                                  raw=True)
-        self.last_command = None
+        self.last_command: Command | None = None
         self._law_faults_logged = 0
         self.samples = 0
-        self._last_check_ns = None
+        self._last_check_ns: int | None = None
         self.create_timer(0.01, self._check_estimates)
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _declare_law_parameters(self) -> None:
         """law.<p> for every registered law's parameters and the selected law's."""
-        laws = [*MODES, self.ros_params['integrator_mode']]
+        laws = [*MODES, self.ros_params.text('integrator_mode')]
         self.ros_params.declare_more(law_parameter_specs(laws))
 
     def _join_aliases(self) -> None:
@@ -313,7 +317,7 @@ class PendubotController(Node):
     def _check_estimates(self) -> None:
         """Stop driving when estimates stop; recover from hanging when they return."""
         now = self.get_clock().now().nanoseconds
-        timeout = self.ros_params['estimate_timeout']
+        timeout = self.ros_params.number('estimate_timeout')
         # A check running late means this process was held up: estimates that came
         # meanwhile may still be queued behind this check. Judge at the next check.
         held_up = self._last_check_ns is not None and (now - self._last_check_ns) * 1e-9 > timeout
