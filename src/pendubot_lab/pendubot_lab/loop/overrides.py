@@ -16,14 +16,18 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, fields, replace
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from pendubot_controller.law_api import law_parameters
 from pendubot_controller.laws import MODES
-from pendubot_controller.settings import LAW_ALIASES, LAW_PREFIX, law_params_of
+from pendubot_controller.settings import LAW_ALIASES, LAW_PREFIX, law_params_of, settings_with
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig
+from pendubot_model.param_spec import ParamValue
 from pendubot_sim.effects import RIG_DEFAULTS
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 #: Plant settings by name with their defaults (their types are the values' types).
 PLANT_DEFAULTS: dict[str, object] = {**RIG_DEFAULTS, 'hidden_torque': 0.0,
@@ -51,11 +55,11 @@ def law_defaults() -> dict[str, object]:
 CONTROLLER_DEFAULTS: dict[str, object] = {
     **{f.name: f.default for f in fields(SupervisorSettings)}, **law_defaults()}
 
-Settings = tuple[tuple[str, object], ...]
-T = TypeVar('T')
+Settings = tuple[tuple[str, ParamValue], ...]
+T = TypeVar('T', bound='DataclassInstance')
 
 
-def parse_value(name: str, text: str, default: object) -> object:
+def parse_value(name: str, text: str, default: object) -> ParamValue:
     """``text`` as a value of ``default``'s type; ValueError with the reason if not."""
     text = text.strip()
     try:
@@ -80,7 +84,7 @@ def parse_value(name: str, text: str, default: object) -> object:
 def parse_settings(items: Iterable[str] | None, defaults: dict[str, object],
                    what: str) -> Settings:
     """``NAME=VALUE`` strings -> ((name, value), ...) in order (a later one wins)."""
-    out: dict[str, object] = {}
+    out: dict[str, ParamValue] = {}
     for item in items or ():
         name, sep, text = item.partition('=')
         name = name.strip()
@@ -115,8 +119,8 @@ class Overrides:
         change of integrator_mode)."""
         if not self.controller:
             return base
-        law: dict[str, object] = {}
-        settings: dict[str, object] = {}
+        law: dict[str, ParamValue] = {}
+        settings: dict[str, ParamValue] = {}
         for name, value in self.controller:
             name = LAW_ALIASES.get(name, name)
             if name.startswith(LAW_PREFIX):
@@ -125,7 +129,7 @@ class Overrides:
                 settings[name] = value
         mode = str(settings.get('integrator_mode', base.integrator_mode))
         given = {**dict(base.law_params), **law}
-        return replace(base, **settings, law_params=law_params_of(mode, given))
+        return settings_with({**settings, 'law_params': law_params_of(mode, given)}, base)
 
     def loop_config(self, config: LoopConfig) -> LoopConfig:
         """``config`` with the plant and controller settings."""
