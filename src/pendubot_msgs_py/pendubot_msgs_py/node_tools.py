@@ -336,7 +336,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        steps = [executor.shutdown] if executor is not None else []
+        steps: list[Callable[[], object]] = [executor.shutdown] if executor is not None else []
         steps += [node.destroy_node] if node is not None else []
         for step in [*steps, rclpy.try_shutdown]:
             if watch is not None:
