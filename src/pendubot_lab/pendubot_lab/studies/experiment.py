@@ -31,12 +31,17 @@ from pendubot_lab.studies.metrics import balance_metrics
 from pendubot_lab.studies.offset_decay import fitted_offset_time_constant
 from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS, THESIS_DISTURBANCE, THESIS_LAWS
 from pendubot_model.model import NOMINAL
+from pendubot_model.param_spec import number
 from pendubot_model.run_defaults import ENCODER_COUNTS_PER_REV, SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import SIM_NODE
 from pendubot_observer.high_gain_observer import DEFAULT_EPSILON
 
 #: Called now and then with the simulated time [s] a run has done.
 Progress = Callable[[float], None]
+#: The conditional law's defaults of mu [-] and gamma [1/s] (the thesis's), as floats.
+_CONDITIONAL_DEFAULTS = {name: spec.default for name, spec in CONDITIONAL_PARAMETERS.items()}
+DEFAULT_MU = number(_CONDITIONAL_DEFAULTS, 'mu')
+DEFAULT_GAMMA = number(_CONDITIONAL_DEFAULTS, 'gamma')
 
 
 @dataclass(frozen=True)
@@ -50,14 +55,14 @@ class Case:
     key: str
     label: str
     mode: str
-    mu: float = CONDITIONAL_PARAMETERS['mu'].default
+    mu: float = DEFAULT_MU
     disturbance: float = 0.0
     rate: float = SAMPLE_RATE_HZ
     counts: int = ENCODER_COUNTS_PER_REV
     epsilon: float = DEFAULT_EPSILON
     run: int = 0
     overrides: Overrides = NO_OVERRIDES
-    gamma: float = CONDITIONAL_PARAMETERS['gamma'].default
+    gamma: float = DEFAULT_GAMMA
 
     def settings(self) -> SupervisorSettings:
         """The supervisor's settings: the case's, then its overrides; gamma goes to the
@@ -67,7 +72,7 @@ class Case:
             law_params=law_params_of(self.mode, {'mu': self.mu})))
         declared = {p.name for p in law_parameters(settings.integrator_mode)}
         if 'gamma' not in declared:
-            if self.gamma != CONDITIONAL_PARAMETERS['gamma'].default:
+            if self.gamma != DEFAULT_GAMMA:
                 raise ValueError(f'law {settings.integrator_mode!r} has no parameter gamma')
             return settings
         if 'gamma' in dict(settings.law_params):
@@ -90,7 +95,7 @@ class Case:
     def target(self) -> tuple[float, float]:
         """The balance target (q1, q2) [rad] of the case's gains."""
         s = self.settings()
-        return tuple(gains_for(s.gain_source, s.target_q1, NOMINAL).q_ref)
+        return gains_for(s.gain_source, s.target_q1, NOMINAL).q_ref
 
 
 #: The thesis's runs: the linear law without and with the disturbance, then each other law
