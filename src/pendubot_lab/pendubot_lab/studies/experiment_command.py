@@ -49,6 +49,7 @@ from pendubot_lab.studies.experiment_runs import (
     RunOutcome,
     comparable_digest,
     members,
+    whole_run,
 )
 from pendubot_lab.studies.figures import plot_cases, write_report
 from pendubot_model.model import link2_tilt, wrap_angle
@@ -131,7 +132,7 @@ def run_command_ensembles(command: Sequence[str], cases: Sequence[Case], duratio
     ensembles = {}
     for case in cases:
         mine = outcomes[case.key]
-        ensembles[case.key] = CaseEnsemble(case, mine[0].trajectory.t, mine)
+        ensembles[case.key] = CaseEnsemble(case, whole_run(mine[0]).t, mine)
         ensembles[case.key].save(out_dir / f'{case.key}_ensemble.npz')
     return ensembles
 

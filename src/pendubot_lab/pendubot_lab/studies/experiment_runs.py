@@ -21,6 +21,7 @@ from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from pathlib import Path
 import shutil
+from typing import Any
 
 import numpy as np
 
@@ -33,6 +34,7 @@ from pendubot_lab.recording.reading import write_csv
 from pendubot_lab.rig.isolation import claim_free_domain_id
 from pendubot_lab.studies.case_recording import run_on_graph
 from pendubot_lab.studies.experiment import (
+    DEFAULT_GAMMA,
     FIGURES,
     SWEEP_BASE,
     THESIS_CASES,
@@ -46,7 +48,7 @@ from pendubot_lab.studies.offset_decay import (
     plot_offset_time_constants,
     predicted_offset_time_constants,
 )
-from pendubot_lab.studies.thesis import CONDITIONAL_PARAMETERS
+from pendubot_model.param_spec import number
 
 #: The metric that picks an ensemble's median run for the figures.
 MEDIAN_BY = 'q1_iae_rad_s'
@@ -63,6 +65,13 @@ class RunOutcome:
     digest: str
     trajectory: Trajectory | None = None
     recorded_digest: str = ''  # `comparable_digest`, to check a graph run against
+
+
+def whole_run(outcome: RunOutcome) -> Trajectory:
+    """The whole trajectory ``outcome`` keeps (run 0's); ValueError for another run's."""
+    if outcome.trajectory is None:
+        raise ValueError('only run 0 keeps its whole trajectory')
+    return outcome.trajectory
 
 
 def outcome_of(case: Case, traj: Trajectory) -> RunOutcome:
@@ -187,11 +196,11 @@ def run_ensembles(cases: Sequence[Case], duration: float, runs: int, out_dir: Pa
     results: dict[str, CaseEnsemble] = {}
     for i, case in enumerate(cases):
         mine = outcomes[i * runs:(i + 1) * runs]
-        results[case.key] = CaseEnsemble(case, mine[0].trajectory.t, mine)
+        results[case.key] = CaseEnsemble(case, whole_run(mine[0]).t, mine)
         if out_dir is not None:
             results[case.key].save(out_dir / f'{case.key}_ensemble.npz')
             if csv and case.key not in graph_keys:
-                write_csv(table_from_trajectory(mine[0].trajectory), out_dir / f'{case.key}.csv')
+                write_csv(table_from_trajectory(whole_run(mine[0])), out_dir / f'{case.key}.csv')
     return results
 
 
@@ -251,8 +260,12 @@ def run_experiment(out_dir: Path | str, duration: float = 60.0, graph_runs: int 
 def sweep_cases(base: Case, name: str, values: Sequence[float]) -> list[Case]:
     """The cases of a sweep of ``name``: ``base`` with each value, keys (file stems)
     ``<base key>_<name>_<value>``."""
-    return [replace(base, key=f'{base.key}_{name}_{v:g}', label=f'{name} = {v:g}', **{name: v})
-            for v in values]
+    cases = []
+    for v in values:
+        swept: dict[str, Any] = {name: v}  # name is a field of Case (experiment.SWEEPABLE)
+        cases.append(replace(base, key=f'{base.key}_{name}_{v:g}', label=f'{name} = {v:g}',
+                             **swept))
+    return cases
 
 
 def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
@@ -280,7 +293,8 @@ def run_sweep(name: str, values: Sequence[float], out_dir: Path | str,
     settings = base.settings()
     if base.mode == 'conditional':
         gains = gains_for(settings.gain_source, settings.target_q1)
-        gamma = dict(settings.law_params).get('gamma', CONDITIONAL_PARAMETERS['gamma'].default)
+        law = settings.law_values()
+        gamma = number(law, 'gamma') if 'gamma' in law else DEFAULT_GAMMA
         predicted = predicted_offset_time_constants(gains, name, list(values), base.mu, gamma)
         if predicted is not None:
             plot_offset_time_constants(out_dir / f'{stem}_offset_tau.png', name, list(values),
