@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, fields, replace
-from typing import TYPE_CHECKING, TypeVar
+from typing import Any, ClassVar, Protocol, TypeVar
 
 from pendubot_controller.law_api import law_parameters
 from pendubot_controller.laws import MODES
@@ -25,9 +25,6 @@ from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.loop.closed_loop import LoopConfig
 from pendubot_model.param_spec import ParamValue
 from pendubot_sim.effects import RIG_DEFAULTS
-
-if TYPE_CHECKING:
-    from _typeshed import DataclassInstance
 
 #: Plant settings by name with their defaults (their types are the values' types).
 PLANT_DEFAULTS: dict[str, object] = {**RIG_DEFAULTS, 'hidden_torque': 0.0,
@@ -56,7 +53,15 @@ CONTROLLER_DEFAULTS: dict[str, object] = {
     **{f.name: f.default for f in fields(SupervisorSettings)}, **law_defaults()}
 
 Settings = tuple[tuple[str, ParamValue], ...]
-T = TypeVar('T', bound='DataclassInstance')
+
+
+class Dataclass(Protocol):
+    """Any dataclass instance (what `dataclasses.replace` takes)."""
+
+    __dataclass_fields__: ClassVar[dict[str, Any]]
+
+
+T = TypeVar('T', bound=Dataclass)
 
 
 def parse_value(name: str, text: str, default: object) -> ParamValue:
