@@ -120,9 +120,24 @@ def test_a_fall_is_detected_and_the_arm_is_settled_before_swinging_up_again():
 def test_a_moving_arm_does_not_count_as_settled():
     sup, t, _ = balancing()
     sup.update(t, UPRIGHT + np.array([0.0, 0.0, 1.0, 0.0]))
-    swinging = HANGING + np.array([0.0, 0.0, 0.0, 1.0])  # link 2 still moving
     k0 = round(t / DT) + 1
-    assert {sup.update(k * DT, swinging).phase for k in range(k0, k0 + 1000)} == {'settle'}
+
+    def swinging(k):  # link 2 still swinging by 0.1 rad, at 1 Hz
+        phase = math.tau * (k - k0) * DT
+        return HANGING + np.array([0.0, 0.0, 0.1 * math.sin(phase), 0.1 * math.tau
+                                   * math.cos(phase)])
+    assert {sup.update(k * DT, swinging(k)).phase for k in range(k0, k0 + 1000)} == {'settle'}
+
+
+def test_an_arm_at_rest_off_hanging_with_biased_rates_counts_as_settled():
+    # A constant torque the observer does not know of: the estimated rates of an arm at
+    # rest are not zero (0.4-1.2 rad/s at 1 V), and the rest is judged from the angles.
+    sup, t, _ = balancing()
+    sup.update(t, UPRIGHT + np.array([0.0, 0.0, 1.0, 0.0]))
+    at_rest = HANGING + np.array([0.02, 0.65, -0.02, -1.16])
+    k0 = round(t / DT) + 1
+    phases = [sup.update(k * DT, at_rest).phase for k in range(k0, k0 + 600)]
+    assert phases.index('swing_up') * DT == pytest.approx(1.0, abs=2 * DT)
 
 
 def test_lost_estimates_drop_the_balance():
@@ -274,7 +289,8 @@ def fall_and_recovery():
     return trajectory, seen[0]
 
 
-ALLOWED = {('balance', 'settle'), ('settle', 'swing_up'), ('swing_up', 'balance')}
+ALLOWED = {('balance', 'settle'), ('settle', 'swing_up'), ('swing_up', 'balance'),
+           ('swing_up', 'settle')}  # the last: a throw not caught in time
 
 
 def test_fall_is_detected_and_the_arm_recovers(fall_and_recovery):
@@ -284,9 +300,9 @@ def test_fall_is_detected_and_the_arm_recovers(fall_and_recovery):
     assert trajectory.phase[0] == BALANCE  # caught straight away, inside the window
     phases = ['balance'] + [p for _, p in changes]
     assert set(zip(phases, phases[1:], strict=False)) <= ALLOWED
-    assert phases[:4] == ['balance', 'settle', 'swing_up', 'balance']
+    assert phases[:3] == ['balance', 'settle', 'swing_up'] and 'balance' in phases[3:]
     assert changes[0][0] < 0.5  # the fall is noticed quickly
-    assert supervisor.falls == phases.count('settle') >= 1
+    assert supervisor.falls + supervisor.timeouts == phases.count('settle') >= 1
     assert supervisor.catches == phases.count('balance') >= 2
     # Settled: hanging (some whole turns away, maybe) and still when swinging up again.
     for k in np.flatnonzero(np.diff(trajectory.phase) != 0) + 1:

@@ -150,15 +150,14 @@ def test_a_swing_up_not_caught_in_time_settles_and_retries_with_another_energy()
         seen['timeouts'] = supervisor.timeouts
         seen['ratio'] = supervisor.swing_up.pump.gains.energy_ratio
 
-    settings = energy_settings(75.0, swing_up_energy=0.4, retry_energy_step=0.6,
-                               swing_up_timeout=2.0)
-    traj = simulate(LoopConfig(duration=12.0, supervisor=settings), on_sample=watch)
+    settings = energy_settings(75.0, swing_up_energy=0.4, retry_energy_step=0.6)
+    traj = simulate(LoopConfig(duration=14.0, supervisor=settings), on_sample=watch)
     assert seen['timeouts'] == 1
     assert seen['ratio'] == pytest.approx(1.0)
     phases = traj.phase
     first_settle = np.flatnonzero(phases == PHASES.index('settle'))[0]
-    assert traj.t[first_settle] == pytest.approx(2.0, abs=0.01)
-    assert traj.catch_time() is not None and traj.catch_time() > 2.0
+    assert traj.t[first_settle] == pytest.approx(settings.swing_up_timeout, abs=0.01)
+    assert traj.catch_time() is not None and traj.catch_time() > traj.t[first_settle]
     assert traj_upright_error(traj)[-500:].max() < 0.2
 
 

@@ -350,10 +350,11 @@ class PendubotController(Node):
             {'mode': sup.settings.integrator_mode, 'samples': self.samples,
              'catches': sup.catches, 'falls': sup.falls, 'law_faults': sup.law_faults,
              'last_law_fault': sup.last_law_fault, 'estimates_stale': self.stale,
+             'swing_ups_missed_in_a_row': sup.watch.misses, 'timeouts': sup.timeouts,
              'changes_made_off_the_loop': self.changes.committed,
              'changes_not_made': self.changes.failed,
              **self.rejects.as_values()},
-            errors={'estimates stale': self.stale})
+            errors={'estimates stale': self.stale}, warnings={sup.warning: bool(sup.warning)})
 
 
 def main(args: list[str] | None = None) -> None:

@@ -8,9 +8,12 @@ Phases:
 - ``balance``: the balance law; the disturbance is added to its output
   (``V = u_law + d``). Link 2 leaving upright by more than ``fall_angle`` is a fall.
 - ``settle``: after a fall, a swing-up not caught within ``swing_up_timeout``, a loss of
-  estimates or a failed balance law, a PD loop on link 1 holds it hanging and damps the
-  arm; once the strategy finds it ready (both links near hanging and nearly still) for
-  ``settle_time`` the supervisor swings up again.
+  estimates or a failed balance law, a brake on link 1 (a PD with the input error it
+  observes removed) brings the arm to hang straight down, whatever constant torque acts
+  on it; once it rests (link 1, for the thesis's throw both links, still for
+  ``settle_time``, judged from the angles) and hangs as the strategy wants, the supervisor
+  swings up again. A settle past its bound, or swing-ups that keep missing, are reported
+  (`warning`, supervisor_watch.py): the supervisor never waits silently.
 
 The first sample decides where to begin: an arm hanging still (or already in the catch
 window) is swung up (caught) at once; any other state, e.g. a controller restarted while
@@ -36,6 +39,7 @@ from typing import Any
 from pendubot_controller.gains import BalanceGains, gains_for
 from pendubot_controller.law_api import LawContext, build_law, finite_output, make_context
 from pendubot_controller.settings import SWING_UP_METHODS, SupervisorSettings
+from pendubot_controller.supervisor_watch import PhaseWatch
 from pendubot_controller.swing_up import STRATEGIES, SwingUpStrategy
 from pendubot_controller.swing_up.capture import PflCapture
 from pendubot_controller.swing_up.shared import hanging_still
@@ -129,7 +133,7 @@ class Supervisor:
         self.phase: str | None = None
         self.last_u_law = 0.0
         self._last_e: State | None = None
-        self._settled_since: float | None = None
+        self.watch = PhaseWatch()
         self._last_t: float | None = None
         self.catches = 0
         self.falls = 0
@@ -257,18 +261,23 @@ class Supervisor:
 
     def _enter_settle(self) -> None:
         self.phase = SETTLE
-        self._settled_since = None
+        self.watch.enter_settle()
+        self.swing_up.begin_settle()
 
     def _fallen(self, x: State) -> bool:
         return upright_error(x[0], x[2]) > self.settings.fall_angle
 
     def _settled(self, t: float, x: State) -> bool:
-        if not self.swing_up.ready_to_swing(x):
-            self._settled_since = None
-            return False
-        if self._settled_since is None:
-            self._settled_since = t
-        return t - self._settled_since >= self.settings.settle_time
+        swing_up = self.swing_up
+        rested = self.watch.rested(t, x, self.settings.settle_time, swing_up.link2_must_rest)
+        return rested and swing_up.ready_to_swing(x)
+
+    @property
+    def warning(self) -> str:
+        """What the supervisor has waited for too long, at its last sample ('' if
+        nothing): a settle past its bound, or swing-ups that keep missing."""
+        t = self._last_t
+        return '' if t is None else self.watch.warning(t, self.phase == SETTLE)
 
     def update(self, t: float, x: Sequence[float]) -> Command:
         """Command for the sample at time t [s] from the estimate x: (4,)."""
@@ -295,18 +304,25 @@ class Supervisor:
             self.phase = (SWING_UP if hanging_still(x) or swing_up.in_catch_window(x)
                           else SETTLE)
             self._swing_started = t
+            if self.phase == SETTLE:
+                self._enter_settle()
         if self.phase == BALANCE and self._fallen(x):
             self.falls += 1
+            if self.watch.fell(t):
+                swing_up.missed(True)
             self._enter_settle()
         if self.phase == SETTLE and self._settled(t, x):
             self._start_swing_up(t)
         if self.phase == SWING_UP and t - self._swing_started > s.swing_up_timeout:
             self.timeouts += 1
             self.attempts += 1
+            self.watch.timed_out(s.swing_up_timeout)
+            swing_up.missed(False)
             self._enter_settle()  # not caught in time: settle, then try again, changed
         if self.phase == SWING_UP and swing_up.in_catch_window(x):
             self.phase = BALANCE
             self.catches += 1
+            self.watch.caught(t, t > self._swing_started)
             try:
                 self._set_law(self._new_law())
             except ValueError as err:
@@ -317,6 +333,8 @@ class Supervisor:
                 self._capture, self._capture_until = held
         phase = self.phase
         if phase == BALANCE:
+            if self.watch.misses:
+                self.watch.balancing(t)
             e = self.balance_error(x)
             capture = self._capture
             if capture is not None and t >= self._capture_until:
@@ -337,7 +355,7 @@ class Supervisor:
             d = s.disturbance_voltage
         else:
             u = (swing_up.voltage(x, dt) if phase == SWING_UP
-                 else swing_up.settle_voltage(x))
+                 else swing_up.settle_voltage(x, dt))
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
             state = _NO_STATE
         self.last_u_law = u

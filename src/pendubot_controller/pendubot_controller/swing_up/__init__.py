@@ -2,12 +2,15 @@
 
 The supervisor (supervisor.py) runs the phases; it settles the arm and swings up again when
 a swing-up is not caught within ``swing_up_timeout``, whichever the strategy. A strategy
-says, for its swing-up, when the arm is ready to swing, when a swing-up is caught, the
-voltage while swinging up and while settling, and what holds the arm right after the catch.
+says, for its swing-up, when the arm is ready to swing (the supervisor judges whether it
+rests, from the angles), when a swing-up is caught, the voltage while swinging up and
+while settling, what holds the arm right after the catch, and what it changes after a miss.
 
 - ``pfl``: `PflStrategy` (``swing_up_method = 'pfl'``), the thesis's partial feedback
   linearisation of link 1 towards the target (`pfl_voltage`, `SwingUpGains`), caught in
-  the angle window, settled by a PD on link 1.
+  the angle window, settled by the brake on link 1 with its input-error observer and an
+  integral of link 1's angle error; thrown again with the torque that settle found and a
+  stiffness moved against the last miss.
 - ``energy``: `EnergyStrategy` (``'energy'``, docs/swing-up.md), energy pumping of link 2
   (`EnergySwingUp`, `EnergyGains`) with an estimate of link 2 (`LinkTwoEstimate`), caught
   in the capture law's basin, held by the capture law for ``capture_time``, retried with
@@ -15,7 +18,8 @@ voltage while swinging up and while settling, and what holds the arm right after
 - ``capture``: the energy swing-up's catch test (`in_capture_basin`) and the capture law
   (`PflCapture`).
 - ``shared``: the feedback linearisation of link 1 (`pfl_terms`, ...), its input-error
-  observer (`LinkOneDisturbance`), link 2's energy and `hanging_still`.
+  observer (`LinkOneDisturbance`), the settle's brake (`settle_brake`), link 2's energy,
+  `hanging_still` and the rest watch (`RestWatch`).
 
 This module holds only `STRATEGIES`, the strategy of each ``swing_up_method``.
 """

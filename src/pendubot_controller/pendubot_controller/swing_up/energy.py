@@ -23,8 +23,8 @@ from pendubot_controller.swing_up.shared import (
     check_settings_fields,
     from_setting,
     link2_energy,
-    pfl_terms,
     setting_range,
+    settle_brake,
 )
 from pendubot_model.model import (
     NOMINAL,
@@ -214,14 +214,8 @@ class EnergySwingUp:
 
     def settle_voltage(self, x: tuple[float, float, float, float] | list[float],
                        kp: float, kd: float) -> float:
-        """Settling [V]: the brake kp wrap(-pi/2 - q1) - kd q1dot [V/rad, V s/rad] with
-        the observed input error removed, so the arm comes to hang straight down (not
-        where a disturbance would hold it). The brake only takes energy out of link 1's
-        motion, whatever link 2 does, so a spinning arm stops."""
-        gain, rest = pfl_terms(x, self.params)
-        brake = kp * wrap_angle(-math.pi / 2 - x[0]) - kd * x[1]
-        return self.dob.command(x, (brake - rest) / gain, self.params,
-                                0.9 * self.params.voltage_limit)
+        """Settling [V]: `settle_brake` with this swing-up's input-error observer."""
+        return settle_brake(x, kp, kd, self.dob, self.params)
 
 
 class EnergyStrategy:
@@ -264,12 +258,22 @@ class EnergyStrategy:
     def start(self, attempts: int) -> None:
         self.pump = self._make_pump(attempts)
 
+    #: Only link 1 must rest before a swing-up (the supervisor's rest watch).
+    link2_must_rest = False
+
     def ready_to_swing(self, x: State) -> bool:
-        """Link 1 hanging still with link 2 at most gently swinging (E2 below -0.8 th5 g0,
-        about 37 deg): pumping starts from there as well."""
+        """Link 1 hanging (the supervisor judges whether it rests) with link 2 at most
+        gently swinging (E2 below -0.8 th5 g0, about 37 deg): pumping starts from there as
+        well."""
         p = self.params
-        return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1 and abs(x[1]) < 0.3
+        return (abs(wrap_angle(x[0] + math.pi / 2)) < 0.1
                 and link2_energy(x, p) < -0.8 * p.th5 * p.g0)
+
+    def begin_settle(self) -> None:
+        """A settle begins (its observer runs on from the swing-up)."""
+
+    def missed(self, overshot: bool) -> None:
+        """A swing-up missed (a timeout retries with another energy target instead)."""
 
     def in_catch_window(self, x: State) -> bool:
         """Link 2's unstable mode small enough for the capture law (capture.py)."""
@@ -290,6 +294,6 @@ class EnergyStrategy:
         self.estimate.advance(x, self.dob.v_last + self.dob.d_hat, dt)
         return self.pump.voltage(x)
 
-    def settle_voltage(self, x: State) -> float:
+    def settle_voltage(self, x: State, dt: float) -> float:
         s = self.settings
         return self.pump.settle_voltage(x, s.settle_kp, s.settle_kd)

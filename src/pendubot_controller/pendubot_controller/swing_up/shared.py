@@ -1,5 +1,6 @@
 """What the swing-ups share: the feedback linearisation of link 1, its input-error
-observer, link 2's energy and the hanging test (docs/design.md, docs/swing-up.md).
+observer, the settle's brake, link 2's energy, the hanging test and the rest watch
+(docs/design.md, docs/swing-up.md).
 
 Partial feedback linearisation of link 1 (nominal model):
 
@@ -133,3 +134,61 @@ def link2_energy(x: State | list[float], params: PendubotParams = NOMINAL) -> fl
     + th5 g0 sin(q1 + q2); th5 g0 upright and at rest, -th5 g0 hanging at rest."""
     w = x[1] + x[3]
     return 0.5 * params.th2 * w * w + params.th5 * params.g0 * math.sin(x[0] + x[2])
+
+
+def settle_brake(x: State | list[float], kp: float, kd: float, dob: LinkOneDisturbance,
+                 params: PendubotParams, extra: float = 0.0) -> float:
+    """Settling [V]: the brake kp wrap(-pi/2 - q1) - kd q1dot [V/rad, V s/rad] on link 1
+    (plus ``extra`` [V], e.g. an integral of the angle error) with the input error ``dob``
+    observes removed (the caller advances it once a sample), so the arm comes to hang
+    straight down, not where a constant torque would hold it. The brake only takes energy
+    out of link 1's motion, whatever link 2 does, so a spinning arm stops."""
+    gain, rest = pfl_terms(x, params)
+    brake = kp * wrap_angle(-math.pi / 2 - x[0]) - kd * x[1]
+    if extra:
+        brake += extra
+    return dob.command(x, (brake - rest) / gain, params, 0.9 * params.voltage_limit)
+
+
+class RestWatch:
+    """How long link 1 (q1) and link 2 (its own angle q1 + q2) have been still [s].
+
+    Still: the angle, smoothed over ``smoothing`` [s] (first order), stayed within ``band``
+    [rad] from its lowest to its highest since then. Judged from the angles alone: a torque
+    the observer does not know of (e.g. the sim's hidden_torque) biases its velocity
+    estimates at rest (by 0.5-1.2 rad/s at 1 V), and an encoder's limit cycle of a count
+    or two is smoothed out, so neither counts as motion. Plain floats per sample.
+    """
+
+    def __init__(self, band: float, smoothing: float) -> None:
+        self.band = band
+        self.smoothing = smoothing
+        #: per link [since, reference angle, lowest, highest, smoothed] [s, rad]
+        self._links: list[list[float]] | None = None
+        self._last_t = 0.0
+
+    def reset(self) -> None:
+        """Forget the past: both links are still since the next sample."""
+        self._links = None
+
+    def update(self, t: float, x: State) -> tuple[float, float]:
+        """(link 1, link 2): how long each has been still at time t [s], x: (4,)."""
+        angles = (x[0], x[0] + x[2])
+        links = self._links
+        if links is None:
+            self._links = [[t, a, 0.0, 0.0, 0.0] for a in angles]
+            self._last_t = t
+            return 0.0, 0.0
+        dt = t - self._last_t
+        self._last_t = t
+        k = dt / (self.smoothing + dt) if dt > 0.0 else 0.0
+        still = []
+        for link, a in zip(links, angles, strict=True):
+            m = link[4] + k * (wrap_angle(a - link[1]) - link[4])
+            low, high = min(link[2], m), max(link[3], m)
+            if high - low > self.band:  # moved: still from now, the smoothing restarted here
+                link[0], link[1], link[2], link[3], link[4] = t, a, 0.0, 0.0, 0.0
+            else:
+                link[2], link[3], link[4] = low, high, m
+            still.append(t - link[0])
+        return still[0], still[1]
