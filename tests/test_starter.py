@@ -9,10 +9,14 @@ import subprocess
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
 
-from pendubot_lab.rig.status_monitor import LATE_WARN_INTERVAL, LateWatch
+from pendubot_lab.rig.status_monitor import LATE_WARN_INTERVAL, LateWatch, StatusMonitor
+from pendubot_msgs_py.diagnostics import rig_hardware_id, status_name
+from pendubot_msgs_py.names import CONTROLLER_NODE, DIAGNOSTIC_TASKS
 
+from testkit.inprocess import rclpy_context
 from testkit.processes import alive
 from testkit.rig import SCRIPT, node_pids, start
 from testkit.waiting import read_until
@@ -43,6 +47,41 @@ def test_status_line_and_duration_in_lockstep() -> None:
     status = [line for line in out.splitlines() if line.startswith('t=')]
     assert any('phase=balance' in line and 'mode=integral' in line for line in status), out
     assert 'stopped (duration reached)' in out
+
+
+def test_realtime_status_line_shows_the_rig_from_its_first_sample() -> None:
+    # The sim waits for the loop and the status line before its first sample, so the line
+    # counts from step 0 and shows the swing-up: the thesis's throw is caught 0.6 s in.
+    proc = start('--clock', 'realtime', '--duration', '3')
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0, out
+    status = [line for line in out.splitlines() if line.startswith('t=')]
+    phases = [(float(re.search(r't=\s*([\d.]+) s', line).group(1)),
+               re.search(r'phase=(\S+)', line).group(1)) for line in status]
+    caught = next(t for t, phase in phases if phase == 'balance')
+    assert caught >= 0.55, f'balancing at t = {caught} s: the line began after the catch'
+    assert {phase for t, phase in phases if t < caught} <= {'?', 'swing_up'}, out
+
+
+def test_status_line_ends_with_what_the_controller_reports_while_it_is_not_ok() -> None:
+    def report(level: bytes, message: str) -> DiagnosticArray:
+        return DiagnosticArray(status=[DiagnosticStatus(
+            level=level, message=message, hardware_id=rig_hardware_id(''),
+            name=status_name(CONTROLLER_NODE, DIAGNOSTIC_TASKS[CONTROLLER_NODE]))])
+    waiting = ('settle: settle for 16 s (bound 15 s): waiting for both links to rest '
+               'hanging, within 0.10 rad for 1 s')
+    with rclpy_context() as context:
+        monitor = StatusMonitor(context=context)
+        try:
+            monitor.x = (-1.5, 0.0, 0.0, 0.0)
+            monitor.state = {'phase': 'settle', 'mode': 'conditional', 'voltage': 0.1}
+            plain = monitor.status_line()
+            monitor._on_diagnostics(report(DiagnosticStatus.WARN, waiting))
+            assert monitor.status_line() == f'{plain}  ! {waiting}'
+            monitor._on_diagnostics(report(DiagnosticStatus.OK, 'swing_up'))
+            assert monitor.status_line() == plain
+        finally:
+            monitor.destroy_node()
 
 
 def test_starter_exits_non_zero_when_a_node_dies() -> None:

@@ -11,6 +11,8 @@ answering command, median and 99th percentile over the last second
 
 - ``realtime``: a timer at ``rate_hz`` steps the arm with the last command held (0 V once
   no command came for ``command_timeout`` of sample time), like the hardware's D/A card.
+  With ``wait_for_true_state_subscribers`` (the starter sets 1, for its status line) the
+  first sample waits until the loop can be closed and those subscribers are there.
 - ``lockstep``: once ``encoders`` has a subscriber and ``motor_voltage`` a publisher, the
   sim publishes sample 0; every ``motor_voltage`` message is applied over [t_k, t_k+1] and
   answered with sample k+1. Once the loop has answered, an answer missing for
@@ -113,9 +115,10 @@ PARAMETERS = [
     # Rig effects (pendubot_sim.effects; all off by default, the thesis model), fixed at
     # start-up: docs/plant-effects.md gives units, plausible ranges and sources.
     *RIG_SPECS,
-    ParamSpec('wait_for_true_state_subscribers', 0, 'lockstep: also wait for this many '
-              'true_state subscribers before step 0 (monitors count too; for recorders use '
-              'wait_for_recorders)', int_range=(0, 100), read_only=True),
+    ParamSpec('wait_for_true_state_subscribers', 0, 'wait for this many true_state '
+              'subscribers before step 0 (monitors count too; for recorders use '
+              'wait_for_recorders); in realtime, with any, for the loop to be closed too',
+              int_range=(0, 100), read_only=True),
     ParamSpec('wait_for_recorders', 0, 'lockstep: wait for this many recorders reporting on '
               'recorder_progress before step 0 (monitors do not count)', int_range=(0, 100),
               read_only=True),
@@ -254,6 +257,9 @@ class PendubotSim(Node):
         """Realtime: one sample period has passed on the node clock."""
         now = self.get_clock().now().nanoseconds
         if not self.started:
+            if (self.ros_params.integer('wait_for_true_state_subscribers')
+                    and not self._watched_loop_closed()):
+                return  # the arm's time starts when the loop and its watchers can see it
             self.started = True
             self.t_ns = now
             self._publish_sample()
@@ -277,12 +283,17 @@ class PendubotSim(Node):
         self._commands_since_tick = 0
         self._advance(self.command)
 
+    def _watched_loop_closed(self) -> bool:
+        """The loop can be closed (``encoders`` has a subscriber, ``motor_voltage`` a
+        publisher) and ``true_state`` has the subscribers waited for."""
+        return (self.encoders_pub.get_subscription_count() > 0
+                and self.voltage_sub.get_publisher_count() > 0
+                and self.true_state_pub.get_subscription_count()
+                >= self.ros_params.integer('wait_for_true_state_subscribers'))
+
     def _try_start(self) -> None:
         """Lockstep: start once the loop can be closed."""
-        ready = (self.encoders_pub.get_subscription_count() > 0
-                 and self.voltage_sub.get_publisher_count() > 0
-                 and self.true_state_pub.get_subscription_count()
-                 >= self.ros_params.integer('wait_for_true_state_subscribers')
+        ready = (self._watched_loop_closed()
                  and len(self.recorder_gate) >= self.ros_params.integer('wait_for_recorders'))
         if not ready:
             return

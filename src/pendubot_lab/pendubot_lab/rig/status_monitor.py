@@ -6,8 +6,10 @@ spins): the starter takes the newest sample of each when it looks (`StatusMonito
 few times a second), so its own work does not grow with the loop's rate. Were a callback
 to run per message, the starter of a lockstep rig would decode thousands of samples a
 second on the cores the loop runs on (measured: half a core at 1600 steps/s). Only
-``/diagnostics`` (about one report a second, each of which counts for `LateWatch`) has a
-callback, on the monitor node itself.
+``/diagnostics`` (about one report a second from each node: the sim's count for
+`LateWatch`, the controller's say when it waits too long) has a callback, on the monitor
+node itself. The status line ends with the controller's last report that was not OK (a
+settle past its bound, swing-ups that keep missing, a fall), for as long as it lasts.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
@@ -25,6 +28,7 @@ from std_msgs.msg import Float64
 from pendubot_msgs_py.controller_state import parse_controller_state
 from pendubot_msgs_py.diagnostics import status_node, status_values
 from pendubot_msgs_py.names import (
+    CONTROLLER_NODE,
     CONTROLLER_STATE_TOPIC,
     DIAGNOSTICS_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
@@ -88,14 +92,17 @@ class StatusMonitor(Node):
     """
 
     def __init__(self, staged: bool = False, namespace: str = '',
-                 late_watch: LateWatch | None = None, own_controller: bool = False) -> None:
-        super().__init__('pendubot_status_monitor')
+                 late_watch: LateWatch | None = None, own_controller: bool = False,
+                 context: Context | None = None) -> None:
+        """context: the rclpy context to join (default: rclpy's)."""
+        super().__init__('pendubot_status_monitor', context=context)
         self.namespace = namespace
         self.late_watch = late_watch
         self.warnings: list[str] = []
-        if late_watch is not None:
-            self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
-                                     DIAGNOSTICS_QOS)
+        #: the controller's last /diagnostics message if its level was not OK, else ''
+        self.controller_report = ''
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
+                                 DIAGNOSTICS_QOS)
         self.state: dict | None = None
         self.voltage = math.nan
         self.x: tuple[float, ...] | None = None
@@ -156,10 +163,14 @@ class StatusMonitor(Node):
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if status_node(status, self.namespace) == SIM_NODE:
+            node = status_node(status, self.namespace)
+            if node == SIM_NODE and self.late_watch is not None:
                 warning = self.late_watch.update(status_values(status))
                 if warning:
                     self.warnings.append(warning)
+            elif node == CONTROLLER_NODE:
+                self.controller_report = (status.message if status.level != DiagnosticStatus.OK
+                                          else '')
 
     def elapsed(self) -> float:
         """Simulated seconds since the first sample seen."""
@@ -170,10 +181,11 @@ class StatusMonitor(Node):
             return 'waiting for the graph...'
         s = self.state or {}
         sigma = s.get('sigma', math.nan)
-        return (f"t={self.elapsed():7.2f} s  phase={s.get('phase') or '?':9s} "
+        line = (f"t={self.elapsed():7.2f} s  phase={s.get('phase') or '?':9s} "
                 f"mode={s.get('mode') or '?':11s} q1={math.degrees(self.x[0]):7.2f} deg  "
                 f'q2={math.degrees(self.x[2]):7.2f} deg  '
                 f"V={s.get('voltage', self.voltage):6.3f} V  sigma={sigma:7.4f}")
+        return f'{line}  ! {self.controller_report}' if self.controller_report else line
 
     def destroy_node(self) -> None:
         self.reader.destroy_node()

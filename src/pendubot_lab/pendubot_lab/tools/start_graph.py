@@ -157,20 +157,19 @@ def controller_words(parser: argparse.ArgumentParser, args: argparse.Namespace
 def graph_options(args: argparse.Namespace, ros_args: list[str]) -> GraphOptions:
     """The graph the options ask for.
 
-    In lockstep the sim waits for the monitor's true_state subscription, so --duration and
-    the status line count from step 0 however fast the loop runs, and for the recorder of
-    --record.
+    The sim waits for the monitor's true_state subscription (in real time for the loop to
+    be closed too), so --duration and the status line count from step 0 and the status
+    line shows the rig from its first sample, the swing-up too, however long the nodes
+    take to find each other; in lockstep it waits for the recorder of --record as well.
     """
-    sim: dict[str, object] = {}
-    if args.clock == 'lockstep':
-        sim['wait_for_true_state_subscribers'] = 1
-        if args.record is not None:
-            sim['wait_for_recorders'] = 1
+    sim: dict[str, object] = {'wait_for_true_state_subscribers': 1}
+    if args.clock == 'lockstep' and args.record is not None:
+        sim['wait_for_recorders'] = 1
     return GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
                         disturbance=args.disturbance, rate=args.rate,
                         namespace=args.namespace, domain_id=args.domain_id,
                         ros_args=ros_args, nice=args.nice,
-                        node_params={SIM_NODE: sim} if sim else {},
+                        node_params={SIM_NODE: sim},
                         controller_command=getattr(args, 'controller_words', None))
 
 
@@ -222,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=['--ros-args', *namespace_remap(args.namespace)] if args.namespace else None,
                domain_id=args.domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
-    monitor = StatusMonitor(staged=lockstep, namespace=args.namespace,
+    monitor = StatusMonitor(staged=True, namespace=args.namespace,
                             late_watch=None if lockstep else LateWatch(args.rate),
                             own_controller=args.controller_words is not None)
     record_log = tempfile.TemporaryFile('w+') if args.record is not None else None
@@ -235,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
           flush=True)
     exit_code = 0
     last_print = 0.0
+    last_width = 0
     try:
         while stopping.why is None:
             rclpy.spin_once(monitor, timeout_sec=0.05)
@@ -255,8 +255,12 @@ def main(argv: list[str] | None = None) -> int:
             now = time.monotonic()
             if not args.quiet and now - last_print > 0.25:
                 last_print = now
-                end = '\r' if sys.stdout.isatty() else '\n'
-                print(monitor.status_line(), end=end, flush=True)
+                tty = sys.stdout.isatty()
+                line = monitor.status_line()
+                # on a terminal, blank out what a longer line before left behind
+                print(line.ljust(last_width) if tty else line, end='\r' if tty else '\n',
+                      flush=True)
+                last_width = len(line)
     finally:
         codes = graph.stop()
         if view is not None:
