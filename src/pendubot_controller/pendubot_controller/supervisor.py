@@ -32,13 +32,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 import copy
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 import math
 from typing import Any
 
 from pendubot_controller.gains import BalanceGains, gains_for
 from pendubot_controller.law_api import LawContext, build_law, finite_output, make_context
-from pendubot_controller.settings import SWING_UP_METHODS, SupervisorSettings
+from pendubot_controller.settings import SWING_UP_METHODS, SupervisorSettings, settings_with
 from pendubot_controller.supervisor_watch import PhaseWatch
 from pendubot_controller.swing_up import STRATEGIES, SwingUpStrategy
 from pendubot_controller.swing_up.capture import PflCapture
@@ -141,8 +141,8 @@ class Supervisor:
         self.timeouts = 0
         self._swing_started = 0.0
         q1_ref = self.gains.q_ref[0]
-        self._strategies = {name: kind(self.settings, q1_ref, params)
-                            for name, kind in STRATEGIES.items()}
+        self._strategies: dict[str, SwingUpStrategy] = {
+            name: kind(self.settings, q1_ref, params) for name, kind in STRATEGIES.items()}
         self._capture: PflCapture | None = None
         self._capture_until = 0.0
 
@@ -164,7 +164,7 @@ class Supervisor:
         if unknown:
             raise ValueError(f'unknown supervisor setting(s): {sorted(unknown)}')
         old = self.settings
-        new = replace(old, **changes)
+        new = settings_with(changes, old)
         values = new.law_values()
         regain = (new.gain_source, new.target_q1) != (old.gain_source, old.target_q1)
         rebuild = regain or new.integrator_mode != old.integrator_mode
@@ -282,6 +282,7 @@ class Supervisor:
     def update(self, t: float, x: Sequence[float]) -> Command:
         """Command for the sample at time t [s] from the estimate x: (4,)."""
         voltage, u, d, state = self.step(t, x)
+        assert self.phase is not None, 'a step sets the phase'
         return Command(voltage, u, d, self.phase, self.settings.integrator_mode, state)
 
     def step(self, t: float, x: Sequence[float]) -> tuple[float, float, float,
@@ -341,6 +342,7 @@ class Supervisor:
                 capture = self._capture = None  # hand over without a jump in the voltage
                 self.law.match_output(self.last_u_law, e)
             self._last_e = e
+            state: dict[str, float]
             if capture is not None:
                 u = capture.voltage(x, dt)
                 state = self._law_state()

@@ -29,6 +29,7 @@ from __future__ import annotations
 from pendubot_controller.swing_up.energy import EnergyStrategy
 from pendubot_controller.swing_up.pfl import PflStrategy
 
-#: swing_up_method -> its strategy class.
-STRATEGIES = {'pfl': PflStrategy, 'energy': EnergyStrategy}
 SwingUpStrategy = PflStrategy | EnergyStrategy
+#: swing_up_method -> its strategy class.
+STRATEGIES: dict[str, type[PflStrategy] | type[EnergyStrategy]] = {
+    'pfl': PflStrategy, 'energy': EnergyStrategy}

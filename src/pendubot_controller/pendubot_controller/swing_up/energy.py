@@ -292,8 +292,12 @@ class EnergyStrategy:
 
     def voltage(self, x: State, dt: float) -> float:
         self.estimate.advance(x, self.dob.v_last + self.dob.d_hat, dt)
-        return self.pump.voltage(x)
+        pump = self.pump
+        assert pump is not None, 'made by reconfigure in __init__'
+        return pump.voltage(x)
 
     def settle_voltage(self, x: State, dt: float) -> float:
         s = self.settings
-        return self.pump.settle_voltage(x, s.settle_kp, s.settle_kd)
+        pump = self.pump
+        assert pump is not None, 'made by reconfigure in __init__'
+        return pump.settle_voltage(x, s.settle_kp, s.settle_kd)

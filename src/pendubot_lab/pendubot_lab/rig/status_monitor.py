@@ -14,6 +14,7 @@ settle past its bound, swing-ups that keep missing, a fall), for as long as it l
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
 import time
 
@@ -60,10 +61,11 @@ class LateWatch:
         self._last: tuple[int, int] | None = None
         self._warned_at: float | None = None
 
-    def update(self, values: dict[str, str]) -> str | None:
-        """The warning to print for this sim report, if any."""
+    def update(self, values: Mapping[str, object]) -> str | None:
+        """The warning to print for this sim report (its /diagnostics values, text), if
+        any."""
         try:
-            step, late = int(values['step']), int(values['late_samples'])
+            step, late = int(str(values['step'])), int(str(values['late_samples']))
         except (KeyError, ValueError):
             return None
         last, self._last = self._last, (step, late)
@@ -119,7 +121,7 @@ class StatusMonitor(Node):
             self._join_sub = self._voltage_sub
             self._join_delay = OWN_CONTROLLER_SETTLE
         self._joinable_since: float | None = None
-        self._true_state_sub = None
+        self._true_state_sub: Subscription | None = None
         if not staged:
             self._join_delay = 0.0
             self.join()
