@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
@@ -20,10 +21,13 @@ from pendubot_controller.controller_node import PendubotController
 from pendubot_controller.live_change import LiveChanges
 from pendubot_controller.supervisor import Supervisor, SupervisorSettings
 from pendubot_model.model import upright_equilibrium
+from pendubot_msgs_py.names import CONTROLLER_NODE, SIM_NODE
 from pendubot_msgs_py.wire import encode_joint_states
 
+from testkit.faults import FaultRun, assert_no_crash_in, realtime
+from testkit.graph import wait_balanced
 from testkit.inprocess import fresh, rclpy_context
-from testkit.waiting import wait_until
+from testkit.waiting import after, wait_until
 
 GATED = f"{Path(__file__).resolve().parent / 'laws' / 'gated_law.py'}:GatedLaw"
 DT = 0.002
@@ -161,3 +165,40 @@ def test_the_node_sets_back_a_change_its_law_refuses_and_reports_it(context, gat
         status = node.diagnostics.last
         assert status.level == DiagnosticStatus.WARN
         assert 'changes_not_made +1' in status.message
+
+
+@pytest.mark.graph
+def test_twenty_redesigns_in_real_time_trip_no_watchdog_and_drop_nothing(tmp_path: Path) -> None:
+    # docs/usage.md's example: the LQR law's law.r, each value a new Riccati solve, while
+    # the arm balances against the thesis's -1.6 V in real time (niceness -10, as the
+    # other real-time fault tests: the loop's 2 ms are the machine's to keep).
+    with FaultRun(realtime(mode='lqr_integral'), tmp_path / 'nodes.log',
+                  record_loop=True) as run:
+        wait_balanced(run, 0, 2.0, 120)
+        sim = run.wait_diag(SIM_NODE, lambda d: 'watchdog_events' in d, 10, 'the sim')
+        start_ns = run.states[-1][0]
+        changes = []
+        for i in range(20):
+            r = 4.0 + 0.05 * i  # law.r: a new value, a new design, every time
+            began = time.monotonic()
+            [result] = run.set_parameters(CONTROLLER_NODE, **{'law.r': r})
+            assert result.successful, result.reason
+            changes.append(began)
+            run.spin_until(after(0.25), 5, 'the next change')
+        run.spin_until(after(2.5), 10, 'the diagnostics after the changes')
+        end_ns = run.states[-1][0]
+        assert run.get_parameters(CONTROLLER_NODE, 'law.r') == {'law.r': 4.95}
+        controller = run.diag(CONTROLLER_NODE)
+        after_changes = run.diag(SIM_NODE)
+        log = run.log()
+    during = {c['phase'] for c in run.controller if start_ns <= c['stamp_ns'] <= end_ns}
+    assert during == {'balance'}, f'phases {during} during the changes'
+    assert after_changes['watchdog_events'] == sim['watchdog_events'], 'the amplifier waited'
+    assert controller['changes_not_made'] == 0 and controller['changes_made_off_the_loop'] >= 1
+    assert controller['falls'] == 0 and not controller['estimates_stale']
+    arrivals = np.array([t for t, _ in run.voltages])
+    gaps = np.diff(arrivals)
+    around = [gaps[(arrivals[1:] >= t) & (arrivals[1:] <= t + 0.25)].max() for t in changes]
+    print(f'\nlongest gap between two motor_voltage commands within 0.25 s of a change: '
+          f'median {1e3 * np.median(around):.1f} ms, most {1e3 * max(around):.1f} ms')
+    assert_no_crash_in(log)
