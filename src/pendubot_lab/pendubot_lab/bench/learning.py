@@ -81,8 +81,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return {'columns': [('what', 'timed'), ('us', 'CPU us'), ('per_s', 'per CPU s'),
                         ('ratio', 'x loop sample')],
             'rows': rows,
-            'config': {'seconds': seconds, 'repeats': repeats, 'ratios': ratios,
-                       'goal_ratio': GOAL_RATIO},
+            'config': {'seconds': seconds, 'repeats': repeats, 'quick': args.quick,
+                       'ratios': ratios, 'goal_ratio': GOAL_RATIO},
             'notes': [f"ratio per repeat: {', '.join(f'{r:.2f}' for r in ratios)}; median "
                       f"{ratio:.2f} (goal <= {GOAL_RATIO}: "
                       f"{'met' if ratio <= GOAL_RATIO else 'NOT met'})"]}
