@@ -62,7 +62,10 @@ def test_controller_commands_0_v_on_stale_estimates_and_swings_up_afresh(
         wait_balanced(run, resumed_ns, 2.0, 120)
         assert upright_error(run.states[-1][1]) < 0.2
         phases = phases_after(run, resumed_ns)
-        assert phases[:3] == ['settle', 'swing_up', 'balance'], phases
+        # it settles, then swings up afresh: a throw that misses is settled and thrown again
+        first_balance = phases.index('balance')
+        assert phases[:2] == ['settle', 'swing_up'], phases
+        assert set(phases[:first_balance]) == {'settle', 'swing_up'}, phases
         back = first_balance_after(run, resumed_ns)
         assert run.diag(CONTROLLER_NODE)['samples'] > samples
         assert run.diag(SIM_NODE)['watchdog_events'] >= 1

@@ -87,7 +87,8 @@ def observer_state(node: PendubotObserver) -> tuple:
 def controller_state(node: PendubotController) -> tuple:
     s = node.supervisor
     law = s.law
-    return (s.phase, s.last_u_law, s._settled_since, s._last_t, s.catches, s.falls,
+    return (s.phase, s.last_u_law, s.watch.settle_started, s.watch.misses, s._last_t,
+            s.catches, s.falls,
             type(law), law.state(), node.stamps.last_ns, node.samples,
             node.last_command, node._last_receive_ns)
 
