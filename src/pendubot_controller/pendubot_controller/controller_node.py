@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from pendubot_controller.gains import gains_for
-from pendubot_controller.law_api import law_parameters
+from pendubot_controller.law_api import law_parameters, laws_parameters
 from pendubot_controller.laws import MODES, ConditionalLaw
 from pendubot_controller.live_change import (
     SWITCH_INTERVAL,
@@ -95,15 +95,7 @@ def law_parameter_specs(laws: Iterable[str]) -> list[ParamSpec]:
     """The ``law.<name>`` parameters of the laws ``laws`` (specs; a law that does not load
     is skipped). A name declared by several laws is one parameter, described and ranged
     by the first."""
-    specs: dict[str, ParamSpec] = {}
-    for law in laws:
-        try:
-            declared = law_parameters(law)
-        except ValueError:
-            continue
-        for p in declared:
-            specs.setdefault(p.name, replace(p, name=LAW_PREFIX + p.name))
-    return list(specs.values())
+    return [replace(p, name=LAW_PREFIX + name) for name, p in laws_parameters(laws).items()]
 
 
 def joined(alias: str, values: Mapping[str, ParamValue]) -> ParamValue | None:

@@ -27,7 +27,7 @@ and recovery around any law, exactly as for the built-in ones.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 import math
@@ -137,6 +137,21 @@ def law_factory(spec: str) -> LawFactory:
 def law_parameters(spec: str) -> tuple[ParamSpec, ...]:
     """The parameters ``spec``'s law declares (LawSpecError as `law_factory`)."""
     return tuple(getattr(law_factory(spec), 'parameters', ()))
+
+
+def laws_parameters(laws: Iterable[str]) -> dict[str, ParamSpec]:
+    """name -> the parameter of that name that the laws ``laws`` declare: the first law's
+    that declares it (a name several laws declare is one parameter); a law that does not
+    load is skipped."""
+    found: dict[str, ParamSpec] = {}
+    for law in laws:
+        try:
+            declared = law_parameters(law)
+        except ValueError:
+            continue
+        for p in declared:
+            found.setdefault(p.name, p)
+    return found
 
 
 def law_values(spec: str, given: Mapping[str, ParamValue]) -> dict[str, ParamValue]:

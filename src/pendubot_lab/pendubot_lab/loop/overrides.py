@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, fields, replace
 from typing import Any, ClassVar, Protocol, TypeVar
 
-from pendubot_controller.law_api import law_parameters
+from pendubot_controller.law_api import laws_parameters
 from pendubot_controller.laws import MODES
 from pendubot_controller.settings import LAW_ALIASES, LAW_PREFIX, law_params_of, settings_with
 from pendubot_controller.supervisor import SupervisorSettings
@@ -34,14 +34,8 @@ PLANT_DEFAULTS: dict[str, object] = {**RIG_DEFAULTS, 'hidden_torque': 0.0,
 def law_defaults() -> dict[str, object]:
     """``law.<name>`` -> default of every registered balance law's parameters (the first
     law's that declares a name; a law that does not load is skipped), and each alias's."""
-    defaults: dict[str, object] = {}
-    for law in MODES:
-        try:
-            declared = law_parameters(law)
-        except ValueError:
-            continue
-        for p in declared:
-            defaults.setdefault(LAW_PREFIX + p.name, p.default)
+    defaults: dict[str, object] = {LAW_PREFIX + name: p.default
+                                   for name, p in laws_parameters(MODES).items()}
     defaults.update({alias: defaults[name] for alias, name in LAW_ALIASES.items()
                      if name in defaults})
     return defaults
