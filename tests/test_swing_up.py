@@ -296,7 +296,7 @@ def test_the_catch_takes_link_2_on_course_to_upright_and_not_one_turning_back():
 
 
 def test_bad_swing_up_settings_are_refused():
-    with pytest.raises(ValueError, match="swing_up_method = 'pump' is not one of"):
+    with pytest.raises(ValueError, match="unknown name 'pump' in pendubot_controller.swing_ups"):
         SupervisorSettings(swing_up_method='pump')
     with pytest.raises(ValueError, match='swing_up_timeout'):
         SupervisorSettings(swing_up_timeout=0.0)

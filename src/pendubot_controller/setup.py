@@ -32,5 +32,10 @@ setup(
             'conditional = pendubot_controller.laws:ConditionalLaw',
             'policy = pendubot_controller.policy_law:PolicyLaw',
         ],
+        # The swing-ups, found by name (docs/swing-up.md#your-own-swing-up).
+        'pendubot_controller.swing_ups': [
+            'pfl = pendubot_controller.swing_up.pfl:PflStrategy',
+            'energy = pendubot_controller.swing_up.energy:EnergyStrategy',
+        ],
     },
 )

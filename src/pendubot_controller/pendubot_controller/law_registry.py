@@ -1,4 +1,4 @@
-"""Finding balance laws and controllers by name: one registry, free of ROS.
+"""Finding balance laws, swing-ups and controllers by name: one registry, free of ROS.
 
 A spec names an object in one of three ways:
 
@@ -25,6 +25,8 @@ from types import ModuleType
 LAW_GROUP = 'pendubot_controller.laws'
 #: The entry-point group of whole controllers that replace the supervisor in-process.
 CONTROLLER_GROUP = 'pendubot_controller.controllers'
+#: The entry-point group of swing-ups (docs/swing-up.md#your-own-swing-up).
+SWING_UP_GROUP = 'pendubot_controller.swing_ups'
 
 
 class LawSpecError(ValueError):

@@ -20,8 +20,9 @@ from pendubot_controller.law_api import law_factory, law_parameters, law_values
 from pendubot_model.model import THESIS_TARGET_Q1
 from pendubot_model.param_spec import ParamSpec, ParamValue
 
-#: pfl: the thesis's PD swing-up (default, catch at 0.60 s on the ideal rig);
-#: energy: the swing-up for a rig that is not ideal (docs/swing-up.md).
+#: The lab's swing-ups (registered names; swing_up_method takes any swing-up spec, see
+#: swing_up_api.py): pfl, the thesis's PD swing-up (default, catch at 0.60 s on the ideal
+#: rig); energy, the swing-up for a rig that is not ideal (docs/swing-up.md).
 SWING_UP_METHODS = ('pfl', 'energy')
 #: A balance law's own parameter p is the controller node's ROS parameter law.p.
 LAW_PREFIX = 'law.'
@@ -80,8 +81,9 @@ class SupervisorSettings:
         1.0, 'the arm must be still and hanging this long before a new swing-up [s]',
         float_range=(1e-3, 600.0))
     swing_up_method: str = setting(
-        'pfl', 'pfl: the thesis PD swing-up; energy: energy pumping with an input-error '
-        'observer, for a rig that is not ideal', choices=SWING_UP_METHODS)
+        'pfl', 'swing-up: pfl (the thesis PD swing-up), energy (energy pumping with an '
+        'input-error observer, for a rig that is not ideal), another registered name, '
+        'package.module:Class or path/file.py:Class (docs/swing-up.md)')
     swing_up_ke: float = setting(400.0, 'energy swing-up: pumping gain [1/(V rad s^2)]',
                                  float_range=(1e-3, 1e5))
     swing_up_a_max: float = setting(
@@ -124,6 +126,9 @@ class SupervisorSettings:
         for spec in SETTING_SPECS:
             spec.check(getattr(self, spec.name))
         law_factory(self.integrator_mode)  # LawSpecError (a ValueError) with the reason
+        # imported here: the swing-ups' shared parts read these settings' declarations
+        from pendubot_controller.swing_up_api import swing_up_class
+        swing_up_class(self.swing_up_method)  # LawSpecError with the reason
         self.law_values()
 
     def law_values(self) -> dict[str, ParamValue]:

@@ -1,8 +1,9 @@
 """Swing-up/balance supervisor: the lab's state machine, free of ROS.
 
 Phases:
-- ``swing_up``: the ``swing_up_method``'s strategy (the swing_up package: the thesis's
-  partial feedback linearisation of link 1, or energy pumping) swings the arm up; when it
+- ``swing_up``: the swing-up ``swing_up_method`` names (swing_up_api.py: the lab's, in
+  the swing_up package, the thesis's partial feedback linearisation of link 1 or energy
+  pumping, or one of one's own) swings the arm up; when it
   says the state is caught (for the thesis's, |q1 - q1_ref| and |q1 + q2 - pi/2| both
   below ``catch_window``, wrapped) the balance law (law_api.py) takes over.
 - ``balance``: the balance law; the disturbance is added to its output
@@ -40,9 +41,9 @@ from pendubot_controller.gains import BalanceGains, gains_for
 from pendubot_controller.law_api import LawContext, build_law, finite_output, make_context
 from pendubot_controller.settings import SWING_UP_METHODS, SupervisorSettings, settings_with
 from pendubot_controller.supervisor_watch import PhaseWatch
-from pendubot_controller.swing_up import STRATEGIES, SwingUpStrategy
 from pendubot_controller.swing_up.capture import PflCapture
 from pendubot_controller.swing_up.shared import hanging_still
+from pendubot_controller.swing_up_api import SwingUp, build_swing_up
 from pendubot_model.model import NOMINAL, PendubotParams, upright_error, wrap_angle
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ, sample_period_ns
 
@@ -103,7 +104,8 @@ class Command:
 class Reconfiguration:
     """A change of settings made ready by `Supervisor.prepare`: the settings it was
     prepared from and the new ones, their gains and law context, the balance law's
-    parameter values, and the law to install (None: the running one stays)."""
+    parameter values, the law to install (None: the running one stays), and the swing-up
+    a new swing_up_method names (None: one the supervisor has built already)."""
 
     based_on: SupervisorSettings
     settings: SupervisorSettings
@@ -111,6 +113,7 @@ class Reconfiguration:
     context: LawContext
     values: dict[str, Any]
     law: Any | None
+    swing_up: SwingUp | None = None
 
 
 class Supervisor:
@@ -140,9 +143,12 @@ class Supervisor:
         self.attempts = 0
         self.timeouts = 0
         self._swing_started = 0.0
-        q1_ref = self.gains.q_ref[0]
-        self._strategies: dict[str, SwingUpStrategy] = {
-            name: kind(self.settings, q1_ref, params) for name, kind in STRATEGIES.items()}
+        #: swing_up_method -> its swing-up, built when first named (LawSpecError here if
+        #: the settings' one does not build)
+        self._strategies: dict[str, SwingUp] = {}
+        method = self.settings.swing_up_method
+        self._strategies[method] = build_swing_up(method, self.settings, self.gains.q_ref[0],
+                                                  params)
         self._capture: PflCapture | None = None
         self._capture_until = 0.0
 
@@ -176,6 +182,8 @@ class Supervisor:
             except Exception:  # noqa: BLE001 - a law of one's own may not copy: built anew
                 running = None
         gains, context, params, dt = self.gains, self._context, self.params, self.sample_period
+        method = new.swing_up_method
+        new_method = None if method in self._strategies else method
 
         def job() -> Reconfiguration:
             g, c = gains, context
@@ -188,7 +196,9 @@ class Supervisor:
                 law = build_law(new.integrator_mode, c, values)
             elif changed:
                 law = running
-            return Reconfiguration(old, new, g, c, values, law)
+            swing_up = (None if new_method is None
+                        else build_swing_up(new_method, new, g.q_ref[0], params))
+            return Reconfiguration(old, new, g, c, values, law, swing_up)
         return job
 
     def commit(self, change: Reconfiguration) -> None:
@@ -202,12 +212,14 @@ class Supervisor:
         self._context, self._law_values = change.context, change.values
         if change.law is not None:
             self._install(change.law)
+        if change.swing_up is not None:
+            self._strategies.setdefault(change.settings.swing_up_method, change.swing_up)
         for strategy in self._strategies.values():
             strategy.reconfigure(change.settings, change.gains.q_ref[0], self.attempts)
 
     @property
-    def swing_up(self) -> SwingUpStrategy:
-        """The strategy of the settings' swing_up_method (the swing_up package)."""
+    def swing_up(self) -> SwingUp:
+        """The swing-up of the settings' swing_up_method (swing_up_api.py)."""
         return self._strategies[self.settings.swing_up_method]
 
     def _start_swing_up(self, t: float) -> None:

@@ -1,4 +1,4 @@
-"""The supervisor's swing-ups, one strategy a module, and what they share.
+"""The lab's swing-ups, one strategy a module, and what they share.
 
 The supervisor (supervisor.py) runs the phases; it settles the arm and swings up again when
 a swing-up is not caught within ``swing_up_timeout``, whichever the strategy. A strategy
@@ -21,15 +21,7 @@ while settling, what holds the arm right after the catch, and what it changes af
   observer (`LinkOneDisturbance`), the settle's brake (`settle_brake`), link 2's energy,
   `hanging_still` and the rest watch (`RestWatch`).
 
-This module holds only `STRATEGIES`, the strategy of each ``swing_up_method``.
+Each strategy is a `swing_up_api.SwingUp`, registered by name in the entry-point group
+``pendubot_controller.swing_ups`` (the package's setup.py) as a swing-up of one's own is; the
+supervisor builds the one its ``swing_up_method`` names. This module holds nothing else.
 """
-
-from __future__ import annotations
-
-from pendubot_controller.swing_up.energy import EnergyStrategy
-from pendubot_controller.swing_up.pfl import PflStrategy
-
-SwingUpStrategy = PflStrategy | EnergyStrategy
-#: swing_up_method -> its strategy class.
-STRATEGIES: dict[str, type[PflStrategy] | type[EnergyStrategy]] = {
-    'pfl': PflStrategy, 'energy': EnergyStrategy}

@@ -26,6 +26,7 @@ from pendubot_controller.swing_up.shared import (
     setting_range,
     settle_brake,
 )
+from pendubot_controller.swing_up_api import SwingUp
 from pendubot_model.model import (
     NOMINAL,
     PendubotParams,
@@ -218,7 +219,7 @@ class EnergySwingUp:
         return settle_brake(x, kp, kd, self.dob, self.params)
 
 
-class EnergyStrategy:
+class EnergyStrategy(SwingUp):
     """Energy pumping with retries and a capture law (docs/swing-up.md)."""
 
     advances = True

@@ -40,6 +40,7 @@ from pendubot_controller.swing_up.shared import (
     setting_range,
     settle_brake,
 )
+from pendubot_controller.swing_up_api import SwingUp
 from pendubot_model.model import NOMINAL, PendubotParams, upright_error, wrap_angle
 
 
@@ -81,7 +82,7 @@ SETTLE_KI, SETTLE_KI_WINDOW, SETTLE_KI_LIMIT = 1.0, 0.3, 0.5
 HOLD_SMOOTHING = 0.5
 
 
-class PflStrategy:
+class PflStrategy(SwingUp):
     """The thesis's PD swing-up as the supervisor's strategy (see the package docstring).
 
     ``advances``: whether `advance` needs calling every sample (a plain attribute, read
