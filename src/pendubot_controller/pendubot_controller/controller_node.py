@@ -258,8 +258,8 @@ class PendubotController(Node):
     def _change_failed(self, reason: str) -> None:
         """A change prepared off the loop did not build: nothing changed; its parameters
         are set back to the settings in force."""
-        self.get_logger().error(f'a settings change was not made (the law did not build): '
-                                f'{reason}; its parameters are set back')
+        self.get_logger().error('a settings change was not made (the law or swing-up did '
+                                f'not build): {reason}; its parameters are set back')
         back = parameter_values(self.supervisor.settings)
         back = {k: v for k, v in back.items()
                 if k in self.ros_params.values and self.ros_params[k] != v}

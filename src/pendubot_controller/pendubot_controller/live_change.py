@@ -33,8 +33,10 @@ from pendubot_controller.supervisor import Supervisor
 T = TypeVar('T')
 #: [s] the switch interval the controller node runs with (sys.setswitchinterval).
 SWITCH_INTERVAL = 0.0005
-#: The settings whose change needs work: the gains, the law's context, the law itself.
-WORK_SETTINGS = frozenset({'integrator_mode', 'law_params', 'target_q1', 'gain_source'})
+#: The settings whose change needs work: the gains, the law's context, the law itself, a
+#: swing-up not built yet.
+WORK_SETTINGS = frozenset({'integrator_mode', 'law_params', 'target_q1', 'gain_source',
+                           'swing_up_method'})
 
 
 def differences(wanted: SupervisorSettings, current: SupervisorSettings) -> dict[str, object]:
