@@ -95,6 +95,14 @@ class Plant:
         self.x = (x[0], x[1], x[2], x[3])
         self.stuck = (False, False)
 
+    def restart(self, x0: tuple[float, float, float, float]) -> None:
+        """Put the arm at rest in state x0: (4,) [rad, rad/s] with the amplifier at rest too
+        (no delayed command left, the lag's output 0 V); the torque noise and pulses and
+        the time ``t`` run on."""
+        self.reset(x0)
+        self._delay = DelayLine(self.effects.delay_samples)
+        self._lag = FirstOrderLag(self.effects.amplifier_time_constant)
+
     def set_hidden_torque(self, torque: float) -> None:
         """Set the hidden motor-side torque disturbance [V]."""
         if not math.isfinite(torque):
