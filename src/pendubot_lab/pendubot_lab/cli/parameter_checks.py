@@ -215,6 +215,26 @@ def law_refusal(spec: str, law_args: Mapping[str, object] | None = None) -> str 
     return None
 
 
+def swing_up_refusal(spec: str) -> str | None:
+    """Why no supervisor runs the swing-up ``spec`` (its swing_up_method), None if one
+    does: a supervisor is built with it, so the swing-up's own constructor speaks."""
+    try:
+        Supervisor(SupervisorSettings(swing_up_method=spec))
+    except Exception as err:  # noqa: BLE001 - the reason is the refusal
+        return str(err) or type(err).__name__
+    return None
+
+
+def check_swing_up(parser: argparse.ArgumentParser, option: str, spec: str | None) -> None:
+    """Refuse a swing-up (``--swing-up SPEC``) the supervisor cannot be built with; None
+    (the option not given) passes."""
+    if spec is None:
+        return
+    why = swing_up_refusal(spec)
+    if why:
+        refuse(parser, option, spec, why)
+
+
 def check_law(parser: argparse.ArgumentParser, option: str, spec: str | None,
               law_args: Mapping[str, object] | None = None) -> None:
     """Refuse a balance law (``--law SPEC``) the supervisor cannot be built with, given

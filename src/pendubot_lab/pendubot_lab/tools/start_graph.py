@@ -35,7 +35,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from pendubot_controller.laws import MODES
-from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_controller.supervisor import SWING_UP_METHODS, SupervisorSettings
 from pendubot_lab.cli.option_refusals import (
     LabArgumentParser,
     check_command,
@@ -49,6 +49,7 @@ from pendubot_lab.cli.parameter_checks import (
     check_parameter,
     check_ros_args,
     check_spec,
+    check_swing_up,
     law_arguments,
 )
 from pendubot_lab.cli.shared_options import (
@@ -91,6 +92,11 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
                         help=f"balance law: {', '.join(MODES)}, or package.module:attr or "
                         'path/file.py:attr of your own (docs/controllers.md); --mode is '
                         'another name of --law')
+    parser.add_argument('--swing-up', dest='swing_up', metavar='SPEC',
+                        default=DEFAULTS.swing_up_method,
+                        help=f"swing-up: {', '.join(SWING_UP_METHODS)}, another registered "
+                        'name, or package.module:Class or path/file.py:Class of your own '
+                        "(docs/swing-up.md); the controller's swing_up_method")
     parser.add_argument('--mu', type=float, default=MU.default,
                         help="boundary layer of the conditional integrator, the controller's "
                         'law.mu (set as its alias mu)')
@@ -126,6 +132,7 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
     """Refuse a value a node would refuse, or the starter cannot use, before anything
     starts (one line, exit status 2)."""
     check_law(parser, '--law', args.mode, law_arguments(ros_args))
+    check_swing_up(parser, '--swing-up', args.swing_up)
     args.controller_words = controller_words(parser, args)
     check_spec(parser, '--mu', args.mu, MU)
     check_parameter(parser, '--disturbance', args.disturbance, CONTROLLER_NODE,
@@ -142,11 +149,12 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
 def controller_words(parser: argparse.ArgumentParser, args: argparse.Namespace
                      ) -> list[str] | None:
     """The words of --controller-command (None without it), `check_command`-ed; refuses a
-    --law (--mode) or --mu with it, which only the lab's controller has."""
+    --law (--mode), --swing-up or --mu with it, which only the lab's controller has."""
     if args.controller_command is None:
         return None
     words = check_command(parser, '--controller-command', args.controller_command)
     for name, value, default in (('--law', args.mode, DEFAULTS.integrator_mode),
+                                 ('--swing-up', args.swing_up, DEFAULTS.swing_up_method),
                                  ('--mu', args.mu, MU.default)):
         if value != default:
             refuse(parser, name, value, "sets the lab's controller, which --controller-command "
@@ -165,11 +173,14 @@ def graph_options(args: argparse.Namespace, ros_args: list[str]) -> GraphOptions
     sim: dict[str, object] = {'wait_for_true_state_subscribers': 1}
     if args.clock == 'lockstep' and args.record is not None:
         sim['wait_for_recorders'] = 1
+    node_params: dict[str, dict[str, object]] = {SIM_NODE: sim}
+    if args.swing_up != DEFAULTS.swing_up_method:
+        node_params[CONTROLLER_NODE] = {'swing_up_method': args.swing_up}
     return GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
                         disturbance=args.disturbance, rate=args.rate,
                         namespace=args.namespace, domain_id=args.domain_id,
                         ros_args=ros_args, nice=args.nice,
-                        node_params={SIM_NODE: sim},
+                        node_params=node_params,
                         controller_command=getattr(args, 'controller_words', None))
 
 
