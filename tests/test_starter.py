@@ -115,13 +115,22 @@ def test_every_option_has_help_that_shows_its_default() -> None:
 
 @pytest.mark.unit
 def test_late_watch_warns_above_one_percent_once_per_interval() -> None:
-    watch = LateWatch(500.0)
-    assert watch.update({'step': '0', 'late_samples': '0'}) is None
-    assert watch.update({'step': '500', 'late_samples': '5'}) is None    # 1.0 %: no
-    warning = watch.update({'step': '1000', 'late_samples': '35'})       # 6.0 %
-    assert warning and '6.0 %' in warning and '--clock lockstep' in warning
+    watch = LateWatch(500.0, interval=60.0)
+
+    def report(step: int, late: int, at: float) -> str | None:
+        return watch.update({'step': str(step), 'late_samples': str(late)}, now=at)
+
+    assert report(0, 0, 0.0) is None
+    assert report(500, 5, 1.0) is None     # 1.0 % of a report: no
+    warning = report(1000, 35, 2.0)        # 6.0 %: at once, counted from the first report
+    assert warning and warning.startswith('warning: 35 of the last 1000 samples came late')
+    assert '(3.5 %)' in warning and '--clock lockstep' in warning
     assert 'lower --rate' in warning and '500 Hz' in warning
-    assert watch.update({'step': '1500', 'late_samples': '135'}) is None  # said already
+    assert report(1500, 135, 3.0) is None  # still behind, but said a minute ago at most
+    assert report(2000, 136, 61.0) is None  # 59 s after the warning: not yet
+    warning = report(2500, 236, 62.0)      # behind again, a minute on: the count since
+    assert warning and warning.startswith('warning: 201 of the last 1500 samples came late')
+    assert report(3000, 336, 63.0) is None
     assert watch.update({'bad': 'report'}) is None
 
 
@@ -145,7 +154,8 @@ def test_realtime_starter_warns_within_5_s_when_samples_come_late() -> None:
         warning = lines[-1]
         if not warned_before:
             assert delay < 5.0, f'warned only {delay:.1f} s after the samples started coming late'
-        assert re.search(r'warning: \d+\.\d % of the last \d+ samples came late', warning)
+        assert re.search(r'warning: \d+ of the last \d+ samples came late \(\d+\.\d %\)',
+                         warning)
         assert '--clock lockstep' in warning and 'lower --rate' in warning
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=10)

@@ -43,8 +43,9 @@ from pendubot_msgs_py.wire import decode_joint_states
 
 #: Share of late samples in one sim report (1 s) above which the starter warns.
 LATE_WARN_SHARE = 0.01
-#: [s] the warning is repeated at most this often while the machine stays behind.
-LATE_WARN_INTERVAL = 30.0
+#: [s] the warning comes at most this often while the machine stays behind, each time with
+#: the count of late samples since the one before.
+LATE_WARN_INTERVAL = 60.0
 #: [s] with a controller of one's own, the monitor lets the sim start only this long after
 #: that controller's motor_voltage publisher has appeared: an answer it sends before its
 #: publisher has matched the sim's subscription would be lost (the lab's nodes hold such an
@@ -54,32 +55,45 @@ OWN_CONTROLLER_SETTLE = 1.0
 
 class LateWatch:
     """Watches the sim's ``late_samples`` and ``step`` counters (its /diagnostics, each
-    second) and says when more than `LATE_WARN_SHARE` of a report's samples came late."""
+    second) and says when more than `LATE_WARN_SHARE` of a report's samples came late: at
+    once the first time, then at most every `LATE_WARN_INTERVAL` seconds, each warning one
+    line with the count of late samples since the warning before (since the first report
+    for the first), never a line per late sample."""
 
-    def __init__(self, rate: float) -> None:
+    def __init__(self, rate: float, interval: float = LATE_WARN_INTERVAL) -> None:
+        """rate: the rig's sample rate [Hz]; interval: [s] between two warnings at least."""
         self.rate = rate
+        self.interval = interval
         self._last: tuple[int, int] | None = None
+        self._counted_from: tuple[int, int] | None = None  # (step, late) the count starts at
+        self._behind = False  # a report above the share since the last warning
         self._warned_at: float | None = None
 
-    def update(self, values: Mapping[str, object]) -> str | None:
+    def update(self, values: Mapping[str, object], now: float | None = None) -> str | None:
         """The warning to print for this sim report (its /diagnostics values, text), if
-        any."""
+        any. now: monotonic time [s] (default: the clock's)."""
         try:
             step, late = int(str(values['step'])), int(str(values['late_samples']))
         except (KeyError, ValueError):
             return None
         last, self._last = self._last, (step, late)
+        if self._counted_from is None:
+            self._counted_from = (step, late)
         if last is None or step - last[0] < 10:
             return None
-        share = (late - last[1]) / (step - last[0])
-        now = time.monotonic()
-        if share <= LATE_WARN_SHARE or (self._warned_at is not None
-                                        and now - self._warned_at < LATE_WARN_INTERVAL):
+        if (late - last[1]) / (step - last[0]) > LATE_WARN_SHARE:
+            self._behind = True
+        now = time.monotonic() if now is None else now
+        if not self._behind or (self._warned_at is not None
+                                and now - self._warned_at < self.interval):
             return None
-        self._warned_at = now
-        return (f'warning: {100 * share:.1f} % of the last {step - last[0]} samples came late: '
-                f'this machine does not keep {self.rate:g} Hz in real time. Try --clock '
-                'lockstep (as fast as the loop answers, on simulated time) or a lower --rate.')
+        first_step, first_late = self._counted_from
+        samples, count = step - first_step, late - first_late
+        self._counted_from, self._behind, self._warned_at = (step, late), False, now
+        return (f'warning: {count} of the last {samples} samples came late '
+                f'({100 * count / samples:.1f} %): this machine does not keep {self.rate:g} Hz '
+                'in real time. Try --clock lockstep (as fast as the loop answers, on '
+                'simulated time) or a lower --rate.')
 
 
 class StatusMonitor(Node):
