@@ -26,6 +26,16 @@ DIAGNOSTICS_TOPIC: Final = '/diagnostics'
 #: ``rosgraph_msgs/Clock``, published by the sim in lockstep mode.
 CLOCK_TOPIC: Final = '/clock'
 
+#: sim -> anyone: ``std_msgs/String``, the arm's URDF (pendubot_model.urdf), published once,
+#: transient local (``ROBOT_DESCRIPTION_QOS``), so a late subscriber gets it too.
+ROBOT_DESCRIPTION_TOPIC: Final = 'robot_description'
+
+#: Services, in the node's private namespace (``/<ns>/pendubot_sim/reset``):
+#: ``std_srvs/Trigger``, the arm at rest in its initial state at the next step;
+RESET_SERVICE: Final = '~/reset'
+#: ``std_srvs/SetBool``, the controller on (true: settle, then swing up) or idle (0 V).
+ENABLE_SERVICE: Final = '~/enable'
+
 SIM_NODE: Final = 'pendubot_sim'
 OBSERVER_NODE: Final = 'pendubot_observer'
 CONTROLLER_NODE: Final = 'pendubot_controller'

@@ -307,6 +307,18 @@ def freeze_heap() -> None:
     gc.freeze()
 
 
+class StopFlag:
+    """Whether the node's process has been asked to stop: a node that has one as its
+    ``stopping`` attribute gets `spin_node`'s stop event (a service can then refuse what
+    the node will not do any more, in the last slice it spins)."""
+
+    def __init__(self) -> None:
+        self.event: threading.Event | None = None
+
+    def __call__(self) -> bool:
+        return self.event is not None and self.event.is_set()
+
+
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
     """A node's main: init, spin until SIGINT or SIGTERM, then destroy and shut down.
 
@@ -329,6 +341,9 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
             print(f'[ERROR] {getattr(make_node, "__name__", "node")}: refused its start-up '
                   f'parameters: {err}', file=sys.stderr, flush=True)
             raise SystemExit(2) from None
+        flag = getattr(node, 'stopping', None)
+        if isinstance(flag, StopFlag):
+            flag.event = stop
         executor = make_executor()
         executor.add_node(node)
         freeze_heap()

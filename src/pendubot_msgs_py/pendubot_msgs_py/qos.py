@@ -31,6 +31,10 @@
     reliable, keep-last 10, volatile, as ``diagnostic_updater`` publishes, so standard tools
     (aggregator, monitors) see the messages.
 
+``ROBOT_DESCRIPTION_QOS`` (``robot_description``)
+    reliable, keep-last 1, transient local: published once, kept for every subscriber that
+    comes later (as robot_state_publisher publishes it).
+
 A reliable writer also serves best-effort readers, so any of these topics can be watched
 with a best-effort subscription.
 """
@@ -101,3 +105,11 @@ VIEW_QOS = QoSProfile(
 #: Polled readers (no callback, taken when their owner wants the newest sample): the viewers'
 #: profile, best effort (a reliable writer serves them too), keep-last 1.
 POLL_QOS = VIEW_QOS
+
+#: ``robot_description``: the newest description, kept for late subscribers.
+ROBOT_DESCRIPTION_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
