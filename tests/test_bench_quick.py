@@ -87,6 +87,10 @@ def test_lockstep_compares_the_graph_with_the_ring_per_executor(bench: dict) -> 
             assert (row['ratio_to_graph_repeat_min'] <= row['ratio_to_graph_repeat_median']
                     <= row['ratio_to_graph_repeat_max'])
             assert 0 < row['cpu_recorder'] < os.cpu_count()
+            # every recording holds every step from the recorder's join
+            assert row['recordings_complete'] == f"{len(row['runs'])}/{len(row['runs'])}", \
+                row['recording_problems']
+            assert row['recorder_goal_met'] in ('yes', 'no')
 
 
 def test_realtime_reports_rate_late_samples_latency_and_cpu(bench: dict) -> None:
@@ -107,6 +111,8 @@ def test_realtime_reports_rate_late_samples_latency_and_cpu(bench: dict) -> None
         assert 0 < row['achieved_hz'] <= 1.05 * row['rate_hz']
         assert 0 <= row['late_percent'] <= 100
         assert row['meets_goal'] in ('yes', 'no')
+        assert row['beside_ring'] in ('yes', 'no')  # its late share against the bare ring's
+        assert len(row['late_repeats'].split(', ')) == len(row['runs'])
         lateness = row['lateness']  # the run with a recorder: late answers by cause
         assert lateness['samples'] > 0 and 0 <= lateness['late'] <= lateness['samples']
         assert sum(c['count'] for c in lateness['by_cause'].values()) == lateness['late']

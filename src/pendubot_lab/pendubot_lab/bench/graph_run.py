@@ -34,6 +34,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from pendubot_controller.law_api import law_values
+from pendubot_lab.bench.completeness import check_recording
 from pendubot_lab.bench.lateness import lateness_by_cause
 from pendubot_lab.rig.isolation import claim_free_domain_id, localhost_only_env
 from pendubot_lab.rig.launcher import NODES, GraphOptions, GraphProcesses, checkout_pythonpath
@@ -260,7 +261,7 @@ def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: f
 
     record: with the recorder tool of the nodes' tree attached (a lockstep sim waits for it
     before step 0); in real time the recording gives ``lateness`` (`lateness_by_cause`, the
-    whole run).
+    whole run), in lockstep ``recording``, whether it holds every step (`check_recording`).
     """
     opts = GraphOptions(clock=clock, rate=rate, domain_id=domain_id, **THESIS_RUN)
     if record:
@@ -284,6 +285,9 @@ def run_graph(clock: str, rate: float, nodes: NodeSet, warmup: float, seconds: f
             if record and clock == 'realtime':
                 summary['lateness'] = lateness_by_cause(Path(tmp) / 'bench',
                                                         sample_period_ns(rate))
+            elif record:
+                summary['recording'] = check_recording(Path(tmp) / 'bench',
+                                                       sample_period_ns(rate))
     except RuntimeError as err:
         return {'completed': False, 'error': f'{err}; output: {probe.output[-1500:]}'}
     summary['clean_stop'] = (all(code == 0 for code in probe.codes.values())

@@ -38,6 +38,9 @@ from pendubot_msgs_py.node_tools import EXECUTORS
 from pendubot_msgs_py.qos import LOOP_DEPTH
 
 HELP = 'full graph in lockstep at 500 Hz (steps/s) and its ratio to the bare ring'
+#: Goal: the graph with the recorder keeps at least this share of the graph's steps/s (the
+#: ratio of the medians of the interleaved repeats), every recording complete.
+RECORDER_GOAL = 0.75
 #: Label of the graph with the recorder tool attached.
 RECORDED = 'graph + recorder'
 #: Label of the ring on the lab nodes' message path (serialized bytes) with /clock.
@@ -52,6 +55,7 @@ COLUMNS = [
     ('cpu_us_per_step', 'cpu us/step'), ('cpu_pendubot_sim', 'cpu sim'),
     ('cpu_pendubot_observer', 'cpu obs'), ('cpu_pendubot_controller', 'cpu ctrl'),
     ('cpu_recorder', 'cpu rec'), ('ratio_to_graph_repeats', 'recorded/graph per repeat'),
+    ('recorder_goal_met', f'>= {RECORDER_GOAL:g}'), ('recordings_complete', 'complete'),
     ('failed_runs', 'failed runs'),
 ]
 
@@ -131,6 +135,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     'steps_per_s']
                 with_recorder.update(repeat_ratios(recorded_runs[nodes.label],
                                                    graph_runs[nodes.label + executor]))
+                with_recorder.update(recording_summary(recorded_runs[nodes.label]))
+                with_recorder['recorder_goal_met'] = (
+                    'yes' if with_recorder['ratio_to_graph'] >= RECORDER_GOAL
+                    and with_recorder['all_recordings_complete'] else 'no')
                 rows.append(with_recorder)
     notes = [
         f'{repeats} run(s) per row, interleaved; graph: the thesis run at {args.rate:g} Hz, '
@@ -146,10 +154,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "steps/s over the graph's without it, measured in the same interleaved runs; 'per "
         "repeat': the "
         "median (min-max) of each repeat's recorded run over the graph's run beside it; "
-        "'cpu rec': the recorder process's share of one core.",
+        "'cpu rec': the recorder process's share of one core; 'complete': the recordings "
+        'that hold every message of every step from the one the recorder joined at '
+        f"(pendubot_lab.bench.completeness); '>= {RECORDER_GOAL:g}': recorded/graph at least "
+        'that, every recording complete.',
         load_note(loads),
     ]
     notes += failure_notes(rows, 'loop')
+    notes += [f"{row['loop']}: incomplete recordings: {'; '.join(row['recording_problems'][:5])}"
+              for row in rows if row.get('recording_problems')]
     config = {'repeats': repeats, 'warmup_s': warmup, 'seconds': seconds, 'rate_hz': args.rate,
               'ring_steps': ring_steps, 'quick': quick, 'load_1min': loads,
               'baseline': None if args.baseline is None else str(args.baseline)}
@@ -176,6 +189,19 @@ def lockstep_row(loop: str, executor: str, runs: list[dict], rate: float) -> dic
     per_step = [sum(run[key] for key in CPU_KEYS) / run['steps_per_s'] * 1e6 for run in done]
     row['cpu_us_per_step'] = statistics.median(per_step) if per_step else math.nan
     return row
+
+
+def recording_summary(recorded: list[dict]) -> dict[str, Any]:
+    """How many of the recorded runs' recordings are complete (``recordings_complete``,
+    as text ``'3/3'``; ``all_recordings_complete``), and what was wrong with the others
+    (``recording_problems``)."""
+    checks = [run['recording'] for run in recorded if run.get('completed')
+              and 'recording' in run]
+    complete = sum(1 for check in checks if check['complete'])
+    problems = [problem for check in checks for problem in check['problems']]
+    return {'recordings_complete': f'{complete}/{len(recorded)}',
+            'all_recordings_complete': bool(recorded) and complete == len(recorded),
+            'recording_problems': problems}
 
 
 def repeat_ratios(recorded: list[dict], graph: list[dict]) -> dict[str, Any]:

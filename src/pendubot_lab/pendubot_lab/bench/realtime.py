@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import statistics
 from typing import Any
 
 from pendubot_lab.bench.graph_run import (
@@ -41,10 +42,17 @@ COLUMNS = [
     ('latency_us_p99', 'p99 us'), ('latency_us_p99_worst', 'p99 worst 1 s'),
     ('cpu_pendubot_sim', 'cpu sim'), ('cpu_pendubot_observer', 'cpu obs'),
     ('cpu_pendubot_controller', 'cpu ctrl'), ('meets_goal', 'goal met'),
+    ('ring_late_percent', 'ring late %'), ('late_to_ring', 'late/ring'),
+    ('beside_ring', 'beside the ring'), ('late_repeats', 'late % per repeat: graph/ring'),
     ('failed_runs', 'failed runs'), ('late_by_cause', 'late by cause (with a recorder)'),
 ]
 #: Goals: share of late samples [%] per rate [Hz].
 LATE_GOALS = {500.0: 0.2, 1000.0: 1.0}
+#: Goal beside the bare ring: the graph's late share (the median of the interleaved runs) at
+#: most this many times the ring's ...
+RING_FACTOR = 1.3
+#: ... or at most this many percentage points above it (where the ring's is near 0).
+RING_MARGIN_PP = 0.2
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -89,6 +97,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         row['lateness'] = run.get('lateness') or run.get('error')
         progress('realtime', f'{rate:g} Hz with a recorder, late by cause: '
                              f"{row['late_by_cause']}")
+    for row, (rate, nodes), config_runs in zip(rows, configs, runs, strict=True):
+        if nodes.src is None:
+            row.update(beside_ring(config_runs, ring_runs[rate]))
     rows += [paced_ring_row(rate, ring) for rate, ring in ring_runs.items()]
     notes = [
         f'{repeats} run(s) per row of {seconds:g} s after a {warmup:g} s warm-up (the thesis '
@@ -105,6 +116,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "bare ring: the three bare processes of 'bench.py ring' on the nodes' message path, "
         "QoS and executor, the sim's sends paced by a wall-clock timer at the rate: what "
         'scheduling and DDS alone lose on this machine (pendubot_lab.bench.ring_paced).',
+        f"beside the ring: the graph's late % (median) at most {RING_FACTOR:g} times the "
+        f"bare ring's (median, the same invocation), or at most {RING_MARGIN_PP:g} "
+        "percentage points above it; 'late/ring': the ratio of the medians; per repeat: each "
+        "repeat's graph run and the ring run after it.",
         load_note(loads),
     ]
     notes += failure_notes(rows, 'nodes')
@@ -129,3 +144,26 @@ def realtime_row(rate: float, nodes: NodeSet, runs: list[dict]) -> dict[str, Any
     row['meets_goal'] = ('-' if goal is None or not done
                          else 'yes' if row['late_percent'] < goal else 'no')
     return row
+
+
+def beside_ring(graph: list[dict], ring: list[dict]) -> dict[str, Any]:
+    """The graph's late share beside the bare ring's, both runs of one invocation
+    (interleaved, repeat by repeat): ``ring_late_percent`` (median), ``late_to_ring`` (the
+    ratio of the medians), ``beside_ring`` ('yes' if the graph's median is at most
+    `RING_FACTOR` times the ring's or `RING_MARGIN_PP` points above it) and
+    ``late_repeats`` (each repeat's pair, text)."""
+    def percent(run: dict) -> float:
+        return 100 * run['late_share'] if run.get('completed') else math.nan
+
+    graph_pct = [percent(run) for run in graph]
+    ring_pct = [percent(run) for run in ring]
+    done_graph = [v for v in graph_pct if math.isfinite(v)]
+    done_ring = [v for v in ring_pct if math.isfinite(v)]
+    if not done_graph or not done_ring:
+        return {'beside_ring': '-', 'late_repeats': '-'}
+    g, r = statistics.median(done_graph), statistics.median(done_ring)
+    met = g <= RING_FACTOR * r or g - r <= RING_MARGIN_PP
+    return {'ring_late_percent': r, 'late_to_ring': g / r if r > 0 else math.inf,
+            'beside_ring': 'yes' if met else 'no',
+            'late_repeats': ', '.join(f'{a:.2f}/{b:.2f}'
+                                      for a, b in zip(graph_pct, ring_pct, strict=False))}
