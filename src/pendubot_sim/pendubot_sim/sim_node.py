@@ -7,7 +7,10 @@ pendubot_msgs_py.view_feed) and, in lockstep, ``/clock``; subscribes ``motor_vol
 loop's messages are taken and sent as serialized bytes, see pendubot_msgs_py.wire). Its
 ``/diagnostics`` report the loop latency, ``encoders`` publish to the arrival of the
 answering command, median and 99th percentile over the last second
-(pendubot_sim.loop_latency).
+(pendubot_sim.loop_latency). It publishes the arm's URDF once on ``robot_description``
+(transient local; the nominal arm, pendubot_model.urdf) and serves ``~/reset``
+(``std_srvs/Trigger``, pendubot_sim.reset_request): the arm at rest in its initial state,
+with the same encoder zeros, at the next step, in either clock; time runs on.
 
 - ``realtime``: a timer at ``rate_hz`` steps the arm with the last command held (0 V once
   no command came for ``command_timeout`` of sample time), like the hardware's D/A card.
@@ -30,7 +33,6 @@ answering command, median and 99th percentile over the last second
 from __future__ import annotations
 
 from collections.abc import Mapping
-import math
 import sys
 import time
 from typing import Any
@@ -38,34 +40,31 @@ from typing import Any
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Float64, Header, String
+from std_srvs.srv import Trigger
 
-from pendubot_model.model import HANGING, NOMINAL, PendubotParams
-from pendubot_model.run_defaults import (
-    ENCODER_COUNTS_PER_REV,
-    ENCODER_COUNTS_RANGE,
-    SAMPLE_RATE_HZ,
-    SAMPLE_RATE_RANGE_HZ,
-    sample_period_ns,
-)
+from pendubot_model.run_defaults import sample_period_ns
+from pendubot_model.urdf import urdf_text
 from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
     ENCODERS_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
     RECORDER_PROGRESS_TOPIC,
+    RESET_SERVICE,
+    ROBOT_DESCRIPTION_TOPIC,
     SIM_NODE,
     TRUE_STATE_TOPIC,
     VIEW_TRUE_STATE_TOPIC,
 )
-from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
-from pendubot_msgs_py.node_tools import spin_node
+from pendubot_msgs_py.node_params import ParameterBank, ParamValue
+from pendubot_msgs_py.node_tools import StopFlag, spin_node
 from pendubot_msgs_py.qos import (
     LOOP_QOS,
     LOOP_WRITER_QOS,
-    MAX_RECORDER_WINDOW,
     RECORD_QOS,
     RECORDER_PROGRESS_QOS,
+    ROBOT_DESCRIPTION_QOS,
 )
 from pendubot_msgs_py.stamps import stamp_to_ns
 from pendubot_msgs_py.validation import MessageError
@@ -76,70 +75,12 @@ from pendubot_msgs_py.wire import (
     encode_encoders,
     encode_joint_states,
 )
-from pendubot_sim.effects import RIG_DEFAULTS, RIG_SPECS, PlantEffects, build_rig
 from pendubot_sim.encoders import Encoders
 from pendubot_sim.loop_latency import LatencyWindow
 from pendubot_sim.plant import Plant
 from pendubot_sim.recorder_gate import RecorderGate
-
-PARAMETERS = [
-    ParamSpec('clock_mode', 'realtime', 'realtime: wall-clock sampling with zero-order hold; '
-              'lockstep: one step per motor_voltage answer, /clock published',
-              choices=('realtime', 'lockstep'), read_only=True),
-    ParamSpec('rate_hz', SAMPLE_RATE_HZ, 'sample rate of encoders and amplifier [Hz]',
-              float_range=SAMPLE_RATE_RANGE_HZ),
-    ParamSpec('encoder_counts_per_rev', ENCODER_COUNTS_PER_REV,
-              'encoder resolution [counts/rev]', int_range=ENCODER_COUNTS_RANGE),
-    ParamSpec('initial_q1', HANGING[0], 'link 1 angle at power-up [rad] (encoder zero)',
-              float_range=(-2 * math.pi, 2 * math.pi), read_only=True),
-    ParamSpec('initial_q2', HANGING[1], 'link 2 angle at power-up [rad] (encoder zero)',
-              float_range=(-2 * math.pi, 2 * math.pi), read_only=True),
-    ParamSpec('encoder_zero_offset_q1', 0.0, "link 1 encoder's zero relative to initial_q1 "
-              '[rad]: the angle read as zero counts is initial_q1 + this (where within a '
-              'count the code disk sat at power-up)', float_range=(-0.1, 0.1), read_only=True),
-    ParamSpec('encoder_zero_offset_q2', 0.0, "link 2 encoder's zero relative to initial_q2 "
-              '[rad]', float_range=(-0.1, 0.1), read_only=True),
-    ParamSpec('voltage_limit', NOMINAL.voltage_limit, 'amplifier saturation [V]',
-              float_range=(0.1, 100.0)),
-    ParamSpec('max_command', 1000.0, 'commands beyond +/- this [V] are refused as nonsense '
-              '(commands up to it are clipped by the amplifier)', float_range=(1.0, 1e6)),
-    ParamSpec('command_timeout', 0.05, 'realtime: apply 0 V when no command came for this '
-              'long [s]', float_range=(0.001, 60.0)),
-    ParamSpec('lockstep_timeout', 2.0, 'lockstep: wall-clock wait for an answer before '
-              'applying 0 V and going on [s]', float_range=(0.01, 3600.0)),
-    ParamSpec('lockstep_start_timeout', 60.0, 'lockstep: wall-clock wait for the answer to '
-              'step 0 (the loop may still be being discovered) before applying 0 V and going '
-              'on [s]', float_range=(0.01, 3600.0)),
-    ParamSpec('hidden_torque', 0.0, 'plant-side torque disturbance at the motor, unknown to '
-              'the observer and controller [V]', float_range=(-20.0, 20.0)),
-    # Rig effects (pendubot_sim.effects; all off by default, the thesis model), fixed at
-    # start-up: docs/plant-effects.md gives units, plausible ranges and sources.
-    *RIG_SPECS,
-    ParamSpec('wait_for_true_state_subscribers', 0, 'wait for this many true_state '
-              'subscribers before step 0 (monitors count too; for recorders use '
-              'wait_for_recorders); in realtime, with any, for the loop to be closed too',
-              int_range=(0, 100), read_only=True),
-    ParamSpec('wait_for_recorders', 0, 'lockstep: wait for this many recorders reporting on '
-              'recorder_progress before step 0 (monitors do not count)', int_range=(0, 100),
-              read_only=True),
-    ParamSpec('recorder_window', 100, 'lockstep: run at most this many steps ahead of the '
-              'slowest recorder [steps]', int_range=(16, MAX_RECORDER_WINDOW), read_only=True),
-    ParamSpec('recorder_timeout', 10.0, 'lockstep: a recorder that the loop waits for and that '
-              'reports nothing for this long (wall clock) is dropped with a warning [s]',
-              float_range=(0.1, 3600.0)),
-]
-
-
-def rig_from_parameters(values: Mapping[str, ParamValue]) -> tuple[PendubotParams,
-                                                                   PlantEffects]:
-    """The true arm and its effects from the sim's parameter values (ValueError if bad)."""
-    return build_rig(NOMINAL.with_changes(voltage_limit=values['voltage_limit']),
-                     {name: values[name] for name in RIG_DEFAULTS})
-
-
-def validate_rig(values: Mapping[str, ParamValue]) -> None:
-    """Refuse parameter values that make no arm (e.g. th_scale breaking D > 0)."""
-    rig_from_parameters(values)
+from pendubot_sim.reset_request import ResetRequests
+from pendubot_sim.sim_parameters import PARAMETERS, rig_from_parameters, validate_rig
 
 
 class SimTimeError(ValueError):
@@ -169,7 +110,7 @@ class PendubotSim(Node):
         self.ros_params = ParameterBank(self, PARAMETERS, validate_rig, self._apply)
         p = self.ros_params
         self.lockstep = p['clock_mode'] == 'lockstep'
-        x0 = (p.number('initial_q1'), 0.0, p.number('initial_q2'), 0.0)
+        self.x0 = x0 = (p.number('initial_q1'), 0.0, p.number('initial_q2'), 0.0)
         true_params, effects = rig_from_parameters(p.values)
         self.plant = Plant(true_params, x0, p.number('hidden_torque'), effects)
         self.encoders = Encoders(p.integer('encoder_counts_per_rev'),
@@ -185,6 +126,12 @@ class PendubotSim(Node):
             else None
         self.voltage_sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC,
                                                     self._on_voltage, LOOP_QOS, raw=True)
+        # the nominal arm, not the true one: a rig's hidden parameters stay hidden
+        self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, ROBOT_DESCRIPTION_QOS).publish(
+            String(data=urdf_text()))
+        self.resets = ResetRequests()
+        self.stopping = StopFlag()
+        self.create_service(Trigger, RESET_SERVICE, self._on_reset)
         self.k = 0
         self.t_ns = 0
         self.applied = 0.0       # voltage applied over the interval ending at sample k
@@ -246,9 +193,21 @@ class PendubotSim(Node):
         if self.view_feed.due():
             self.view_feed.publish(encode_joint_states(self.t_ns, x) if state is None else state)
 
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        """The reset service: the arm at rest in its initial state at the next step."""
+        response.success, response.message = self.resets.request(self.stopping())
+        if response.success:
+            self.get_logger().info(f'reset requested at step {self.k}: {response.message}')
+        return response
+
     def _advance(self, command: float) -> None:
         dt_ns = self._dt_ns()
-        self.applied = self.plant.step(command, dt_ns * 1e-9)
+        if self.resets.take():  # the interval ends with the arm at rest, nothing applied
+            self.plant.restart(self.x0)
+            self.applied = 0.0
+        else:
+            self.applied = self.plant.step(command, dt_ns * 1e-9)
         self.k += 1
         self.t_ns += dt_ns
         self._publish_sample()
@@ -405,7 +364,7 @@ class PendubotSim(Node):
              'applied_voltage': self.applied, 'late_samples': self.late_samples,
              'watchdog_events': self.watchdog_events, **self.latency.take(),
              'recorders': len(self.recorder_gate), 'recorder_holds': self.recorder_gate.holds,
-             'recorders_dropped': self.recorder_gate.dropped,
+             'recorders_dropped': self.recorder_gate.dropped, 'resets': self.resets.made,
              **self.rejects.as_values()})
 
 
