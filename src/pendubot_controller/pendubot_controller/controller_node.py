@@ -11,6 +11,9 @@ gains) is checked at once and made off the sample path, in force from a sample b
 (live_change.py): the loop never waits for it. A law that then does not build for the new
 values changes nothing: its parameters are set back, with an error in the log and on
 ``/diagnostics``.
+It serves ``~/enable`` (``std_srvs/SetBool``, enable_gate.py): false, 0 V from the next
+sample on in the phase ``idle`` (controller_state, /diagnostics) until true, which settles
+the arm and swings it up again; it starts enabled.
 When estimates stop for ``estimate_timeout`` the controller commands 0 V and, once they
 return, recovers from hanging (settle, then a fresh swing-up). Malformed or absurd
 estimates (beyond the plausibility bounds of node_tools) and stamps going backwards or far
@@ -29,7 +32,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import SetBool
 
+from pendubot_controller.enable_gate import EnableGate
 from pendubot_controller.gains import gains_for
 from pendubot_controller.law_api import law_parameters, laws_parameters
 from pendubot_controller.laws import MODES, ConditionalLaw
@@ -56,12 +61,18 @@ from pendubot_msgs_py.diagnostics import Diagnostics, RejectCounter
 from pendubot_msgs_py.names import (
     CONTROLLER_NODE,
     CONTROLLER_STATE_TOPIC,
+    ENABLE_SERVICE,
     JOINT_STATES_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
     VIEW_CONTROLLER_STATE_TOPIC,
 )
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
-from pendubot_msgs_py.node_tools import check_not_ahead, loop_answer_publisher, spin_node
+from pendubot_msgs_py.node_tools import (
+    StopFlag,
+    check_not_ahead,
+    loop_answer_publisher,
+    spin_node,
+)
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MAX_ANGLE, MAX_RATE, MessageError, check_within
@@ -176,6 +187,9 @@ class PendubotController(Node):
                                      sample_period=sample_period_ns(
                                          self.ros_params.number('rate_hz')) * 1e-9)
         self.changes = LiveChanges(self.supervisor)
+        self.gate = EnableGate(self.supervisor)
+        self.stopping = StopFlag()
+        self.create_service(SetBool, ENABLE_SERVICE, self._on_enable)
         self._join_aliases()
         self.rejects = RejectCounter(self)
         self.stamps = StampGuard()
@@ -280,7 +294,7 @@ class PendubotController(Node):
                 self.get_logger().warning('estimate clock restarted: recovering from hanging')
                 self.supervisor.notify_estimates_lost()
             failed = self.changes.at_sample() if self.changes.pending else None
-            cmd = self.supervisor.update(stamp_ns * 1e-9, x)
+            cmd = self.gate.update(stamp_ns * 1e-9, x)
         except (MessageError, ValueError) as err:
             self.rejects.reject(JOINT_STATES_TOPIC, str(err))
             return
@@ -305,6 +319,14 @@ class PendubotController(Node):
                 self.state_pub.publish(state)
             if viewed:
                 self.view_feed.publish(state)
+
+    def _on_enable(self, request: SetBool.Request, response: SetBool.Response
+                   ) -> SetBool.Response:
+        """The enable service: false, 0 V from the next sample (idle); true, settle and
+        swing up again (enable_gate.py)."""
+        response.success, response.message = self.gate.request(request.data, self.stopping())
+        self.get_logger().info(f'enable {str(request.data).lower()}: {response.message}')
+        return response
 
     def _check_estimates(self) -> None:
         """Stop driving when estimates stop; recover from hanging when they return."""
@@ -339,7 +361,8 @@ class PendubotController(Node):
             self._law_faults_logged = sup.law_faults
         self.diagnostics.publish(
             cmd.phase if cmd else 'waiting for joint_states',
-            {'mode': sup.settings.integrator_mode, 'samples': self.samples,
+            {'mode': sup.settings.integrator_mode, 'enabled': self.gate.enabled,
+             'samples': self.samples,
              'catches': sup.catches, 'falls': sup.falls, 'law_faults': sup.law_faults,
              'last_law_fault': sup.last_law_fault, 'estimates_stale': self.stale,
              'swing_ups_missed_in_a_row': sup.watch.misses, 'timeouts': sup.timeouts,
