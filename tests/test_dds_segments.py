@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from pendubot_lab.rig.dds_segments import (
+    SegmentNotes,
     is_orphaned,
     owned_segments,
     remove_orphaned,
@@ -61,3 +62,27 @@ def test_a_process_that_holds_nothing_owns_nothing(tmp_path: Path) -> None:
     make_segment(tmp_path, 'fastrtps_00000000000000dd')
     assert owned_segments(os.getpid(), tmp_path) == set()
     assert owned_segments(os.getpid(), tmp_path / 'missing') == set()
+
+
+def test_notes_keep_what_a_process_held_and_remove_it_only_once_nobody_holds_it(
+        tmp_path: Path) -> None:
+    lock = make_segment(tmp_path, 'fastrtps_00000000000000ee')
+    make_segment(tmp_path, 'fastrtps_00000000000000ff')  # another process's: never noted
+    notes = SegmentNotes(interval=60.0, shm=tmp_path)
+    fd = os.open(lock, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        notes.note({'node': os.getpid()})
+        assert notes.held == {'node': (os.getpid(), {'fastrtps_00000000000000ee'})}
+        notes.note({'node': os.getpid()})  # within the interval: not read again
+        assert notes.remove('node') == []  # still held: stays (and is forgotten)
+        assert segment_names(tmp_path) == {'fastrtps_00000000000000ee',
+                                           'fastrtps_00000000000000ff'}
+        notes.note({'node': os.getpid()}, force=True)
+    finally:
+        os.close(fd)
+    notes.note({'node': os.getpid()}, force=True)  # holds nothing now: the note is kept
+    assert notes.held['node'][1] == {'fastrtps_00000000000000ee'}
+    assert notes.remove('node') == ['fastrtps_00000000000000ee']
+    assert notes.removed == 1 and notes.remove('node') == [] and notes.remove('other') == []
+    assert segment_names(tmp_path) == {'fastrtps_00000000000000ff'}

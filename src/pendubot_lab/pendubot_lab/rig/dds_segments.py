@@ -8,17 +8,21 @@ default Docker container). A starter notes what each node owns while it runs
 (`owned_segments`, from ``/proc/locks``) and, when the node dies by a signal, removes
 those of them that no process holds any more (`remove_orphaned`); a segment whose lock is
 held is never touched. The same goes for a participant's port segments
-(``fastrtps_port<N>``, locked by the participant that listens on the port).
+(``fastrtps_port<N>``, locked by the participant that listens on the port). `SegmentNotes`
+keeps those notes for a starter (the launcher's `GraphProcesses`, the test kit).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Collection, Iterable, Mapping
 import fcntl
+import math
 import os
 from pathlib import Path
+import time
 
 SHM = Path('/dev/shm')
+PROC_LOCKS = Path('/proc/locks')
 PREFIX = 'fastrtps_'
 LOCK_SUFFIX = '_el'
 
@@ -42,26 +46,75 @@ def _segment_locks(shm: Path) -> dict[tuple[int, int, int], str]:
     return locks
 
 
-def owned_segments(pid: int, shm: Path = SHM, proc_locks: Path = Path('/proc/locks')
-                   ) -> set[str]:
+def owned_segments(pid: int, shm: Path = SHM, proc_locks: Path = PROC_LOCKS) -> set[str]:
     """Names of the segments (``fastrtps_<id>``) whose lock the process ``pid`` holds."""
+    return segments_of([pid], shm, proc_locks)[pid]
+
+
+def segments_of(pids: Collection[int], shm: Path = SHM, proc_locks: Path = PROC_LOCKS
+                ) -> dict[int, set[str]]:
+    """pid -> the names of the segments whose lock it holds, for each of ``pids`` (one read
+    of ``proc_locks`` and of ``shm`` for all)."""
+    found: dict[int, set[str]] = {pid: set() for pid in pids}
     try:
         lines = proc_locks.read_text().splitlines()
     except OSError:
-        return set()
-    held: set[tuple[int, int, int]] = set()
+        return found
+    held: dict[int, set[tuple[int, int, int]]] = {}
+    wanted = {str(pid): pid for pid in pids}
     for line in lines:
         fields = line.split()
         # '8: FLOCK  ADVISORY  WRITE 32456 00:1c:60327 0 EOF': major and minor in hex, the
         # inode in decimal (a waiter's line has '->' after the number, and is skipped)
-        if len(fields) >= 6 and fields[1] == 'FLOCK' and fields[4] == str(pid):
+        if len(fields) >= 6 and fields[1] == 'FLOCK' and fields[4] in wanted:
             try:
                 major, minor, inode = fields[5].split(':')
-                held.add((int(major, 16), int(minor, 16), int(inode)))
+                key = (int(major, 16), int(minor, 16), int(inode))
             except ValueError:
                 continue
-    locks = _segment_locks(shm)
-    return {locks[key] for key in held if key in locks}
+            held.setdefault(wanted[fields[4]], set()).add(key)
+    if held:
+        locks = _segment_locks(shm)
+        for pid, keys in held.items():
+            found[pid] = {locks[key] for key in keys if key in locks}
+    return found
+
+
+class SegmentNotes:
+    """What each of a starter's processes holds, noted while it runs, for removing once it
+    died by a signal: `note` (at most every ``interval`` s unless forced) records the
+    segments of each named pid; `remove` removes those of one name that nobody holds any
+    more (`remove_orphaned`) and forgets them; ``removed`` counts what it removed."""
+
+    def __init__(self, interval: float = 1.0, shm: Path = SHM,
+                 proc_locks: Path = PROC_LOCKS) -> None:
+        self.interval = interval
+        self.shm = shm
+        self.proc_locks = proc_locks
+        #: name -> (pid, the segments it was seen holding)
+        self.held: dict[str, tuple[int, set[str]]] = {}
+        self.removed = 0
+        self._last = -math.inf
+
+    def note(self, pids: Mapping[str, int], force: bool = False) -> None:
+        """Note the segments each process of ``pids`` (name -> pid) holds now (a name's
+        earlier notes are kept while its pid is the same)."""
+        now = time.monotonic()
+        if not pids or (not force and now - self._last < self.interval):
+            return
+        self._last = now
+        owned = segments_of(set(pids.values()), self.shm, self.proc_locks)
+        for name, pid in pids.items():
+            before = self.held.get(name)
+            seen = before[1] if before is not None and before[0] == pid else set()
+            self.held[name] = (pid, seen | owned[pid])
+
+    def remove(self, name: str) -> list[str]:
+        """Remove the segments noted for ``name`` that nobody holds; the names removed."""
+        _, names = self.held.pop(name, (0, set()))
+        removed = remove_orphaned(sorted(names), self.shm)
+        self.removed += len(removed)
+        return removed
 
 
 def is_orphaned(name: str, shm: Path = SHM) -> bool:

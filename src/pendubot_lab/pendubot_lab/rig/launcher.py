@@ -2,7 +2,11 @@
 
 `GraphOptions` says how the graph runs; `node_commands` turns it into the three command
 lines (the nodes' executables with ``--ros-args``); `GraphProcesses` starts, watches and stops
-them (SIGINT, then SIGTERM, then SIGKILL; never longer than ``stop_timeout`` in all).
+them (SIGINT, then SIGTERM, then SIGKILL; never longer than ``stop_timeout`` in all). A
+node that died by a signal (SIGKILL, a crash) cannot remove its Fast DDS shared-memory
+segments: `GraphProcesses` notes what each node holds while it runs and removes what a
+killed one left before it starts it again and when it stops the graph, leaving every
+other process's segments alone (dds_segments.py).
 Every process a starter starts (`start_child`: the nodes, the live view) ends when the
 starter does, however it ends, SIGKILL included.
 A lockstep rig in a namespace keeps its simulated time to itself: ``/clock`` is remapped
@@ -33,6 +37,7 @@ from rclpy.task import Future
 
 from pendubot_controller.law_api import law_values
 from pendubot_controller.supervisor import SupervisorSettings
+from pendubot_lab.rig.dds_segments import SegmentNotes
 from pendubot_lab.rig.isolation import localhost_only_env
 from pendubot_model.param_spec import number
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
@@ -246,6 +251,9 @@ class GraphProcesses:
         self.commands = node_commands(opts)
         self.procs: dict[str, subprocess.Popen] = {}
         self.restarts: dict[str, int] = dict.fromkeys(NODES, 0)
+        #: the Fast DDS segments each node holds, noted while it runs (`dead` looks every
+        #: second), removed once it died by a signal (dds_segments.py)
+        self.segments = SegmentNotes()
 
     def start(self, delay: float = 0.0) -> None:
         """Start every node, in ``order``, ``delay`` seconds apart."""
@@ -255,13 +263,29 @@ class GraphProcesses:
             self.start_node(node)
 
     def start_node(self, node: str) -> None:
+        """Start ``node`` (again: the segments its last process left, if it died by a
+        signal, are removed first)."""
+        self._clean_up(node)
         self.procs[node] = start_child(
             self.commands[node], self.env, stdout=self.stdout,
             stderr=subprocess.STDOUT if self.stdout is not None else None)
 
     def dead(self) -> dict[str, int]:
-        """Nodes that have exited, with their exit codes."""
+        """Nodes that have exited, with their exit codes (and, at most once a second, a note
+        of the segments the running ones hold)."""
+        self.note_segments()
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def note_segments(self, force: bool = False) -> None:
+        """Note the Fast DDS segments each running node holds (every second unless forced)."""
+        self.segments.note({n: p.pid for n, p in self.procs.items() if p.poll() is None},
+                           force)
+
+    def _clean_up(self, node: str) -> None:
+        """Remove the segments the last process of ``node`` left if a signal killed it."""
+        proc = self.procs.get(node)
+        if proc is not None and proc.returncode is not None and proc.returncode < 0:
+            self.segments.remove(node)
 
     def restart_dead(self) -> dict[str, int]:
         """Start again every node that has exited; return their old exit codes."""
@@ -290,6 +314,7 @@ class GraphProcesses:
     def stop(self, stop_timeout: float = 4.0) -> dict[str, int]:
         """Stop every node: SIGINT, then SIGTERM, then SIGKILL; return the exit codes."""
         deadline = time.monotonic() + stop_timeout
+        self.note_segments(force=True)
         for sig, share in ((signal.SIGINT, 0.6), (signal.SIGTERM, 0.9), (signal.SIGKILL, 1.0)):
             alive = [p for p in self.procs.values() if p.poll() is None]
             if not alive:
@@ -308,4 +333,6 @@ class GraphProcesses:
         for p in self.procs.values():
             if p.poll() is None:
                 p.wait()
+        for node in self.procs:
+            self._clean_up(node)
         return {n: p.returncode for n, p in self.procs.items()}
