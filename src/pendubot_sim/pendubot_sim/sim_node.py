@@ -66,6 +66,7 @@ from pendubot_msgs_py.qos import (
     RECORDER_PROGRESS_QOS,
     ROBOT_DESCRIPTION_QOS,
 )
+from pendubot_msgs_py.quick_log import QuickLog
 from pendubot_msgs_py.stamps import stamp_to_ns
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.view_feed import ViewFeed
@@ -117,6 +118,7 @@ class PendubotSim(Node):
                                  (x0[0] + p.number('encoder_zero_offset_q1'),
                                   x0[2] + p.number('encoder_zero_offset_q2')))
         self.rejects = RejectCounter(self)
+        self.log = QuickLog(self.get_logger())  # the sample path's lines (quick_log)
         self.diagnostics = Diagnostics(self)
         self.encoders_pub = self.create_publisher(JointState, ENCODERS_TOPIC,
                                                   LOOP_WRITER_QOS)
@@ -234,7 +236,7 @@ class PendubotSim(Node):
                 if not self._timed_out:
                     self._timed_out = True
                     self.watchdog_events += 1
-                    self.get_logger().warning(
+                    self.log.warning(
                         f'no motor_voltage for {timeout:g} s: '
                         'applying 0 V until commands resume')
                 self.command = 0.0
@@ -281,12 +283,12 @@ class PendubotSim(Node):
             timeout = self.ros_params.number('lockstep_start_timeout')
             if waited > self._next_start_warning and waited <= timeout:
                 self._next_start_warning += 5.0
-                self.get_logger().warning(
+                self.log.warning(
                     f'step 0 published {waited:.0f} s ago and not answered yet: is a '
                     'controller answering joint_states?')
         if waited > timeout:
             self.watchdog_events += 1
-            self.get_logger().warning(
+            self.log.warning(
                 f'no motor_voltage answer to step {self.k} within {waited:.2f} s: '
                 'applying 0 V and going on')
             self._step_lockstep(0.0)
@@ -314,7 +316,7 @@ class PendubotSim(Node):
             self.rejects.reject(RECORDER_PROGRESS_TOPIC, str(err))
             return
         if joined:
-            self.get_logger().info(f'recorder {msg.frame_id} joined at step {self.k}')
+            self.log.info(f'recorder {msg.frame_id} joined at step {self.k}')
         self._release_held()
 
     def _check_recorders(self) -> None:
@@ -324,10 +326,10 @@ class PendubotSim(Node):
                                              self.ros_params.number('recorder_timeout'),
                                              self._dt_ns()):
             if gone.left:
-                self.get_logger().info(f'recorder {gone.name} left at step {self.k}')
+                self.log.info(f'recorder {gone.name} left at step {self.k}')
             else:
-                self.get_logger().warning(f'recorder {gone.name} dropped at step {self.k}: it '
-                                          f'reported nothing for {gone.silent_s:.1f} s')
+                self.log.warning(f'recorder {gone.name} dropped at step {self.k}: it '
+                                 f'reported nothing for {gone.silent_s:.1f} s')
         self._release_held()
 
     def _on_voltage(self, data: bytes) -> None:
@@ -353,7 +355,7 @@ class PendubotSim(Node):
         self._last_command_stamp = self.t_ns
         if self._timed_out:
             self._timed_out = False
-            self.get_logger().info('motor_voltage resumed')
+            self.log.info('motor_voltage resumed')
 
     def _publish_diagnostics(self) -> None:
         x = self.plant.x
