@@ -74,6 +74,7 @@ from pendubot_msgs_py.node_tools import (
     spin_node,
 )
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
+from pendubot_msgs_py.quick_log import QuickLog
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MAX_ANGLE, MAX_RATE, MessageError, check_within
 from pendubot_msgs_py.view_feed import ViewFeed
@@ -192,6 +193,7 @@ class PendubotController(Node):
         self.create_service(SetBool, ENABLE_SERVICE, self._on_enable)
         self._join_aliases()
         self.rejects = RejectCounter(self)
+        self.log = QuickLog(self.get_logger())  # the sample path's lines (quick_log)
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
         self.voltage_pub = loop_answer_publisher(self, Float64, MOTOR_VOLTAGE_TOPIC)
@@ -291,7 +293,7 @@ class PendubotController(Node):
                 check_within(x[1::2], MAX_RATE, 'joint_states velocity')
             received_ns = check_not_ahead(self, stamp_ns, JOINT_STATES_TOPIC)
             if self.stamps.check(stamp_ns, JOINT_STATES_TOPIC) is StampVerdict.RESTART:
-                self.get_logger().warning('estimate clock restarted: recovering from hanging')
+                self.log.warning('estimate clock restarted: recovering from hanging')
                 self.supervisor.notify_estimates_lost()
             failed = self.changes.at_sample() if self.changes.pending else None
             cmd = self.gate.update(stamp_ns * 1e-9, x)
@@ -343,7 +345,7 @@ class PendubotController(Node):
             self.stale = True
             self.supervisor.notify_estimates_lost()
             self.voltage_pub.publish(encode_voltage(0.0))
-            self.get_logger().warning(
+            self.log.warning(
                 f'no joint_states for {age:.3f} s: commanding 0 V; will settle and swing '
                 'up again when estimates return')
 

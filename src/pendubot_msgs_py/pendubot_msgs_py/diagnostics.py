@@ -17,20 +17,22 @@ from rclpy.node import Node
 
 from .names import DIAGNOSTIC_TASKS, DIAGNOSTICS_TOPIC
 from .qos import DIAGNOSTICS_QOS
+from .quick_log import QuickLog
 
 
 class RejectCounter:
-    """Counts dropped messages per topic and warns about them, throttled (every 2 s)."""
+    """Counts dropped messages per topic and warns about them, throttled (every 2 s; on the
+    sample path, so through `QuickLog`)."""
 
     def __init__(self, node: Node) -> None:
-        self._node = node
+        self._log = QuickLog(node.get_logger())
         self.counts: Counter[str] = Counter()
 
     def reject(self, topic: str, reason: str) -> None:
         self.counts[topic] += 1
-        self._node.get_logger().warning(
+        self._log.warning(
             f'dropped a message on {topic}: {reason} ({self.counts[topic]} dropped so far)',
-            throttle_duration_sec=2.0)
+            throttle_s=2.0)
 
     def as_values(self) -> dict[str, int]:
         return {f'dropped_{topic}': n for topic, n in sorted(self.counts.items())}

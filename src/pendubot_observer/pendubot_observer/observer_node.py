@@ -30,6 +30,7 @@ from pendubot_msgs_py.names import (
 from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import check_not_ahead, loop_answer_publisher, spin_node
 from pendubot_msgs_py.qos import LOOP_QOS
+from pendubot_msgs_py.quick_log import QuickLog
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import (
     MAX_ANGLE,
@@ -60,6 +61,7 @@ class PendubotObserver(Node):
         self.observer = HighGainObserver(NOMINAL, self.ros_params.number('epsilon'),
                                          max_gap=self.ros_params.number('max_gap'))
         self.rejects = RejectCounter(self)
+        self.log = QuickLog(self.get_logger())  # the sample path's lines (quick_log)
         self.stamps = StampGuard()
         self.diagnostics = Diagnostics(self)
         self.estimates_pub = loop_answer_publisher(self, JointState, JOINT_STATES_TOPIC)
@@ -87,7 +89,7 @@ class PendubotObserver(Node):
                 check_within((voltage,), MAX_VOLTAGE, 'encoders effort[0] (applied voltage)')
             check_not_ahead(self, stamp_ns, ENCODERS_TOPIC)
             if self.stamps.check(stamp_ns, ENCODERS_TOPIC) is StampVerdict.RESTART:
-                self.get_logger().warning('encoder clock restarted: restarting the observer')
+                self.log.warning('encoder clock restarted: restarting the observer')
                 self.observer.estimate = None
             x = self.observer.step(stamp_ns * 1e-9, y, voltage)
         except (MessageError, ValueError) as err:
@@ -98,9 +100,9 @@ class PendubotObserver(Node):
             # A jump in the readings (or an absurd voltage) made the estimate run away:
             # start again at the measurement rather than pass it on or keep it.
             self.restarts += 1
-            self.get_logger().warning(
+            self.log.warning(
                 f'estimate ran away ({self.restarts} times so far): restarting the observer '
-                'at the measurement', throttle_duration_sec=2.0)
+                'at the measurement', throttle_s=2.0)
             x = tuple(self.observer.reset(stamp_ns * 1e-9, y).tolist())
         self.samples += 1
         estimate = encode_joint_states(stamp_ns, x)
