@@ -24,6 +24,13 @@ from pendubot_controller.laws import MODES
 from pendubot_controller.settings import law_params_of
 from pendubot_controller.supervisor import Supervisor, SupervisorSettings
 from pendubot_lab.cli.option_refusals import range_text, refuse
+from pendubot_lab.rig.params_file import (
+    matches,
+    node_name,
+    params_files,
+    read_params_file,
+    values_for,
+)
 from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 from pendubot_msgs_py.node_params import ParamSpec
 from pendubot_observer import observer_node
@@ -186,6 +193,45 @@ def check_ros_args(parser: argparse.ArgumentParser, ros_args: Sequence[str],
             given.setdefault(target, []).append(item)
     for node, items in given.items():
         check_node_values(parser, '-p ' + ' -p '.join(items), node, merged[node])
+
+
+def check_params_files(parser: argparse.ArgumentParser, ros_args: Sequence[str],
+                       namespace: str = '', own_nodes: Collection[str] = ()
+                       ) -> dict[str, dict[str, object]]:
+    """What the ``--params-file`` files of ``ros_args`` set for each of the lab's nodes in
+    ``namespace`` (node -> name -> value, the later file winning, as rcl applies them);
+    refuses a file that cannot be read or is not of ROS's layout, and a value a node would
+    refuse or a name it does not have, in one line naming the file, the node, the parameter
+    and why. ``own_nodes``: lab node names that run a program of one's own (not checked)."""
+    lab = [node for node in NODE_PARAMETERS if node not in own_nodes]
+    contents = []
+    for path in params_files(ros_args):
+        try:
+            content = read_params_file(path)
+        except ValueError as err:
+            parser.error(f'--params-file {err}')
+        contents.append(content)
+        for key, values in content.items():
+            nodes = [n for n in lab if matches(key, node_name(namespace, n))]
+            for name, value in values.items():
+                known = [n for n in nodes if name in NODE_PARAMETERS[n][0]
+                         or name in ROS_PARAMETERS or is_law_parameter(n, name)]
+                if nodes and not known and ('*' not in key or len(nodes) > 1):
+                    why = (f'{nodes[0]} has no parameter {name!r}' if len(nodes) == 1
+                           else f'none of {", ".join(nodes)} has a parameter {name!r}')
+                    parser.error(f'--params-file {path}: {key}: {name} {value!r}: {why}')
+                for node in known:
+                    spec = NODE_PARAMETERS[node][0].get(name)
+                    why = '' if spec is None else (spec_refusal(spec, value)
+                                                   or ros_type_refusal(spec, value) or '')
+                    if why:
+                        parser.error(f'--params-file {path}: {node}: {name} {value!r}: {why}')
+    found = {node: values_for(contents, node_name(namespace, node)) for node in lab}
+    for node, values in found.items():
+        if values:
+            check_node_values(parser, f'--params-file {" ".join(params_files(ros_args))}',
+                              node, values)
+    return found
 
 
 def law_arguments(ros_args: Sequence[str]) -> dict[str, object]:

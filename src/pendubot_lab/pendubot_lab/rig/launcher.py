@@ -75,7 +75,8 @@ class GraphOptions:
     controller_command: list[str] | None = None
 
 
-def _param(name: str, value: object) -> list[str]:
+def param_argument(name: str, value: object) -> list[str]:
+    """``['-p', 'name:=value']`` with ``value`` written as ROS reads it back in its type."""
     if isinstance(value, bool):
         value = 'true' if value else 'false'
     elif isinstance(value, float):
@@ -124,7 +125,7 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         else:
             args = [executable(node, node), '--ros-args']  # each node is named as its package
         for name, value in values.items():
-            args += _param(name, value)
+            args += param_argument(name, value)
         args += namespace_remap(opts.namespace)
         if opts.namespace and lockstep:
             # Simulated time is the rig's own: two lockstep rigs in one domain must not both

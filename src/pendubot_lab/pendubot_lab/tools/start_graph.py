@@ -22,6 +22,7 @@ it and the valid range, exit status 2.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping, Set
 from pathlib import Path
 import shlex
 import signal
@@ -34,6 +35,7 @@ from typing import IO
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from pendubot_controller.controller_node import ALIASES
 from pendubot_controller.laws import MODES
 from pendubot_controller.supervisor import SWING_UP_METHODS, SupervisorSettings
 from pendubot_lab.cli.option_refusals import (
@@ -47,6 +49,7 @@ from pendubot_lab.cli.option_refusals import (
 from pendubot_lab.cli.parameter_checks import (
     check_law,
     check_parameter,
+    check_params_files,
     check_ros_args,
     check_spec,
     check_swing_up,
@@ -66,6 +69,7 @@ from pendubot_lab.rig.launcher import (
     executable,
     namespace_remap,
     node_parameter_values,
+    param_argument,
     start_child,
 )
 from pendubot_lab.rig.status_monitor import LateWatch, StatusMonitor
@@ -78,6 +82,16 @@ from pendubot_msgs_py.node_tools import SignalStop
 DEFAULTS = SupervisorSettings()
 #: The conditional law's mu as it declares it: --mu's default and range.
 MU = CONDITIONAL_PARAMETERS['mu']
+#: option (its dest) -> its spellings, the node and the parameters (the first found) that a
+#: parameter file may set in its place.
+FILE_OPTIONS = {
+    'clock': (('--clock',), SIM_NODE, ('clock_mode',)),
+    'rate': (('--rate',), SIM_NODE, ('rate_hz',)),
+    'mode': (('--law', '--mode'), CONTROLLER_NODE, ('integrator_mode',)),
+    'swing_up': (('--swing-up',), CONTROLLER_NODE, ('swing_up_method',)),
+    'mu': (('--mu',), CONTROLLER_NODE, ('mu', 'law.mu')),
+    'disturbance': (('--disturbance',), CONTROLLER_NODE, ('disturbance_voltage',)),
+}
 
 
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
@@ -123,17 +137,40 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
                         "place of the lab's controller node; it gets the nodes' ROS "
                         'arguments and --disturbance as -p disturbance_voltage:=V')
     args = parser.parse_args(argv)
-    check_options(parser, args, ros_args)
+    check_options(parser, args, ros_args, given_options(argv))
     return args, ros_args
 
 
+def given_options(argv: list[str]) -> set[str]:
+    """The options written on the command line ``argv`` (``--rate 500``, ``--rate=500``)."""
+    return {arg.partition('=')[0] for arg in argv if arg.startswith('--')}
+
+
+def take_file_values(args: argparse.Namespace, given: set[str]) -> None:
+    """An option not given takes the value a parameter file sets for its parameter (so
+    that the starter runs the rig the file describes: its clock, its rate, its law)."""
+    for dest, (spellings, node, names) in FILE_OPTIONS.items():
+        if node == CONTROLLER_NODE and args.controller_words is not None:
+            continue
+        if given & set(spellings):
+            continue
+        values = args.file_values.get(node, {})
+        name = next((n for n in names if n in values), None)
+        if name is not None:
+            setattr(args, dest, values[name])
+
+
 def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
-                  ros_args: list[str]) -> None:
+                  ros_args: list[str], given: Set[str] = frozenset()) -> None:
     """Refuse a value a node would refuse, or the starter cannot use, before anything
-    starts (one line, exit status 2)."""
+    starts (one line, exit status 2); ``given``: the options written out (`given_options`),
+    which win over a parameter file's values (the others take them, `take_file_values`)."""
+    args.controller_words = controller_words(parser, args)
+    own_nodes = (CONTROLLER_NODE,) if args.controller_words is not None else ()
+    args.file_values = check_params_files(parser, ros_args, args.namespace, own_nodes)
+    take_file_values(args, set(given))
     check_law(parser, '--law', args.mode, law_arguments(ros_args))
     check_swing_up(parser, '--swing-up', args.swing_up)
-    args.controller_words = controller_words(parser, args)
     check_spec(parser, '--mu', args.mu, MU)
     check_parameter(parser, '--disturbance', args.disturbance, CONTROLLER_NODE,
                     'disturbance_voltage')
@@ -141,9 +178,9 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
     check_port(parser, '--view-port', args.view_port)
     if args.record is not None:
         check_recording_output(parser, '--record', args.record)
-    own = args.controller_words is not None
-    check_ros_args(parser, ros_args, node_parameter_values(graph_options(args, ros_args)),
-                   own_nodes=(CONTROLLER_NODE,) if own else ())
+    base = {node: {**values, **args.file_values.get(node, {})}
+            for node, values in node_parameter_values(graph_options(args, ros_args)).items()}
+    check_ros_args(parser, ros_args, base, own_nodes=own_nodes)
 
 
 def controller_words(parser: argparse.ArgumentParser, args: argparse.Namespace
@@ -176,12 +213,33 @@ def graph_options(args: argparse.Namespace, ros_args: list[str]) -> GraphOptions
     node_params: dict[str, dict[str, object]] = {SIM_NODE: sim}
     if args.swing_up != DEFAULTS.swing_up_method:
         node_params[CONTROLLER_NODE] = {'swing_up_method': args.swing_up}
-    return GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
+    opts = GraphOptions(clock=args.clock, mode=args.mode, mu=args.mu,
                         disturbance=args.disturbance, rate=args.rate,
                         namespace=args.namespace, domain_id=args.domain_id,
                         ros_args=ros_args, nice=args.nice,
                         node_params=node_params,
                         controller_command=getattr(args, 'controller_words', None))
+    opts.ros_args = [*ros_args, *starter_wins(opts, getattr(args, 'file_values', {}))]
+    return opts
+
+
+def starter_wins(opts: GraphOptions, file_values: Mapping[str, Mapping[str, object]]
+                 ) -> list[str]:
+    """``-p node:name:=value`` for each parameter the starter sets to a value other than a
+    parameter file's (an option written out, ``use_sim_time`` of its clock): after the file
+    in the nodes' arguments, so that it wins (rcl applies them in order)."""
+    out: list[str] = []
+    for node, values in node_parameter_values(opts).items():
+        if node == CONTROLLER_NODE and opts.controller_command is not None:
+            continue
+        given = file_values.get(node, {})
+        for name, value in values.items():
+            # an alias (mu) is one parameter with its law's (law.mu): both must agree
+            for each in (name, ALIASES[name]) if name in ALIASES else (name,):
+                if each in given and given[each] != value:
+                    flag, item = param_argument(each, value)
+                    out += [flag, f'{node}:{item}']
+    return out
 
 
 #: [s] the recorder of --record closes its recording and writes its CSV within this.
