@@ -1,9 +1,20 @@
-"""List, get, set and describe the parameters of a running ROS 2 node (like ``ros2 param``).
+"""List, get, set, describe and dump the parameters of a running ROS 2 node (like ``ros2
+param``), and call the rig's services (like ``ros2 service call``).
 
     param_tool.py list NODE
     param_tool.py get NODE NAME
     param_tool.py set NODE NAME VALUE [--type TYPE]
     param_tool.py describe NODE NAME
+    param_tool.py dump [NODE ...] [--namespace NS] [--output FILE]
+    param_tool.py reset [SIM]
+    param_tool.py enable true|false [CONTROLLER]
+
+``dump`` writes every parameter of each NODE (default: the lab's three nodes, in
+``--namespace``) in the layout of a ROS parameter file (``--params-file``), to FILE or
+stdout. ``reset`` asks the sim (default ``pendubot_sim``) to put the arm at rest in its
+initial state at the next step; ``enable false`` makes the controller (default
+``pendubot_controller``) apply 0 V from the next sample, ``enable true`` settle and swing up
+again. Each prints the node's answer.
 
 NODE is a node name (``pendubot_controller``) or a fully qualified one
 (``/rig1/pendubot_controller``). VALUE is read like ``ros2 param set`` does: ``true``/
@@ -11,14 +22,16 @@ NODE is a node name (``pendubot_controller``) or a fully qualified one
 an integer given for a double parameter is sent as a double; ``--type`` forces a type.
 Put ``--`` before a value like ``-1e-3`` that would read as an option.
 
-Exit status: 0 done; 1 refused (the node's reason is printed), parameter not declared or
-bad value; 2 node not found, or no answer, within ``--timeout``, or a bad option (refused
-in one line before anything starts, e.g. a ``--domain-id`` outside 0..232). Discovery is
-limited to this machine unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says otherwise.
+Exit status: 0 done; 1 refused (the node's reason is printed: a refused value or call),
+parameter not declared or bad value; 2 node not found, or no answer, within ``--timeout``,
+or a bad option (refused in one line before anything starts, e.g. a ``--domain-id``
+outside 0..232). Discovery is limited to this machine unless
+``ROS_AUTOMATIC_DISCOVERY_RANGE`` says otherwise.
 """
 
 import argparse
 import os
+from pathlib import Path
 import sys
 from typing import Any
 
@@ -27,7 +40,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 
 from pendubot_lab.cli.option_refusals import LabArgumentParser
-from pendubot_lab.cli.shared_options import add_domain_id
+from pendubot_lab.cli.shared_options import add_domain_id, add_namespace
 from pendubot_lab.rig.param_client import (
     TYPE_NAMES,
     NoAnswerError,
@@ -37,6 +50,9 @@ from pendubot_lab.rig.param_client import (
     parse_value,
     type_name,
 )
+from pendubot_lab.rig.params_file import dump_text, node_name
+from pendubot_lab.rig.rig_services import enable, reset
+from pendubot_msgs_py.names import CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
 
 EXIT_OK, EXIT_FAILED, EXIT_NOT_FOUND = 0, 1, 2
 
@@ -67,6 +83,38 @@ def format_descriptor(descriptor) -> str:
             step = f', step {r.step}' if r.step else ''
             lines.append(f'  Range: {r.from_value} .. {r.to_value}{step}')
     return '\n'.join(lines)
+
+
+def dump(node: Node, args: argparse.Namespace) -> int:
+    """Write every parameter of the nodes asked for as a parameter file."""
+    targets = args.nodes or [node_name(args.namespace, n)
+                             for n in (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)]
+    nodes = {}
+    for target in targets:
+        client = ParamClient(node, target, timeout=args.timeout)
+        try:
+            nodes[client.target] = client.get_many(client.list())
+        finally:
+            client.destroy()
+    text = dump_text(nodes)
+    if args.output is None:
+        print(text, end='')
+    else:
+        args.output.write_text(text)
+        print(f'wrote the parameters of {", ".join(nodes)} to {args.output}')
+    return EXIT_OK
+
+
+def call(node: Node, args: argparse.Namespace) -> int:
+    """Call the sim's reset or the controller's enable; print its answer."""
+    if args.command == 'reset':
+        target = args.node or SIM_NODE
+        ok, message = reset(node, target, args.timeout)
+    else:
+        target = args.node or CONTROLLER_NODE
+        ok, message = enable(node, parse_value(args.on, 'bool'), target, args.timeout)
+    print(f'{target}: {message}', file=sys.stdout if ok else sys.stderr)
+    return EXIT_OK if ok else EXIT_FAILED
 
 
 def run(client: ParamClient, args: argparse.Namespace) -> int:
@@ -110,6 +158,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('name')
     p.add_argument('value')
     p.add_argument('--type', choices=list(TYPE_NAMES), help='force the parameter type')
+    p = sub.add_parser('dump', help='write the parameters of nodes as a parameter file')
+    p.add_argument('nodes', nargs='*', metavar='NODE',
+                   help="nodes to dump (default: the lab's three, in --namespace)")
+    add_namespace(p)
+    p.add_argument('--output', type=Path, default=None, help='file to write (default stdout)')
+    p = sub.add_parser('reset', help="put the sim's arm at rest in its initial state")
+    p.add_argument('node', nargs='?', default=None, metavar='SIM',
+                   help=f'the sim node (default {SIM_NODE})')
+    p = sub.add_parser('enable', help='switch the controller on (true) or off (false, 0 V)')
+    p.add_argument('on', choices=('true', 'false'))
+    p.add_argument('node', nargs='?', default=None, metavar='CONTROLLER',
+                   help=f'the controller node (default {CONTROLLER_NODE})')
     args = parser.parse_args(argv)
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -120,19 +180,25 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=[], context=context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
     node = Node(f'param_tool_{os.getpid()}', context=context, start_parameter_services=False,
                 enable_rosout=False)
-    client = ParamClient(node, args.node, timeout=args.timeout)
+    client = None
     try:
+        if args.command == 'dump':
+            return dump(node, args)
+        if args.command in ('reset', 'enable'):
+            return call(node, args)
+        client = ParamClient(node, args.node, timeout=args.timeout)
         return run(client, args)
     except (NodeNotFoundError, NoAnswerError) as error:
         print(error, file=sys.stderr)
         return EXIT_NOT_FOUND
-    except (ParamClientError, ValueError, TypeError) as error:
+    except (ParamClientError, ValueError, TypeError, OSError) as error:
         print(error, file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
         return EXIT_FAILED
     finally:
-        client.destroy()
+        if client is not None:
+            client.destroy()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
 
