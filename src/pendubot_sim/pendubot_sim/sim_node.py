@@ -33,6 +33,7 @@ with the same encoder zeros, at the next step, in either clock; time runs on.
 from __future__ import annotations
 
 from collections.abc import Mapping
+import os
 import sys
 import time
 from typing import Any
@@ -77,6 +78,7 @@ from pendubot_msgs_py.wire import (
     encode_joint_states,
 )
 from pendubot_sim.encoders import Encoders
+from pendubot_sim.hidden_rig import from_environment
 from pendubot_sim.loop_latency import LatencyWindow
 from pendubot_sim.plant import Plant
 from pendubot_sim.recorder_gate import RecorderGate
@@ -112,11 +114,15 @@ class PendubotSim(Node):
         p = self.ros_params
         self.lockstep = p['clock_mode'] == 'lockstep'
         self.x0 = x0 = (p.number('initial_q1'), 0.0, p.number('initial_q2'), 0.0)
-        true_params, effects = rig_from_parameters(p.values)
+        # a course rig's hidden settings (pendubot_sim.hidden_rig) act; the parameters keep
+        # their values
+        hidden = from_environment(os.environ)
+        true_params, effects = rig_from_parameters({**p.values, **hidden.rig})
         self.plant = Plant(true_params, x0, p.number('hidden_torque'), effects)
+        zero = hidden.encoder_zero
         self.encoders = Encoders(p.integer('encoder_counts_per_rev'),
-                                 (x0[0] + p.number('encoder_zero_offset_q1'),
-                                  x0[2] + p.number('encoder_zero_offset_q2')))
+                                 (x0[0] + p.number('encoder_zero_offset_q1') + zero[0],
+                                  x0[2] + p.number('encoder_zero_offset_q2') + zero[1]))
         self.rejects = RejectCounter(self)
         self.log = QuickLog(self.get_logger())  # the sample path's lines (quick_log)
         self.diagnostics = Diagnostics(self)
