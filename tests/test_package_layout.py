@@ -53,6 +53,7 @@ ROSDEP_KEYS = {
     'rosgraph_msgs': 'rosgraph_msgs',
     'sensor_msgs': 'sensor_msgs',
     'std_msgs': 'std_msgs',
+    'std_srvs': 'std_srvs',
 }
 
 

@@ -16,7 +16,11 @@
   services (`RigParameters`); a refused value stays as it was and the node's reason comes
   back as an error status;
 - the time capability: the newest sample time seen (``/clock`` or a sample stamp), so in
-  lockstep the view runs on simulated time.
+  lockstep the view runs on simulated time;
+- the arm's URDF on ``<namespace>/robot_description`` (``std_msgs/String``, as the sim
+  publishes it, sent again each second while watched) and its frame transforms on
+  ``<namespace>/tf`` (foxglove ``FrameTransforms``), drawn with the scene from the
+  estimate's angles (`scene.arm_transforms`): Foxglove's 3D panel draws the arm from them.
 
 The view's Python work is bounded by the wall clock, not by the loop's rate (thousands of
 steps a second in lockstep; DDS still receives every sample, see docs/performance.md): its
@@ -52,19 +56,27 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 import foxglove
-from foxglove import Channel, Parameter, Schema, StatusLevel
-from foxglove.channels import SceneUpdateChannel
+from foxglove import Channel, Schema, StatusLevel
+from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from foxglove.messages import SceneUpdate
-from foxglove.websocket import Capability, ServerListener
+from foxglove.websocket import Capability
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from pendubot_lab.recording.bag import message_definition, type_hash, type_name
 from pendubot_lab.recording.recorder import RECORDED_TOPICS
+from pendubot_lab.view.listener import ViewListener
 from pendubot_lab.view.rig_parameters import RigParameters, rig_prefix
-from pendubot_lab.view.scene import ESTIMATE_COLOR, ESTIMATE_OFFSET, TRUE_COLOR, arm_entity
+from pendubot_lab.view.scene import (
+    ESTIMATE_COLOR,
+    ESTIMATE_OFFSET,
+    TRUE_COLOR,
+    arm_entity,
+    arm_transforms,
+)
 from pendubot_msgs_py.diagnostics import status_node
 from pendubot_msgs_py.names import (
     CLOCK_TOPIC,
@@ -73,6 +85,7 @@ from pendubot_msgs_py.names import (
     ENCODERS_TOPIC,
     JOINT_STATES_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
     SIM_NODE,
     TRUE_STATE_TOPIC,
     VIEW_CONTROLLER_STATE_TOPIC,
@@ -80,7 +93,7 @@ from pendubot_msgs_py.names import (
     VIEW_TRUE_STATE_TOPIC,
 )
 from pendubot_msgs_py.node_tools import WALL_CLOCK, never_called, take_serialized
-from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, POLL_QOS
+from pendubot_msgs_py.qos import DIAGNOSTICS_QOS, POLL_QOS, ROBOT_DESCRIPTION_QOS
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.view_feed import VIEW_FEED_RATE_HZ
 from pendubot_msgs_py.wire import decode_joint_states, header_stamp_ns
@@ -112,46 +125,6 @@ VIEW_NICENESS = 10
 DEFAULT_PORT = 8765
 #: [Hz] the 3D scene is drawn this often (wall clock).
 SCENE_RATE_HZ = 40.0
-
-
-class _Listener(ServerListener):
-    """The server's callbacks (they run in the server's threads): hand over to the view."""
-
-    def __init__(self, view: LiveView) -> None:
-        self.view = view
-
-    def on_subscribe(self, client: Any, channel: Any) -> None:
-        self.view.client_subscribed(channel.topic, +1)
-
-    def on_unsubscribe(self, client: Any, channel: Any) -> None:
-        self.view.client_subscribed(channel.topic, -1)
-
-    def on_get_parameters(self, client: Any, param_names: list[str],
-                          request_id: str | None = None) -> list[Parameter]:
-        if self.view.rig_params is None:
-            return []
-        try:
-            return self.view.rig_params.get(param_names)
-        except Exception as err:  # noqa: BLE001 (never into the server's thread)
-            self.view.status(f'getting parameters failed: {err}', StatusLevel.Error)
-            return []
-
-    def on_set_parameters(self, client: Any, parameters: list[Parameter],
-                          request_id: str | None = None) -> list[Parameter]:
-        names = [p.name for p in parameters]
-        if self.view.rig_params is None:
-            return []
-        try:
-            for p in parameters:
-                error = self.view.rig_params.set(p.name, p.get_value())
-                if error:
-                    self.view.status(error, StatusLevel.Error)
-            values = self.view.rig_params.get(names)  # what the nodes hold now
-        except Exception as err:  # noqa: BLE001
-            self.view.status(f'setting parameters failed: {err}', StatusLevel.Error)
-            return []
-        self.view.server.publish_parameter_values(values)
-        return values
 
 
 class LiveView(Node):
@@ -192,6 +165,17 @@ class LiveView(Node):
             self.channels[name] = (channel, topic, msg_type)
         self.scene_topic = f'{rig_prefix(namespace)}/scene'
         self.scene = SceneUpdateChannel(self.scene_topic, context=self.fox)
+        self.tf_topic = f'{rig_prefix(namespace)}/tf'
+        self.tf = FrameTransformsChannel(self.tf_topic, context=self.fox)
+        kind = type_name(String)
+        self.description = Channel(
+            self.resolve_topic_name(ROBOT_DESCRIPTION_TOPIC), message_encoding='cdr',
+            schema=Schema(name=kind, encoding='ros2msg', data=message_definition(kind).encode()),
+            context=self.fox, metadata={'topic_type_hash': type_hash(kind)})
+        self.urdf: bytes | None = None  # robot_description as the sim published it
+        self.create_subscription(String, ROBOT_DESCRIPTION_TOPIC, self._on_description,
+                                 ROBOT_DESCRIPTION_QOS, raw=True)
+        self.create_timer(1.0, self._send_description, clock=WALL_CLOCK)
         self._lock = threading.Lock()
         self._client_subs: Counter[str] = Counter()  # channel topic -> client subscriptions
         self._ros_subs: dict[str, Any] = {}  # ROS topic -> its subscription on `reader`
@@ -224,7 +208,7 @@ class LiveView(Node):
         self.server = foxglove.start_server(
             name=f'pendubot rig {rig_prefix(self.rig_namespace) or "/"}', host=self._host,
             port=self._port, capabilities=[Capability.Parameters, Capability.Time],
-            server_listener=_Listener(self), supported_encodings=['cdr'], context=self.fox)
+            server_listener=ViewListener(self), supported_encodings=['cdr'], context=self.fox)
 
     @property
     def port(self) -> int:
@@ -272,7 +256,7 @@ class LiveView(Node):
             source = self._source.get(channel, channel)
             if source != channel or self.loop_running or channel not in gated:
                 wanted.add(source)
-        if self.scene_topic in watched:
+        if self.scene_topic in watched or self.tf_topic in watched:
             wanted |= self._scene_feeds
         if watched and not wanted & self._stamped:
             wanted.add(self._resolve(CLOCK_TOPIC))  # the time capability follows it
@@ -347,6 +331,15 @@ class LiveView(Node):
                 self.loop_running = True
 
     # ------------------------------------------------------------------ scene
+    def _on_description(self, data: bytes) -> None:
+        self.urdf = data
+        self._send_description()
+
+    def _send_description(self) -> None:
+        """Send the URDF to the clients that watch it (again: one may have come since)."""
+        if self.urdf is not None and self.description.topic() in self._watched():
+            self.description.log(self.urdf, log_time=self.sim_time_ns)
+
     def _draw(self) -> None:
         """Draw the arm (true state and estimate) and broadcast the newest sample time."""
         for name in self._scene_only:
@@ -368,6 +361,8 @@ class LiveView(Node):
             except MessageError:
                 continue
             entities.append(arm_entity(topic, label, stamp_ns, x[0], x[2], y, color))
+            if topic == JOINT_STATES_TOPIC:  # the URDF's arm, as the estimate has it
+                self.tf.log(arm_transforms(stamp_ns, x[0], x[2]), log_time=self.sim_time_ns)
         if entities:
             self.scene.log(SceneUpdate(entities=entities), log_time=self.sim_time_ns)
             self.scenes_drawn += 1
