@@ -151,6 +151,7 @@ class FaultRun(GraphRun):
     def kill(self, node: str, sig: signal.Signals = signal.SIGKILL) -> int:
         """Send sig to a node; for a deadly signal wait until it has exited (its code)."""
         proc = self.graph.procs[node]
+        self.graph.note_segments(force=True)  # what it leaves is removed before a restart
         os.kill(proc.pid, sig)
         if sig in (signal.SIGSTOP, signal.SIGCONT):
             return 0

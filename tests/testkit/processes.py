@@ -11,6 +11,11 @@ own) it marks the session's environment with `SESSION_ENV`, which every process 
 start inherits, and at the end of the session looks for processes of the project with that
 mark still running (`leftover_processes`): it names them, kills them and fails the session.
 Processes of other test sessions on the machine carry another mark and are left alone.
+
+Fast DDS shared-memory segments: a process the kit kills (`stop_group`, `kill_all`) cannot
+remove its own, so the kit notes what it holds before the kill and removes what it left
+(dds_segments.py); at the end of the session, segments that appeared during it and that
+nobody holds are removed too, and the session says how many there were before and after.
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ import uuid
 
 import pytest
 
+from pendubot_lab.rig.dds_segments import SegmentNotes, remove_orphaned, segment_names
+
 from testkit.waiting import wait_until
 
 #: Environment variable marking the processes started by one test session.
@@ -38,6 +45,33 @@ PROJECT_EXECUTABLES = frozenset({
 LEFTOVER_GRACE = 5.0
 
 _spawned: list[subprocess.Popen] = []
+#: The Fast DDS segments of the processes the tests kill, noted before each kill.
+_killed_segments = SegmentNotes(interval=0.0)
+#: The Fast DDS segments in /dev/shm when the session began.
+_segments_before: set[str] = set()
+
+
+def group_pids(pgid: int) -> list[int]:
+    """The pids of the running processes in process group ``pgid``."""
+    found = []
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rpartition(')')[2].split()
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        if int(fields[2]) == pgid and fields[0] not in ('Z', 'X'):
+            found.append(int(stat.parent.name))
+    return found
+
+
+def note_segments(pids: list[int]) -> None:
+    """Note the Fast DDS segments ``pids`` hold, before they are killed (`remove_left`)."""
+    _killed_segments.note({str(pid): pid for pid in pids}, force=True)
+
+
+def remove_left(pids: list[int]) -> list[str]:
+    """Remove the segments noted for ``pids`` that nobody holds now (dds_segments.py)."""
+    return [name for pid in pids for name in _killed_segments.remove(str(pid))]
 
 
 def spawn(command: list[str], **popen_kw: object) -> subprocess.Popen:
@@ -59,7 +93,11 @@ def alive(pid: int) -> bool:
 
 def stop_group(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 10.0) -> None:
     """Stop the process group led by ``proc`` (``sig``, then SIGKILL after ``timeout`` s)
-    and reap ``proc``. Its pipes are drained while it stops, so a full pipe never holds it."""
+    and reap ``proc``. Its pipes are drained while it stops, so a full pipe never holds it.
+    The Fast DDS segments a process of the group leaves (killed, it cannot remove them) are
+    removed once the group is gone."""
+    members = group_pids(proc.pid)
+    note_segments(members)
     for signum in (sig, signal.SIGKILL):
         try:
             os.killpg(proc.pid, signum)
@@ -81,6 +119,8 @@ def stop_group(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float 
     except (ProcessLookupError, PermissionError):
         pass
     proc.wait()
+    gone_within(members, 2.0)
+    remove_left(members)
 
 
 def gone_within(pids: list[int], budget: float) -> tuple[float, list[int]]:
@@ -114,13 +154,17 @@ def drain(proc: subprocess.Popen) -> None:
 
 
 def kill_all(pids: list[int]) -> None:
-    """SIGKILL every one of ``pids`` still running."""
-    for pid in pids:
-        if alive(pid):
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+    """SIGKILL every one of ``pids`` still running, and remove the Fast DDS segments they
+    leave."""
+    running = [pid for pid in pids if alive(pid)]
+    note_segments(running)
+    for pid in running:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    gone_within(running, 2.0)
+    remove_left(running)
 
 
 def spawned_count() -> int:
@@ -198,19 +242,37 @@ def mark_session() -> str:
 
 def pytest_configure(config: pytest.Config) -> None:
     mark_session()
+    _segments_before.update(segment_names())
+
+
+def segments_report() -> str:
+    """Remove the Fast DDS segments that appeared during the session and that nobody holds
+    (left by processes killed outside the kit's view); say how many there were before and
+    are now."""
+    new = sorted(segment_names() - _segments_before)
+    removed = remove_orphaned(new)
+    after = len(segment_names())
+    return (f'fastrtps segments in /dev/shm: {len(_segments_before)} at the start, {after} '
+            f'at the end ({_killed_segments.removed} left by killed processes removed as '
+            f'they were stopped, {len(removed)} more at the end)')
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:
-    """Fail the session if a process of the project that it started is still running."""
+    """Fail the session if a process of the project that it started is still running; say
+    what it did to /dev/shm (`segments_report`)."""
     stop_spawned()
     marker = os.environ.get(SESSION_ENV, '')
     wait_until(lambda: not leftover_processes(marker), LEFTOVER_GRACE)
     left = leftover_processes(marker)
+    reporter = session.config.pluginmanager.get_plugin('terminalreporter')
+    report = segments_report()
+    if reporter is not None:
+        reporter.ensure_newline()
+        reporter.write_line(report)
     if not left:
         return
     lines = [f'{len(left)} process(es) of the project outlived the test session:']
     lines += [f'  pid {pid}: {command}' for pid, command in sorted(left.items())]
-    reporter = session.config.pluginmanager.get_plugin('terminalreporter')
     if reporter is not None:
         reporter.ensure_newline()
         for line in lines:
