@@ -32,6 +32,7 @@ setup(
             'robustness = pendubot_lab.tools.robustness:main',
             'scorecard = pendubot_lab.tools.scorecard:main',
             'foxglove_layout = pendubot_lab.tools.foxglove_layout:main',
+            'lab = pendubot_lab.tools.lab:main',
         ],
     },
 )
