@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from pendubot_controller.law_api import law_parameters
 from pendubot_controller.law_registry import load_object
 from pendubot_lab.course.balance_exercise import balanced_criterion
 from pendubot_lab.course.grading import CheckOptions, CheckResult, Criterion, Exercise, Spread
@@ -88,18 +89,15 @@ def follow(law: LawSubmission, options: CheckOptions) -> tuple[Spread, float, li
     duration = options.duration or FOLLOW_DURATION
     built_in = replace(FOLLOW_CASE, mode='conditional')
     own = replace(FOLLOW_CASE, mode=law.spec)
-    values = law.law_params()
+    declared = {p.name for p in law_parameters(law.spec)}
+    own_params = tuple((k, v) for k, v in FOLLOW_PARAMETERS.items() if k in declared)
     configs = []
     for case in (built_in, own):
         for i in range(options.runs):
             config = replace(case, run=i).loop_config(duration)
-            if case is own:
-                settings = config.supervisor
-                declared = dict(settings.law_params) | dict(values) | {
-                    k: v for k, v in FOLLOW_PARAMETERS.items()
-                    if k in dict(settings.law_values())}
-                config = replace(config, supervisor=replace(
-                    settings, law_params=tuple(declared.items())))
+            if case is own:  # the law's defaults but mu (and gamma)
+                config = replace(config, supervisor=replace(config.supervisor,
+                                                            law_params=own_params))
             configs.append(config)
     if options.workers <= 1:
         results = map_runs(q1_run, configs)
