@@ -133,6 +133,9 @@ class Supervisor:
         self._set_law(self._new_law())
         self.law_faults = 0
         self.last_law_fault = ''
+        #: samples whose swing-up (or settle) voltage raised or was no finite number (0 V)
+        self.swing_up_faults = 0
+        self.last_swing_up_fault = ''
         self.phase: str | None = None
         self.last_u_law = 0.0
         self._last_e: State | None = None
@@ -261,6 +264,13 @@ class Supervisor:
         self.last_u_law = 0.0
         return 0.0, 0.0, 0.0, _NO_STATE
 
+    def _swing_up_failed(self, err: Exception) -> float:
+        """The swing-up raised or gave no finite number: 0 V for this sample, counted."""
+        self.swing_up_faults += 1
+        self.last_swing_up_fault = (f'{self.settings.swing_up_method}: {type(err).__name__}: '
+                                    f'{err}')
+        return 0.0
+
     def balance_error(self, x: State) -> State:
         """e: (4,) = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot), angles wrapped [rad, rad/s]."""
         q1_ref, q2_ref = self.gains.q_ref
@@ -368,8 +378,13 @@ class Supervisor:
                     return self._law_failed(err)
             d = s.disturbance_voltage
         else:
-            u = (swing_up.voltage(x, dt) if phase == SWING_UP
-                 else swing_up.settle_voltage(x, dt))
+            try:
+                u = (swing_up.voltage(x, dt) if phase == SWING_UP
+                     else swing_up.settle_voltage(x, dt))
+                if type(u) is not float or u - u != 0.0:  # not a finite float
+                    u = finite_output(u)
+            except Exception as err:  # noqa: BLE001 - a user's swing-up may raise anything
+                u = self._swing_up_failed(err)
             d = s.disturbance_voltage if s.disturbance_in_swing_up else 0.0
             state = _NO_STATE
         self.last_u_law = u
