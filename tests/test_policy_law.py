@@ -32,13 +32,15 @@ def linear_policy(path: Path) -> Path:
     return path
 
 
-def mlp_policy(path: Path, seed: int = 1) -> Path:
-    """A random tanh MLP of two hidden layers of 16 (it does not balance)."""
+def mlp_policy(path: Path, seed: int = 1, hold: int = 1) -> Path:
+    """A random tanh MLP of two hidden layers of 16 (it does not balance), each output held
+    for ``hold`` samples."""
     rng = np.random.default_rng(seed)
     layers = [(rng.normal(0, 0.3, (16, 5)), rng.normal(0, 0.1, 16)),
               (rng.normal(0, 0.3, (16, 16)), rng.normal(0, 0.1, 16)),
               (rng.normal(0, 0.1, (1, 16)), np.zeros(1))]
-    save_policy(path, layers, input_scale=np.array([0.2, 2.0, 0.2, 2.0, 2.0]))
+    save_policy(path, layers, input_scale=np.array([0.2, 2.0, 0.2, 2.0, 2.0]),
+                hold_samples=hold)
     return path
 
 
@@ -58,12 +60,15 @@ def test_a_linear_policy_file_balances_as_the_linear_law_under_the_disturbance(
     assert abs(np.median(run.x[run.t > 7.0, 0]) - 1.309 - 0.72) < 0.05  # the linear offset
 
 
-@pytest.mark.parametrize('make', [linear_policy, mlp_policy])
+@pytest.mark.parametrize('make, hold', [(linear_policy, 1), (mlp_policy, 1), (mlp_policy, 5)])
 def test_the_law_gives_the_bits_of_the_environment_fed_the_same_policy(
-        tmp_path: Path, make) -> None:
-    path = make(tmp_path / 'policy.npz')
+        tmp_path: Path, make, hold: int) -> None:
+    """A policy file run as the law acts as in the environment whose frame_skip is the
+    file's hold_samples: the same estimates, the same voltages."""
+    path = make(tmp_path / 'policy.npz') if hold == 1 else make(tmp_path / 'p.npz', hold=hold)
     policy = Policy(path)
-    env = PendubotLabEnv(task='balance', disturbance=-1.6, duration=0.6)
+    assert policy.hold_samples == hold
+    env = PendubotLabEnv(task='balance', disturbance=-1.6, duration=0.6, frame_skip=hold)
     obs, _ = env.reset(seed=5)
     k0, observations, actions = env.run.k, [obs], []
     terminated = truncated = False
@@ -72,14 +77,17 @@ def test_the_law_gives_the_bits_of_the_environment_fed_the_same_policy(
         actions.append(u)
         obs, _, terminated, truncated, _ = env.step(np.array([u]))
         observations.append(obs)
+    n = env.run.k - k0  # samples the episode ran
     config = replace(env.run.config, supervisor=policy_settings(path,
                                                                 disturbance_voltage=-1.6),
-                     duration=(k0 + len(actions)) * env.run.dt)
+                     duration=(k0 + n) * env.run.dt)
     lab = simulate(config)
-    n = len(actions)
-    assert np.array_equal(lab.xhat[k0:k0 + n + 1], np.array(observations)[:, :4])
+    # An observation at each action's first sample, and the last one where the episode ended.
+    seen = [k0 + i * hold for i in range(len(actions))] + [k0 + n]
+    assert np.array_equal(lab.xhat[seen], np.array(observations)[:, :4])
+    voltages = np.repeat(actions, hold)[:n]
     applied = n - 1 if terminated else n  # the sample of a fall gets the settle voltage
-    assert np.array_equal(lab.u_law[k0:k0 + applied], np.array(actions[:applied]))
+    assert np.array_equal(lab.u_law[k0:k0 + applied], voltages[:applied])
     assert terminated == (make is mlp_policy)
 
 
@@ -107,17 +115,19 @@ def bad_files(tmp_path: Path) -> dict[str, tuple[Path, str]]:
                                       'biases_0': np.zeros(2)})
     np.savez(tmp_path / 'nan.npz', **{**arrays, 'weights_0': np.full((1, 5), np.nan)})
     np.savez(tmp_path / 'format.npz', **{**arrays, 'format': np.array('onnx')})
+    np.savez(tmp_path / 'hold.npz', **{**arrays, 'hold_samples': np.array(0)})
     return {'missing': (tmp_path / 'nothing.npz', 'does not exist'),
             'empty': ('', 'no policy file: set law.policy_file'),
             'corrupt': (corrupt, 'not a policy file'),
             'input size': (tmp_path / 'in9.npz', 'must take 5'),
             'output size': (tmp_path / 'out2.npz', 'one output'),
             'nan': (tmp_path / 'nan.npz', 'finite numbers'),
-            'format': (tmp_path / 'format.npz', 'expected .pendubot-mlp-1')}
+            'format': (tmp_path / 'format.npz', 'expected .pendubot-mlp-1'),
+            'hold': (tmp_path / 'hold.npz', 'hold_samples must be one integer in 1..100')}
 
 
 @pytest.mark.parametrize('case', ['missing', 'empty', 'corrupt', 'input size', 'output size',
-                                  'nan', 'format'])
+                                  'nan', 'format', 'hold'])
 def test_a_bad_policy_file_is_refused_with_its_reason(tmp_path: Path, case: str) -> None:
     path, reason = bad_files(tmp_path)[case]
     context = make_context(design_gains(), NOMINAL, 0.002)

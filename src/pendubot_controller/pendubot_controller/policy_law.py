@@ -7,6 +7,10 @@ and then maps, at each sample,
     h_0 = x,  h_{i+1} = act(W_i h_i + b_i)  (hidden layers),  z = W_n h_n + b_n
     u_law = action_scale * tanh(z)   (or z, with ``squash`` false)
 
+and holds each u_law for ``hold_samples`` samples (a policy trained with the
+environment's ``frame_skip`` = hold_samples acts as it was trained: at the samples where the
+environment took its actions).
+
 e = (q1 - q1_ref, q1dot, q2 - q2_ref, q2dot) [rad, rad/s] the balance error and u_prev
 [V] the law's own previous output (the holding voltage u_e before the first): entries 4-8
 of `PendubotLab-v0`'s observation, so a policy trained there runs here with the same bits.
@@ -14,7 +18,8 @@ of `PendubotLab-v0`'s observation, so a policy trained there runs here with the 
 The file (`FORMAT`): ``format`` = 'pendubot-mlp-1'; ``weights_0, biases_0, ...,
 weights_n, biases_n``: layer i's (out_i, in_i) and (out_i,) arrays, in_0 = 5, out_n = 1;
 ``activation``: 'tanh' or 'relu' (hidden layers); ``input_mean``, ``input_scale``: (5,);
-``action_scale`` [V]; ``squash``: 0 or 1. Anything else in it is kept as ``metadata``.
+``action_scale`` [V]; ``squash``: 0 or 1; ``hold_samples``: an integer in 1..`MAX_HOLD`
+(1 if absent). Anything else in it is kept as ``metadata``.
 
 The arithmetic is plain Python floats, each sum in index order: the same bits on every
 machine, whatever BLAS or SIMD it has (a few hundred microseconds a sample for two hidden
@@ -40,6 +45,8 @@ INPUT_SIZE = 5
 ACTIVATIONS = ('tanh', 'relu')
 #: Largest layer the law accepts (rows or columns): a larger one is not a balance law's.
 MAX_WIDTH = 256
+#: Most samples a policy may hold its output for (0.2 s at the lab's 500 Hz).
+MAX_HOLD = 100
 
 Layer = tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]
 
@@ -116,7 +123,13 @@ class Policy:
             if 'action_scale' in data else 10.0
         self.squash = bool(_array(data, 'squash', path)) if 'squash' in data else True
         self.activation = activation
-        known = {'format', 'activation', 'input_mean', 'input_scale', 'action_scale', 'squash'}
+        hold = _array(data, 'hold_samples', path) if 'hold_samples' in data else np.ones(())
+        if hold.shape != () or hold != int(hold) or not 1 <= int(hold) <= MAX_HOLD:
+            raise PolicyFileError(f'{path}: hold_samples must be one integer in 1..{MAX_HOLD}, '
+                                  f'got {hold.tolist()!r}')
+        self.hold_samples = int(hold)
+        known = {'format', 'activation', 'input_mean', 'input_scale', 'action_scale', 'squash',
+                 'hold_samples'}
         self.metadata = {k: data[k].tolist() for k in data.files
                          if k not in known and not k.startswith(('weights_', 'biases_'))}
 
@@ -144,9 +157,10 @@ class PolicyLaw(BalanceLaw):
 
     Its first sample holds: at the catch it outputs the holding voltage u_e, after a live
     switch the output it was matched to (bumpless); from the next sample on, the policy
-    runs on (e, u_prev). `PendubotLab-v0` starts its balance episodes the same way (the
-    catch sample at u_e, the policy's first action at the sample after), so a policy runs
-    here as it was trained.
+    runs on (e, u_prev), its output held for the file's ``hold_samples`` samples.
+    `PendubotLab-v0` starts its balance episodes the same way (the catch sample at u_e,
+    the policy's first action at the sample after), so a policy runs here as it was
+    trained.
     """
 
     parameters = (ParamSpec('policy_file', '', 'policy file (.npz, format pendubot-mlp-1) '
@@ -163,36 +177,62 @@ class PolicyLaw(BalanceLaw):
         self.policy = Policy(str(params.get('policy_file', '')))
         self._previous = context.u_e
         self._hold = True
+        #: Samples the current output is still held for.
+        self._held_for = 0
 
     def output(self, e: Error) -> float:
-        if self._hold:
+        if self._hold or self._held_for:
             return self._previous
         return self.policy.output((e[0], e[1], e[2], e[3], self._previous))
 
     def step(self, e: Error, dt: float) -> float:
         if self._hold:
             self._hold = False
+            self._held_for = 0
+            return self._previous
+        if self._held_for:
+            self._held_for -= 1
             return self._previous
         u = self._previous = self.policy.output((e[0], e[1], e[2], e[3], self._previous))
+        self._held_for = self.policy.hold_samples - 1
         return u
 
     def advance(self, e: Error, dt: float) -> None:
-        self._previous = self.output(e)
-        self._hold = False
+        self.step(e, dt)
 
     def match_output(self, u: float, e: Error) -> None:
         self._previous = u
         self._hold = True
 
 
+#: The shipped balance policy that the law ``sac_balance`` runs: SAC on `PendubotLab-v0`
+#: (examples/pendubot_learning/train_sac.py; its seed and command are in the file).
+SAC_BALANCE_FILE = Path(__file__).with_name('policies') / 'sac_balance.npz'
+
+
+class SacBalanceLaw(PolicyLaw):
+    """The law ``sac_balance``: `PolicyLaw` on the shipped `SAC_BALANCE_FILE`, with no
+    parameters of its own (docs/learning.md gives its scorecard)."""
+
+    parameters = ()
+
+    @staticmethod
+    def check_parameters(values: Mapping[str, ParamValue]) -> None:
+        """Nothing to check: the law has no parameters."""
+
+    def __init__(self, context: LawContext, **params: ParamValue) -> None:
+        super().__init__(context, **params, policy_file=str(SAC_BALANCE_FILE))
+
+
 def save_policy(path: str | Path, layers: list[tuple[np.ndarray, np.ndarray]],
                 activation: str = 'tanh', input_mean: np.ndarray | None = None,
                 input_scale: np.ndarray | None = None, action_scale: float = 10.0,
-                squash: bool = True, **metadata: Any) -> None:
+                squash: bool = True, hold_samples: int = 1, **metadata: Any) -> None:
     """Write a policy file: ``layers`` [(W (out, in), b (out,)), ...] (module docstring)."""
     arrays: dict[str, Any] = {'format': np.array(FORMAT), 'activation': np.array(activation),
                               'action_scale': np.array(float(action_scale)),
-                              'squash': np.array(int(squash))}
+                              'squash': np.array(int(squash)),
+                              'hold_samples': np.array(int(hold_samples))}
     for i, (w, b) in enumerate(layers):
         arrays[f'weights_{i}'] = np.asarray(w, dtype=float)
         arrays[f'biases_{i}'] = np.asarray(b, dtype=float)
