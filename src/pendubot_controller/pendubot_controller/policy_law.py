@@ -163,8 +163,8 @@ class PolicyLaw(BalanceLaw):
     trained.
     """
 
-    parameters = (ParamSpec('policy_file', '', 'policy file (.npz, format pendubot-mlp-1) '
-                            'the law runs'),)
+    parameters: tuple[ParamSpec, ...] = (
+        ParamSpec('policy_file', '', 'policy file (.npz, format pendubot-mlp-1) the law runs'),)
 
     @staticmethod
     def check_parameters(values: Mapping[str, ParamValue]) -> None:
@@ -214,7 +214,7 @@ class SacBalanceLaw(PolicyLaw):
     """The law ``sac_balance``: `PolicyLaw` on the shipped `SAC_BALANCE_FILE`, with no
     parameters of its own (docs/learning.md gives its scorecard)."""
 
-    parameters = ()
+    parameters: tuple[ParamSpec, ...] = ()
 
     @staticmethod
     def check_parameters(values: Mapping[str, ParamValue]) -> None:
