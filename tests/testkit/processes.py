@@ -267,7 +267,7 @@ def pytest_sessionfinish(session: pytest.Session) -> None:
     reporter = session.config.pluginmanager.get_plugin('terminalreporter')
     report = segments_report()
     if reporter is not None:
-        reporter.ensure_newline()
+        reporter.write('\n')  # after the progress of the last test
         reporter.write_line(report)
     if not left:
         return
