@@ -43,7 +43,7 @@ def test_node_keys_match_as_rcl_matches_them(key: str, fqn: str, hit: bool) -> N
 
 
 def test_nested_names_and_namespaces_flatten_and_the_later_file_wins(tmp_path: Path) -> None:
-    first = read_params_file(write(tmp_path, '''
+    first = read_params_file(write(tmp_path, """
 /**:
   ros__parameters:
     hidden_torque: 0.3
@@ -52,12 +52,12 @@ rig2:
     ros__parameters:
       law: {mu: 0.15}
       integrator_mode: integral
-''', 'a.yaml'))
-    second = read_params_file(write(tmp_path, '''
+""", 'a.yaml'))
+    second = read_params_file(write(tmp_path, """
 /rig2/pendubot_controller:
   ros__parameters:
     integrator_mode: none
-''', 'b.yaml'))
+""", 'b.yaml'))
     assert values_for([first, second], node_name('rig2', 'pendubot_controller')) == {
         'hidden_torque': 0.3, 'law.mu': 0.15, 'integrator_mode': 'none'}
     assert values_for([first, second], node_name('', 'pendubot_controller')) == {
