@@ -114,7 +114,7 @@ def test_the_key_passes_and_the_wrong_answer_fails_with_its_criterion(
         tmp_path: Path, name: str, student: str) -> None:
     submissions = make_key(student, tmp_path)
     rig = student_rig(student, DEMO_SECRET)
-    options = CheckOptions(runs=6)
+    options = CheckOptions(runs=8)  # as lab check runs it
     key = exercise(name).check(submissions[name], rig, options)
     assert key.passed, [c.text() for c in key.criteria]
     wrong = exercise(name).check(submissions[f'wrong_{name}'], rig, options)
