@@ -5,16 +5,22 @@ Each exercise is one module of this wing exposing ``EXERCISE`` (a `grading.Exerc
 
 from __future__ import annotations
 
-from pendubot_lab.course import balance_exercise, conditional_exercise, integral_exercise
+from pendubot_lab.course import (
+    balance_exercise,
+    conditional_exercise,
+    identify_exercise,
+    integral_exercise,
+    swing_up_exercise,
+)
 from pendubot_lab.course.grading import Exercise
 
 #: id -> exercise, in the course's order.
 EXERCISES: dict[str, Exercise] = {e.id: e for e in (
-    # identify: identify_exercise.EXERCISE goes here
+    identify_exercise.EXERCISE,
     balance_exercise.EXERCISE,
     integral_exercise.EXERCISE,
     conditional_exercise.EXERCISE,
-    # swing-up: swing_up_exercise.EXERCISE goes here
+    swing_up_exercise.EXERCISE,
 )}
 
 
