@@ -21,6 +21,8 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+import shlex
+import sys
 
 import numpy as np
 
@@ -112,7 +114,8 @@ def excitation_spec(kind: str) -> str:
 def host_command(kind: str) -> str:
     """The starter's ``--controller-command`` that runs the excitation ``kind`` on the
     graph (the controller host)."""
-    return f'python -m pendubot_controller.controller_host {excitation_spec(kind)}'
+    return (f'{shlex.quote(sys.executable)} -m pendubot_controller.controller_host '
+            f'{excitation_spec(kind)}')
 
 
 def excitation_config(rig: StudentRig, kind: str, duration: float = DURATION) -> LoopConfig:
@@ -150,21 +153,28 @@ def write_recording(trajectory: Trajectory, path: Path) -> Path:
     return path
 
 
+#: The same columns in the recorder's CSV (``--record DIR`` writes DIR.csv): the encoders'
+#: angles y1, y2 and the voltage applied over [t_k, t_k+1].
+RECORDER_COLUMNS = ('t', 'y1', 'y2', 'applied')
+
+
 def read_recording(path: Path) -> np.ndarray:
-    """(N, 4) [t, q1, q2, voltage] from a CSV of `write_recording` (or any CSV with those
-    columns, in any order, e.g. the recorder's with them renamed); ValueError naming the
-    file and what is missing otherwise."""
+    """(N, 4) [t, q1, q2, voltage] from a CSV of `write_recording`, or from the recorder's
+    CSV (its `RECORDER_COLUMNS`; rows with a value missing, such as the last one's applied
+    voltage, left out); ValueError naming the file and what is missing otherwise."""
     path = Path(path)
     with path.open(newline='') as f:
         rows = list(csv.reader(f))
     if not rows:
         raise ValueError(f'{path}: empty, expected the columns {", ".join(COLUMNS)}')
     header = [name.strip() for name in rows[0]]
-    missing = [c for c in COLUMNS if c not in header]
+    wanted = RECORDER_COLUMNS if 'y1' in header else COLUMNS
+    missing = [c for c in wanted if c not in header]
     if missing:
         raise ValueError(f'{path}: no column(s) {missing}; it has {header}')
-    index = [header.index(c) for c in COLUMNS]
+    index = [header.index(c) for c in wanted]
     try:
-        return np.array([[float(row[i]) for i in index] for row in rows[1:]], dtype=float)
+        data = np.array([[float(row[i]) for i in index] for row in rows[1:]], dtype=float)
     except (ValueError, IndexError) as err:
         raise ValueError(f'{path}: a row is not {len(header)} numbers ({err})') from None
+    return data.reshape(-1, 4)[np.isfinite(data.reshape(-1, 4)).all(axis=1)]

@@ -3,6 +3,7 @@
     lab list                                       the exercises
     lab target --student ID                        the student's balance target
     lab rig --student ID [start_graph options]     the graph on the student's own rig
+    lab rig --student ID --excite KIND [...]       the same, the arm excited (identify)
     lab check EXERCISE SUBMISSION --student ID [--output DIR]
     lab grade EXERCISE --roster CSV --submissions DIR [--output DIR]
               [--workers N | --dask-scheduler ADDR]
@@ -22,6 +23,7 @@ from pathlib import Path
 import sys
 
 from pendubot_lab.cli.option_refusals import LabArgumentParser
+from pendubot_lab.course.excitation import KINDS, host_command
 from pendubot_lab.course.exercises import EXERCISES
 from pendubot_lab.course.roster import EXIT, TIME_LIMIT, Job, check_limited, grade, read_roster
 from pendubot_lab.course.student_rig import (
@@ -60,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
     rig = verbs.add_parser('rig', help="start the graph on the student's own rig; any other "
                            "option is start_graph's (scripts/start_graph.py --help)")
     _add_student(rig)
+    rig.add_argument('--excite', choices=list(KINDS), default=None, metavar='KIND',
+                     help=f"excite the hanging arm ({', '.join(KINDS)}) instead of the "
+                     "lab's controller, e.g. with --record DIR (docs/course/identify.md)")
     exercises = list(EXERCISES)
     check = verbs.add_parser('check', help='check one submission')
     check.add_argument('exercise', choices=exercises, metavar='EXERCISE',
@@ -104,9 +109,10 @@ def hidden_environment(rig: StudentRig) -> str:
     return encode(rig.rig_settings(), config.encoder_zero_offset)
 
 
-def run_rig(rig: StudentRig, start_args: list[str]) -> int:
+def run_rig(rig: StudentRig, start_args: list[str], excite: str | None = None) -> int:
     """The starter on ``rig``: its hidden settings to the sim in its environment, the
-    student's target, the model's gains and the energy swing-up to the controller."""
+    student's target, the model's gains and the energy swing-up to the controller; or, with
+    ``excite``, that excitation (`excitation.KINDS`) in place of the lab's controller."""
     from pendubot_lab.tools import start_graph
 
     options, ros_args = start_args, []
@@ -116,6 +122,8 @@ def run_rig(rig: StudentRig, start_args: list[str]) -> int:
     controller = ['-p', f'{CONTROLLER_NODE}:target_q1:={rig.target_q1!r}',
                   '-p', f'{CONTROLLER_NODE}:gain_source:=model',
                   '-p', f'{CONTROLLER_NODE}:swing_up_method:=energy']
+    if excite is not None:
+        options, controller = [*options, '--controller-command', host_command(excite)], []
     print(f'student {rig.student}: your target is q1 = {rig.target_q1:.4f} rad '
           f'({math.degrees(rig.target_q1):.2f} deg), link 2 upright', flush=True)
     os.environ[HIDDEN_RIG_ENV] = hidden_environment(rig)
@@ -130,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     if argv[:1] == ['rig']:  # the rest is start_graph's
         known, rest = parser.parse_known_args(argv)
-        return run_rig(_rig(parser, known), rest)
+        return run_rig(_rig(parser, known), rest, known.excite)
     args = parser.parse_args(argv)
     if args.verb == 'list':
         for e in EXERCISES.values():
