@@ -18,6 +18,8 @@
 - `core`: the cached closed-loop runs and the analysis of the ROS-free core's tests.
 - `strategies`: hypothesis strategies of loop messages, for the fuzz and wire tests.
 - `environments`: the BLAS kernels and SIMD settings the reproducibility tests run in.
+- `notebooks`: `run_notebook` (a notebook of the docs run top to bottom with nbclient on
+  the venv's ipykernel, a time limit a cell) and `cell_text` (what its cells printed).
 
 A module of the kit holds no tests; it imports none of the test modules.
 """

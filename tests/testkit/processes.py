@@ -40,7 +40,7 @@ SESSION_ENV = 'PENDUBOT_TEST_SESSION'
 #: Executables of the project: the nodes and the tools (console scripts, scripts/<name>.py).
 PROJECT_EXECUTABLES = frozenset({
     'pendubot_sim', 'pendubot_observer', 'pendubot_controller', 'start_graph', 'param_tool',
-    'record', 'experiment', 'bench', 'view', 'soak', 'robustness', 'foxglove_layout'})
+    'record', 'experiment', 'bench', 'view', 'soak', 'robustness', 'foxglove_layout', 'lab'})
 #: [s] at the end of the session a process still stopping gets this long to go.
 LEFTOVER_GRACE = 5.0
 
