@@ -111,7 +111,8 @@ def hidden_environment(rig: StudentRig) -> str:
 
 def run_rig(rig: StudentRig, start_args: list[str], excite: str | None = None) -> int:
     """The starter on ``rig``: its hidden settings to the sim in its environment, the
-    student's target, the model's gains and the energy swing-up to the controller; or, with
+    student's target, the model's gains and the energy swing-up (unless ``--swing-up``
+    names another) to the controller; or, with
     ``excite``, that excitation (`excitation.KINDS`) in place of the lab's controller."""
     from pendubot_lab.tools import start_graph
 
@@ -120,8 +121,9 @@ def run_rig(rig: StudentRig, start_args: list[str], excite: str | None = None) -
         i = start_args.index('--')
         options, ros_args = start_args[:i], start_args[i + 1:]
     controller = ['-p', f'{CONTROLLER_NODE}:target_q1:={rig.target_q1!r}',
-                  '-p', f'{CONTROLLER_NODE}:gain_source:=model',
-                  '-p', f'{CONTROLLER_NODE}:swing_up_method:=energy']
+                  '-p', f'{CONTROLLER_NODE}:gain_source:=model']
+    if not any(o == '--swing-up' or o.startswith('--swing-up=') for o in options):
+        controller += ['-p', f'{CONTROLLER_NODE}:swing_up_method:=energy']
     if excite is not None:
         options, controller = [*options, '--controller-command', host_command(excite)], []
     print(f'student {rig.student}: your target is q1 = {rig.target_q1:.4f} rad '
