@@ -34,21 +34,33 @@ KEY = Path(__file__).resolve().parents[1] / 'examples' / 'course_key'
 STUDENTS = ('ada', 'grace', 'emmy')
 
 
-def key_fit(friction: bool, student: str, tmp_path: Path) -> Path:
-    """The key's YAML for ``student``, fitted to the three excitations' CSV recordings."""
+@pytest.fixture(scope='module')
+def recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[np.ndarray]]:
+    """student -> the three excitations' recordings, written as CSV and read back."""
+    found = {}
+    for student in STUDENTS:
+        folder = tmp_path_factory.mktemp(student)
+        rig = student_rig(student, DEMO_SECRET)
+        found[student] = [read_recording(write_recording(excite(rig, kind),
+                                                         folder / f'{kind}.csv'))
+                          for kind in KINDS]
+    return found
+
+
+def key_fit(friction: bool, data: list[np.ndarray], student: str, tmp_path: Path) -> Path:
+    """The key's YAML for ``student``, fitted to the recordings ``data``."""
     fit = load_object(f'{KEY / "identify_fit.py"}:fit')
-    rig = student_rig(student, DEMO_SECRET)
-    paths = [write_recording(excite(rig, kind), tmp_path / f'{kind}.csv') for kind in KINDS]
-    values = fit([read_recording(p) for p in paths], friction=friction)  # type: ignore[operator]
+    values = fit(data, friction=friction)  # type: ignore[operator]
     out = tmp_path / f'{student}.yaml'
     out.write_text(yaml.safe_dump(values), encoding='utf-8')
     return out
 
 
 @pytest.mark.parametrize('student', STUDENTS)
-def test_the_key_fit_passes_for_three_students(student: str, tmp_path: Path) -> None:
-    result = check(key_fit(True, student, tmp_path), student_rig(student, DEMO_SECRET),
-                   CheckOptions())
+def test_the_key_fit_passes_for_three_students(student: str, recordings: dict,
+                                               tmp_path: Path) -> None:
+    result = check(key_fit(True, recordings[student], student, tmp_path),
+                   student_rig(student, DEMO_SECRET), CheckOptions())
     assert result.passed, [c.text() for c in result.criteria]
     assert [c.name for c in result.criteria] == [
         'th1', 'th2', 'th3', 'th4', 'th5', 'viscous shoulder', 'viscous elbow',
@@ -57,9 +69,10 @@ def test_the_key_fit_passes_for_three_students(student: str, tmp_path: Path) -> 
 
 
 @pytest.mark.parametrize('student', STUDENTS)
-def test_the_wrong_key_without_friction_fails_on_friction(student: str, tmp_path: Path) -> None:
-    result = check(key_fit(False, student, tmp_path), student_rig(student, DEMO_SECRET),
-                   CheckOptions())
+def test_the_wrong_key_without_friction_fails_on_friction(student: str, recordings: dict,
+                                                          tmp_path: Path) -> None:
+    result = check(key_fit(False, recordings[student], student, tmp_path),
+                   student_rig(student, DEMO_SECRET), CheckOptions())
     assert not result.passed
     failing = {c.name for c in result.failing()}
     assert {'viscous shoulder', 'viscous elbow', 'coulomb shoulder', 'coulomb elbow'} <= failing
