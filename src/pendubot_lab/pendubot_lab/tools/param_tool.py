@@ -30,9 +30,12 @@ outside 0..232). Discovery is limited to this machine unless
 """
 
 import argparse
+from collections.abc import Callable
+from functools import partial
 import os
 from pathlib import Path
 import sys
+import time
 from typing import Any
 
 import rclpy
@@ -85,17 +88,49 @@ def format_descriptor(descriptor) -> str:
     return '\n'.join(lines)
 
 
+#: [s] a dump asks again after this long without an answer: a node whose services were
+#: just found may not have matched the reply reader yet, and then drops its answer.
+RETRY_AFTER = 2.0
+
+
+def every_value(client: ParamClient) -> dict[str, Any]:
+    """Every parameter of ``client``'s node, by name."""
+    return client.get_many(client.list())
+
+
+def answered(ask: Callable[[], Any], client: ParamClient, deadline: float) -> Any:
+    """What ``ask`` (a read-only request of ``client``) gets, asked again every
+    `RETRY_AFTER` s without an answer until ``deadline`` (NoAnswerError after it)."""
+    timeout, client.timeout = client.timeout, RETRY_AFTER
+    try:
+        while True:
+            try:
+                return ask()
+            except NoAnswerError:
+                if time.monotonic() + RETRY_AFTER > deadline:
+                    raise
+    finally:
+        client.timeout = timeout
+
+
 def dump(node: Node, args: argparse.Namespace) -> int:
     """Write every parameter of the nodes asked for as a parameter file."""
     targets = args.nodes or [node_name(args.namespace, n)
                              for n in (SIM_NODE, OBSERVER_NODE, CONTROLLER_NODE)]
     nodes = {}
-    for target in targets:
-        client = ParamClient(node, target, timeout=args.timeout)
+    for i, target in enumerate(targets):
+        # a node of its own for each client: a client spins its node in an executor of its
+        # own, and a node stays bound to the first executor it was in
+        asker = Node(f'{node.get_name()}_{i}', context=node.context,
+                     start_parameter_services=False, enable_rosout=False)
+        client = ParamClient(asker, target, timeout=args.timeout)
         try:
-            nodes[client.target] = client.get_many(client.list())
+            client.wait_for_node()
+            deadline = time.monotonic() + args.timeout
+            nodes[client.target] = answered(partial(every_value, client), client, deadline)
         finally:
             client.destroy()
+            asker.destroy_node()
     text = dump_text(nodes)
     if args.output is None:
         print(text, end='')
