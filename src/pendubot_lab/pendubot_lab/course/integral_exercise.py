@@ -7,8 +7,11 @@ swing-up and `DISTURBANCE` added in balance, on the same ensemble members. It pa
 
 - in at least 90 % of the runs the law kept the arm balanced for `HOLD` s
   after the catch;
-- the median |e_ss| (mean q1 error on the encoders over the window's last 5 s) is under
-  `E_SS_LIMIT_DEG`;
+- the median |e_ss| (mean q1 error on the encoders over the window's last `E_SS_WINDOW`
+  s) is under `E_SS_LIMIT_DEG`. On a rig with Coulomb friction integral action hunts: the
+  arm stick-slips about the target (a few degrees, about a second a cycle), so e_ss is the
+  mean over many cycles, the window's last 15 s (5 s would leave a part-cycle's few
+  hundredths of a degree, the threshold's size);
 - the median IAE of q1 over the window is below the linear law's median IAE.
 """
 
@@ -35,6 +38,8 @@ from pendubot_lab.studies.thesis import THESIS_DISTURBANCE
 DISTURBANCE = THESIS_DISTURBANCE
 #: [s] the window after the catch.
 HOLD = 20.0
+#: [s] e_ss is the mean q1 error over the window's last this many seconds.
+E_SS_WINDOW = 15.0
 #: [deg] the median |e_ss| must be under this.
 E_SS_LIMIT_DEG = 0.05
 #: The linear law the IAE is compared with.
@@ -46,9 +51,9 @@ def check(submission: Path, rig: StudentRig, options: CheckOptions) -> CheckResu
     law = load_law(submission)
     base = rig_loop_config(rig, LoopConfig())
     runs = run_law(base, rig_settings(law.spec, law.law_params(), rig.target_q1, DISTURBANCE),
-                   HOLD, options)
+                   HOLD, options, E_SS_WINDOW)
     linear = run_law(base, rig_settings(LINEAR_LAW, (), rig.target_q1, DISTURBANCE), HOLD,
-                     options)
+                     options, E_SS_WINDOW)
     e_ss = abs_spread([r.e_ss_deg for r in runs])
     iae = Spread.of([r.iae_rad_s for r in runs if r.iae_rad_s is not None])
     linear_iae = Spread.of([r.iae_rad_s for r in linear if r.iae_rad_s is not None])
@@ -56,8 +61,8 @@ def check(submission: Path, rig: StudentRig, options: CheckOptions) -> CheckResu
         balanced_criterion(runs, HOLD),
         Criterion('e_ss', e_ss, E_SS_LIMIT_DEG, 'deg',
                   e_ss.runs > 0 and e_ss.median < E_SS_LIMIT_DEG,
-                  f'median |q1 error| on the encoders over the last 5 s of the {HOLD:g} s, '
-                  f'd = {DISTURBANCE:g} V, under {E_SS_LIMIT_DEG:g} deg'),
+                  f'median |q1 error| on the encoders over the last {E_SS_WINDOW:g} s of the '
+                  f'{HOLD:g} s, d = {DISTURBANCE:g} V, under {E_SS_LIMIT_DEG:g} deg'),
         Criterion('iae', iae, linear_iae.median, 'rad s',
                   iae.runs > 0 and iae.median < linear_iae.median,
                   f'median integral of |q1 error| over the {HOLD:g} s below your linear '

@@ -13,8 +13,8 @@ reason. `run_law` runs it (or a lab law) on the student's rig as an ensemble
 (`ensemble.perturbed` members) and measures each run on what the rig's encoders read
 (`measure_run`): whether the energy swing-up caught the arm and handed it to the law (its
 capture, the lab's, held), whether the law then kept it balanced for ``hold`` seconds,
-and the steady-state error and IAE of q1 over that window
-(`metrics.final_value`, `metrics.iae`).
+and the steady-state error (the mean over the window's last ``final_window`` seconds) and
+IAE of q1 over that window (`metrics.final_value`, `metrics.iae`).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from pendubot_model.param_spec import ParamValue
 
 #: [s] the lab's energy swing-up must have caught the arm for good within this.
 CATCH_DEADLINE = 25.0
-#: [s] the window over which the steady-state error is the mean (metrics.WINDOW).
+#: [s] the default window over which the steady-state error is the mean (metrics.WINDOW).
 FINAL_WINDOW = 5.0
 #: The keys of a YAML submission.
 YAML_KEYS = ('law', 'parameters')
@@ -156,8 +156,9 @@ class RunMeasure:
     """One ensemble member on the encoders' angles: ``handed_over``: the lab's swing-up
     caught the arm and its capture gave it to the law within `CATCH_DEADLINE`;
     ``catch_s`` [s] the catch whose arm the law then held for the whole window (None: it
-    did not), ``e_ss_deg`` the mean q1 error over the window's last `FINAL_WINDOW` s [deg]
-    (signed), ``iae_rad_s`` the integral of |q1 error| over the window [rad s];
+    did not), ``e_ss_deg`` the mean q1 error over the window's last ``final_window`` s
+    [deg] (signed; `FINAL_WINDOW` unless the exercise says otherwise), ``iae_rad_s`` the
+    integral of |q1 error| over the window [rad s];
     ``law_faults`` samples the law raised or gave no number (first: ``fault``); ``t``,
     ``q1_deg``: q1's error over the run, thinned, for figures."""
 
@@ -198,10 +199,10 @@ def held_window(t: np.ndarray, phase: np.ndarray, handover: float, hold: float,
     return handed, None
 
 
-def measure_run(job: tuple[LoopConfig, float]) -> RunMeasure:
-    """One run of ``config`` measured over its held window of ``hold`` s: job = (config,
-    hold). Runs on any worker."""
-    config, hold = job
+def measure_run(job: tuple[LoopConfig, float, float]) -> RunMeasure:
+    """One run of ``config`` measured over its held window of ``hold`` s, e_ss over its
+    last ``final_window`` s: job = (config, hold, final_window). Runs on any worker."""
+    config, hold, final_window = job
     watched: list[Any] = []
 
     def watch(k: int, supervisor: Any) -> None:
@@ -224,7 +225,7 @@ def measure_run(job: tuple[LoopConfig, float]) -> RunMeasure:
     start = int(np.flatnonzero(traj.t >= traj.t[first] + handover - 1e-9)[0])
     t, e = traj.t[start:last + 1], error[start:last + 1]
     return RunMeasure(True, float(traj.t[first]),
-                      math.degrees(final_value(t, e, window=FINAL_WINDOW)),
+                      math.degrees(final_value(t, e, window=final_window)),
                       iae(t, e, float(t[0])), faults, fault, *trace)
 
 
@@ -238,13 +239,13 @@ def rig_settings(spec: str, law_params: tuple[tuple[str, ParamValue], ...], targ
 
 
 def run_law(base: LoopConfig, settings: SupervisorSettings, hold: float,
-            options: CheckOptions) -> list[RunMeasure]:
+            options: CheckOptions, final_window: float = FINAL_WINDOW) -> list[RunMeasure]:
     """``options.runs`` members (`ensemble.perturbed`) of ``base`` with ``settings``, each
-    `CATCH_DEADLINE` + capture + ``hold`` s long (or options.duration), measured; on
-    ``options.workers`` processes."""
+    `CATCH_DEADLINE` + capture + ``hold`` s long (or options.duration), measured (e_ss over
+    the held window's last ``final_window`` s); on ``options.workers`` processes."""
     duration = options.duration or CATCH_DEADLINE + settings.capture_time + hold
     config = replace(base, supervisor=settings, duration=duration)
-    jobs = [(perturbed(config, i), hold) for i in range(options.runs)]
+    jobs = [(perturbed(config, i), hold, final_window) for i in range(options.runs)]
     if options.workers <= 1:
         return map_runs(measure_run, jobs)
     with lab_executor(options.workers) as pool:
