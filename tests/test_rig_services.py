@@ -41,7 +41,8 @@ def options(clock: str) -> GraphOptions:
 
 
 def newest_stamp(run: GraphRun) -> int:
-    return run.states[-1][0]
+    """[ns] the newest sample the probe has seen (the controller answered it)."""
+    return run.controller[-1]['stamp_ns']
 
 
 @pytest.mark.parametrize('clock', ['lockstep', 'realtime'])
@@ -65,7 +66,7 @@ def test_reset_puts_the_arm_at_rest_at_the_next_step_and_it_is_swung_up_again(
                                    for c in run.controller), 60, 'the settle after the reset')
         wait_balanced(run, reset_ns, 1.0, 180)
         run.wait_diag(SIM_NODE, lambda d: d.get('resets') == 1, 10, 'the reset on /diagnostics')
-    assert_no_crash_in(run.log())
+        assert_no_crash_in(run.log())
 
 
 @pytest.mark.parametrize('clock', ['lockstep', 'realtime'])
@@ -96,7 +97,7 @@ def test_disabled_the_controller_applies_0_v_idle_and_enabled_it_swings_up_again
         wait_balanced(run, enabled_at, 1.0, 240)
         phases = [c['phase'] for c in run.controller if c['stamp_ns'] > enabled_at]
         assert phases.index('settle') < phases.index('swing_up') < phases.index('balance')
-    assert_no_crash_in(run.log())
+        assert_no_crash_in(run.log())
 
 
 def test_a_call_to_a_rig_that_is_not_there_says_so() -> None:

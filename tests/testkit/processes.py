@@ -251,10 +251,12 @@ def segments_report() -> str:
     are now."""
     new = sorted(segment_names() - _segments_before)
     removed = remove_orphaned(new)
-    after = len(segment_names())
-    return (f'fastrtps segments in /dev/shm: {len(_segments_before)} at the start, {after} '
+    now = segment_names()
+    held = len(now - _segments_before)
+    return (f'fastrtps segments in /dev/shm: {len(_segments_before)} at the start, {len(now)} '
             f'at the end ({_killed_segments.removed} left by killed processes removed as '
-            f'they were stopped, {len(removed)} more at the end)')
+            f'they were stopped, {len(removed)} more at the end; {held} new ones are held by '
+            'processes still running)')
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:
