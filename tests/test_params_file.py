@@ -1,7 +1,8 @@
 """ROS parameter files as the lab reads and writes them (pendubot_lab.rig.params_file): the
 node keys rcl matches (fully qualified, relative to the root, * and **), nested names,
-the later file winning, a file that is not of the layout refused naming it, and a dump
-that reads back as it was written."""
+the later file winning, a file that is not of the layout refused naming it, a dump that
+reads back as it was written, and a file given to the lab's nodes as its values for each,
+where it stands among the arguments (pendubot_lab.rig.launcher.ros_args_for)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from pendubot_lab.rig.launcher import ros_args_for
 from pendubot_lab.rig.params_file import (
     dump_text,
     matches,
@@ -94,3 +96,28 @@ def test_a_dump_reads_back_as_it_was_written(tmp_path: Path) -> None:
 def test_the_files_are_found_in_the_ros_arguments() -> None:
     assert params_files(['-p', 'a:=1', '--params-file', 'x.yaml', '--params-file', 'y.yaml',
                          '--params-file']) == ['x.yaml', 'y.yaml']
+
+
+def test_a_file_reaches_each_lab_node_as_its_values_in_the_place_it_was_given(
+        tmp_path: Path) -> None:
+    path = write(tmp_path, """
+/**:
+  ros__parameters:
+    hidden_torque: 0.3
+/pendubot_controller:
+  ros__parameters:
+    swing_up_method: my_swing.py:Mine
+    law.policy_file: ''
+""")
+    args = ['-p', 'pendubot_sim:hidden_torque:=0.2', '--params-file', str(path),
+            '-p', 'pendubot_sim:hidden_torque:=0.1']
+    # rcl would apply the file's values for a node's own name after every -p: here the
+    # order decides, as the arguments read
+    assert ros_args_for('pendubot_sim', args) == [
+        '-p', 'hidden_torque:=0.2', '-p', 'hidden_torque:=0.3', '-p', 'hidden_torque:=0.1']
+    assert ros_args_for('pendubot_controller', args[2:4]) == [
+        '-p', 'hidden_torque:=0.3', '-p', 'swing_up_method:=my_swing.py:Mine',
+        '-p', 'law.policy_file:=""']
+    assert ros_args_for('pendubot_controller', args[2:4], own=True) == args[2:4]
+    assert ros_args_for('pendubot_sim', args[2:4], namespace='rig2') == [
+        '-p', 'hidden_torque:=0.3']

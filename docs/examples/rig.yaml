@@ -1,7 +1,7 @@
 # A rig described by a ROS parameter file (the layout of `param_tool.py dump`):
 #   scripts/run -- --params-file docs/examples/rig.yaml
-# The starter takes its clock, rate, law, mu and disturbance from here unless they are
-# given as options, and refuses a value a node would refuse before any node starts.
+# The starter takes its clock, rate, law, swing-up, mu and disturbance from here unless they
+# are given as options, and refuses a value a node would refuse before any node starts.
 /pendubot_sim:
   ros__parameters:
     clock_mode: lockstep

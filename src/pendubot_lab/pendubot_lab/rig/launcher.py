@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+import json
 import os
 from pathlib import Path
 import shutil
@@ -34,11 +35,18 @@ from typing import IO, Any
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 from rclpy.executors import Executor
 from rclpy.task import Future
+import yaml
 
 from pendubot_controller.law_api import law_values
 from pendubot_controller.supervisor import SupervisorSettings
 from pendubot_lab.rig.dds_segments import SegmentNotes
 from pendubot_lab.rig.isolation import localhost_only_env
+from pendubot_lab.rig.params_file import (
+    PARAMS_FILE_ARGS,
+    node_name,
+    read_params_file,
+    values_for,
+)
 from pendubot_model.param_spec import number
 from pendubot_model.run_defaults import SAMPLE_RATE_HZ
 from pendubot_msgs_py.names import CLOCK_TOPIC, CONTROLLER_NODE, OBSERVER_NODE, SIM_NODE
@@ -79,6 +87,8 @@ def param_argument(name: str, value: object) -> list[str]:
     """``['-p', 'name:=value']`` with ``value`` written as ROS reads it back in its type."""
     if isinstance(value, bool):
         value = 'true' if value else 'false'
+    elif isinstance(value, str) and yaml.safe_load(f'[{value}]') != [value]:
+        value = json.dumps(value)  # read as YAML: quoted, it stays this string
     elif isinstance(value, float):
         value = repr(value)
     elif isinstance(value, (tuple, list)):
@@ -135,18 +145,29 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
             # Set before the process starts, so that every thread it creates (the DDS
             # threads too) inherits it.
             args = [shutil.which('nice') or 'nice', '-n', str(int(opts.nice))] + args
-        commands[node] = args + ros_args_for(node, opts.ros_args)
+        own = node == CONTROLLER_NODE and opts.controller_command is not None
+        commands[node] = args + ros_args_for(node, opts.ros_args, opts.namespace, own)
     return commands
 
 
-def ros_args_for(node: str, ros_args: list[str]) -> list[str]:
+def ros_args_for(node: str, ros_args: list[str], namespace: str = '',
+                 own: bool = False) -> list[str]:
     """The ROS arguments for ``node`` of the user's: a ``-p <lab node>:name:=value`` goes to
     that node only, as ``-p name:=value`` (rcl matches such a prefix against the node's
-    fully qualified name, so in a namespace it would reach no node); the rest to every
-    node."""
+    fully qualified name, so in a namespace it would reach no node); a ``--params-file
+    FILE`` becomes, where it stands, the ``-p name:=value`` of what the file sets for the
+    node in ``namespace`` (rcl applies a file's values for a node's own name after every
+    ``-p``, wherever they stand; so the order of the arguments decides, as it reads), and
+    stays as it is for a program of one's own (``own``); the rest goes to every node."""
     out: list[str] = []
     args = iter(ros_args)
     for arg in args:
+        if arg in PARAMS_FILE_ARGS and not own:
+            path = next(args, '')
+            content = read_params_file(path)
+            for name, value in values_for([content], node_name(namespace, node)).items():
+                out += param_argument(name, value)
+            continue
         if arg not in ('-p', '--param'):
             out.append(arg)
             continue

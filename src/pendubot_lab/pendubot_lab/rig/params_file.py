@@ -121,4 +121,13 @@ def dump_text(nodes: Mapping[str, Mapping[str, Any]]) -> str:
     tree = {name: {PARAMETERS_KEY: {k: list(v) if isinstance(v, tuple) else v
                                     for k, v in sorted(values.items())}}
             for name, values in nodes.items()}
-    return yaml.safe_dump(tree, default_flow_style=None, sort_keys=False, width=99)
+    return yaml.dump(tree, Dumper=_Dumper, default_flow_style=False, sort_keys=False,
+                     width=99)
+
+
+class _Dumper(yaml.SafeDumper):
+    """Block style, but a list of values on one line (``viscous: [0.0, 0.0]``)."""
+
+
+_Dumper.add_representer(list, lambda dumper, value: dumper.represent_sequence(
+    'tag:yaml.org,2002:seq', value, flow_style=True))
