@@ -3,10 +3,11 @@
 Prints a live status line (phase, q1, q2, voltage, sigma) a few times a second, stops
 every node on Ctrl-C or SIGTERM within 5 s, and exits non-zero if a node died. In real
 time it warns when more than 1 % of the samples of a second came late (the machine does
-not keep the rate), then at most once a minute with the count of late samples since. --view serves the rig to Foxglove (see scripts/view.py). --record DIR
-records it (scripts/record.py) to the bag directory DIR and its CSV DIR.csv; in lockstep
-the sim waits for that recorder before step 0 and never runs far ahead of it, so the
-recording holds every step from 0.
+not keep the rate), then at most once a minute with the count of late samples since.
+--view serves the rig to Foxglove (see scripts/view.py). --record DIR records it
+(scripts/record.py) to the bag directory DIR and its CSV DIR.csv; in lockstep the sim
+waits for that recorder before step 0 and never runs far ahead of it, so the recording
+holds every step from 0.
 --controller-command 'CMD ...' runs a program of one's own (any executable, e.g. a node in
 another language) in place of the lab's controller, with the same ROS arguments (namespace,
 ``use_sim_time`` in lockstep, the -p routing) and the same watch, stop and --restart.
