@@ -75,6 +75,7 @@ from pendubot_msgs_py.node_tools import (
 )
 from pendubot_msgs_py.qos import LOOP_QOS, RECORD_QOS
 from pendubot_msgs_py.quick_log import QuickLog
+from pendubot_msgs_py.record_feed import RecordFeed
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import MAX_ANGLE, MAX_RATE, MessageError, check_within
 from pendubot_msgs_py.view_feed import ViewFeed
@@ -198,6 +199,7 @@ class PendubotController(Node):
         self.diagnostics = Diagnostics(self)
         self.voltage_pub = loop_answer_publisher(self, Float64, MOTOR_VOLTAGE_TOPIC)
         self.view_feed = ViewFeed(self, DiagnosticStatus, VIEW_CONTROLLER_STATE_TOPIC)
+        self.record_feed = RecordFeed(self)  # motor_voltage, controller_state for recorders
         self.state_pub = self.create_publisher(DiagnosticStatus, CONTROLLER_STATE_TOPIC,
                                                RECORD_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_estimate, LOOP_QOS,
@@ -300,14 +302,16 @@ class PendubotController(Node):
         except (MessageError, ValueError) as err:
             self.rejects.reject(JOINT_STATES_TOPIC, str(err))
             return
-        self.voltage_pub.publish(encode_voltage(cmd.voltage))  # first: the loop waits for it
+        volts, recorded = encode_voltage(cmd.voltage), self.record_feed.active()
+        self.voltage_pub.publish(volts)  # first: the loop waits for it
+        self.record_feed.published(MOTOR_VOLTAGE_TOPIC, volts, stamp_ns, recorded)
         if failed is not None:
             self._change_failed(failed)
         self._last_receive_ns = received_ns
         self.stale = False
         self.samples += 1
         self.last_command = cmd
-        listened = self.state_pub.get_subscription_count() > 0
+        listened = recorded or self.state_pub.get_subscription_count() > 0
         viewed = self.view_feed.due()
         if listened or viewed:  # nobody listening: not built
             try:
@@ -319,6 +323,7 @@ class PendubotController(Node):
                 return
             if listened:
                 self.state_pub.publish(state)
+                self.record_feed.published(CONTROLLER_STATE_TOPIC, state, stamp_ns, recorded)
             if viewed:
                 self.view_feed.publish(state)
 
@@ -344,13 +349,17 @@ class PendubotController(Node):
         if age > timeout:
             self.stale = True
             self.supervisor.notify_estimates_lost()
-            self.voltage_pub.publish(encode_voltage(0.0))
+            volts = encode_voltage(0.0)
+            self.voltage_pub.publish(volts)
+            self.record_feed.published(MOTOR_VOLTAGE_TOPIC, volts, -1,  # of no sample
+                                       self.record_feed.active())
             self.log.warning(
                 f'no joint_states for {age:.3f} s: commanding 0 V; will settle and swing '
                 'up again when estimates return')
 
     def destroy_node(self) -> None:
         self.changes.close()
+        self.record_feed.close()  # the last batch, to the recorders
         super().destroy_node()
 
     def _publish_diagnostics(self) -> None:

@@ -21,6 +21,9 @@ CONTROLLER_STATE_TOPIC: Final = 'controller_state'
 #: every message (``stamp.sec`` = -1: none yet); the sim runs at most ``recorder_window``
 #: steps ahead of the slowest recorder that reports here.
 RECORDER_PROGRESS_TOPIC: Final = 'recorder_progress'
+#: every lab node -> lockstep recorders: ``std_msgs/UInt8MultiArray``, the node's own messages
+#: of the sample topics, a batch at a time (`pendubot_msgs_py.record_feed`).
+RECORD_FEED_TOPIC: Final = 'record_feed'
 #: ``diagnostic_msgs/DiagnosticArray`` of every node.
 DIAGNOSTICS_TOPIC: Final = '/diagnostics'
 #: ``rosgraph_msgs/Clock``, published by the sim in lockstep mode.

@@ -31,6 +31,7 @@ from pendubot_msgs_py.node_params import ParameterBank, ParamSpec, ParamValue
 from pendubot_msgs_py.node_tools import check_not_ahead, loop_answer_publisher, spin_node
 from pendubot_msgs_py.qos import LOOP_QOS
 from pendubot_msgs_py.quick_log import QuickLog
+from pendubot_msgs_py.record_feed import RecordFeed
 from pendubot_msgs_py.stamp_guard import StampGuard, StampVerdict
 from pendubot_msgs_py.validation import (
     MAX_ANGLE,
@@ -66,6 +67,7 @@ class PendubotObserver(Node):
         self.diagnostics = Diagnostics(self)
         self.estimates_pub = loop_answer_publisher(self, JointState, JOINT_STATES_TOPIC)
         self.view_feed = ViewFeed(self, JointState, VIEW_JOINT_STATES_TOPIC)
+        self.record_feed = RecordFeed(self)  # joint_states for lockstep recorders
         self.create_subscription(JointState, ENCODERS_TOPIC, self._on_encoders, LOOP_QOS,
                                  raw=True)
         self.samples = 0
@@ -106,7 +108,9 @@ class PendubotObserver(Node):
             x = tuple(self.observer.reset(stamp_ns * 1e-9, y).tolist())
         self.samples += 1
         estimate = encode_joint_states(stamp_ns, x)
+        recorded = self.record_feed.active()
         self.estimates_pub.publish(estimate)
+        self.record_feed.published(JOINT_STATES_TOPIC, estimate, stamp_ns, recorded)
         if self.view_feed.due():
             self.view_feed.publish(estimate)
 
@@ -118,6 +122,10 @@ class PendubotObserver(Node):
              'restarts': self.restarts,
              **({'q1dot': est[1], 'q2dot': est[3]} if est else {}),
              **self.rejects.as_values()})
+
+    def destroy_node(self) -> None:
+        self.record_feed.close()  # the last batch, to the recorders
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:

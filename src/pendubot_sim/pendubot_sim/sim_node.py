@@ -68,6 +68,7 @@ from pendubot_msgs_py.qos import (
     ROBOT_DESCRIPTION_QOS,
 )
 from pendubot_msgs_py.quick_log import QuickLog
+from pendubot_msgs_py.record_feed import RecordFeed
 from pendubot_msgs_py.stamps import stamp_to_ns
 from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.view_feed import ViewFeed
@@ -130,6 +131,7 @@ class PendubotSim(Node):
                                                   LOOP_WRITER_QOS)
         self.true_state_pub = self.create_publisher(JointState, TRUE_STATE_TOPIC, RECORD_QOS)
         self.view_feed = ViewFeed(self, JointState, VIEW_TRUE_STATE_TOPIC)
+        self.record_feed = RecordFeed(self)  # encoders and true_state for lockstep recorders
         self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if self.lockstep \
             else None
         self.voltage_sub = self.create_subscription(Float64, MOTOR_VOLTAGE_TOPIC,
@@ -187,17 +189,21 @@ class PendubotSim(Node):
     # ------------------------------------------------------------------ sampling
     def _publish_sample(self) -> None:
         """Publish sample k: ``encoders`` first (the loop waits for it), then ``/clock``,
-        ``true_state`` and ``view/true_state`` (each only if someone listens)."""
+        ``true_state`` and ``view/true_state`` (each only if someone listens; a recorder on
+        ``record_feed`` gets both sample topics there too)."""
         x = self.plant.x
         msg = encode_encoders(self.t_ns, self.encoders.read(x[0], x[2]), self.applied)
+        recorded = self.record_feed.active()
         self.latency.published(time.monotonic_ns())
         self.encoders_pub.publish(msg)
         if self.clock_pub is not None:
             self.clock_pub.publish(encode_clock(self.t_ns))
+        self.record_feed.published(ENCODERS_TOPIC, msg, self.t_ns, recorded)
         state = None
-        if self.true_state_pub.get_subscription_count() > 0:  # nobody listening: not built
+        if recorded or self.true_state_pub.get_subscription_count() > 0:  # else not built
             state = encode_joint_states(self.t_ns, x)
             self.true_state_pub.publish(state)
+            self.record_feed.published(TRUE_STATE_TOPIC, state, self.t_ns, recorded)
         if self.view_feed.due():
             self.view_feed.publish(encode_joint_states(self.t_ns, x) if state is None else state)
 
@@ -374,6 +380,10 @@ class PendubotSim(Node):
              'recorders': len(self.recorder_gate), 'recorder_holds': self.recorder_gate.holds,
              'recorders_dropped': self.recorder_gate.dropped, 'resets': self.resets.made,
              **self.rejects.as_values()})
+
+    def destroy_node(self) -> None:
+        self.record_feed.close()  # the last batch, to the recorders
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -31,7 +31,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Float64, Header, UInt8MultiArray
 
 from pendubot_lab.recording.bag import type_name
 from pendubot_lab.recording.bag_writer import McapRecordWriter
@@ -43,6 +43,7 @@ from pendubot_msgs_py.names import (
     ENCODERS_TOPIC,
     JOINT_STATES_TOPIC,
     MOTOR_VOLTAGE_TOPIC,
+    RECORD_FEED_TOPIC,
     RECORDER_PROGRESS_TOPIC,
     TRUE_STATE_TOPIC,
 )
@@ -52,7 +53,9 @@ from pendubot_msgs_py.qos import (
     RECORD_QOS,
     RECORDER_PROGRESS_QOS,
 )
+from pendubot_msgs_py.record_feed import decode_feed
 from pendubot_msgs_py.stamps import split_stamp_ns
+from pendubot_msgs_py.validation import MessageError
 from pendubot_msgs_py.wire import encode_header, header_stamp_ns
 
 #: (topic, message type) recorded by default; ``true_state`` last (see the module docstring).
@@ -116,9 +119,16 @@ class Recorder(Node):
     sequence numbers that count losses), at a fraction of an executor's cost per message.
     Spin the recorder with any executor.
 
-    ``sim_time`` (lockstep): a ``JointState`` sample is logged at its stamp (its sample
-    time), any other message at the newest sample time taken, which is the time the sim's
-    ``/clock`` says (it publishes ``/clock`` with each ``encoders`` sample, of the same
+    ``sim_time`` (lockstep; ``use_feeds``, the default): once the loop is discovered, each
+    sample topic whose publishers all publish ``record_feed`` (the lab's nodes) is taken
+    from there instead of being subscribed (`pendubot_msgs_py.record_feed`): the same
+    messages, bytes, sequence numbers and sample times, a batch of them per delivery, so
+    that the loop's nodes serve the recorder a few times in 16 steps rather than five times
+    a step; a topic of another node (a controller of one's own) is subscribed as before.
+    A message from a feed is logged at the sample time it carries (a command: that of the
+    estimate it answers). Otherwise, with ``sim_time``, a ``JointState`` sample is logged at
+    its stamp (its sample time), any other message at the newest sample time taken, the sim's
+    ``/clock`` time (it publishes ``/clock`` with each ``encoders`` sample, of the same
     time), as ``ros2 bag record --use-sim-time`` logs on the ``/clock`` time; so ``/clock``
     itself is not subscribed, one reader fewer for the sim to serve every step. Without
     ``sim_time``, at the time the message was received (wall clock). Each channel
@@ -131,7 +141,7 @@ class Recorder(Node):
     def __init__(self, writer: McapRecordWriter, namespace: str = '',
                  topics: tuple[tuple[str, type], ...] = RECORDED_TOPICS,
                  gate_timeout: float = 15.0, gate_delays: tuple[float, float] = (3.0, 0.3),
-                 sim_time: bool = False, **node_kw: Any) -> None:
+                 sim_time: bool = False, use_feeds: bool = True, **node_kw: Any) -> None:
         super().__init__('pendubot_recorder', namespace=namespace or None, **node_kw)
         self.writer = writer
         self.counts = {topic: 0 for topic, _ in topics}
@@ -153,8 +163,18 @@ class Recorder(Node):
         self._reader = Node('pendubot_recorder_reader', namespace=namespace or None,
                             context=self.context)
         self._takers: list[tuple[Subscription, Callable[[bytes, dict], None]]] = []
-        stage = {t: 2 if t == TRUE_STATE_TOPIC else 1 if t in self.LOOP_TOPICS else 0
-                 for t, _ in topics}
+        #: the subscription each topic comes from (its own, or the feed)
+        self._sources: dict[str, Subscription] = {}
+        # lockstep: the sample topics from the nodes' record feeds (the class docstring)
+        self._use_feeds = sim_time and use_feeds
+        self._feed: Subscription | None = None
+        self._fed: dict[str, Callable[[bytes, int | None, int | None, int | None, int],
+                                      None]] = {}
+        self._feeders = 0  # nodes publishing record_feed when it was subscribed
+        self.feed_errors = 0  # feed messages of another layout (dropped)
+        first = 1 if self._use_feeds else 0  # with feeds, sample topics once discovered
+        stage = {t: 2 if t == TRUE_STATE_TOPIC else 1 if t in self.LOOP_TOPICS
+                 else first if t in COUNTED_TOPICS else 0 for t, _ in topics}
         self._stages = [[(t, m) for t, m in topics if stage[t] == k] for k in range(3)]
         self._subs: list[Subscription] = []
         self._stage = 0
@@ -186,45 +206,104 @@ class Recorder(Node):
         infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topic))
         return [i.qos_profile for i in infos] or [INTERFACE_QOS.get(topic, RECORD_QOS)]
 
-    def _subscribe(self, topic: str, msg_type: type) -> Subscription:
+    def _channel(self, topic: str, msg_type: type) -> Callable[[bytes, int | None, int | None,
+                                                                int | None, int], None]:
+        """The channel of ``topic`` and the function that records one of its messages:
+        ``(data, stamp_ns, received_ns, publish_ns, sequence)``, the sample time (None: a
+        message of no sample) and the receive and publish times [ns] (None: not known)."""
         channel = self.writer.add_channel(self.resolve_topic_name(topic), type_name(msg_type),
                                           self.offered_qos(topic))
         on_true_state = topic == TRUE_STATE_TOPIC
         stamped = msg_type is JointState
         counted = topic in self.lost
-
         write, counts, newest = self.writer.write, self.counts, self.newest_stamp_ns
 
-        def callback(data: bytes, info: dict) -> None:
-            sequence = info.get('publication_sequence_number') or 0
-            if stamped:
-                stamp = header_stamp_ns(data)
+        def record(data: bytes, stamp: int | None, received_ns: int | None,
+                   publish_ns: int | None, sequence: int) -> None:
+            if stamp is not None and topic in newest:
                 newest[topic] = stamp
             if self.sim_time_ns is None:
-                log_time = info.get('received_timestamp') or time.time_ns()
-            elif stamped:  # a sample: logged at its sample time
+                log_time = received_ns or time.time_ns()
+            elif stamp is not None:  # a sample: logged at its sample time
                 log_time = stamp
-                if stamp > self.sim_time_ns:
+                if stamped and stamp > self.sim_time_ns:
                     self.sim_time_ns = stamp
             else:
                 log_time = self.sim_time_ns
-            write(channel, data, log_time, info.get('source_timestamp') or None, sequence)
+            write(channel, data, log_time, publish_ns, sequence)
             counts[topic] += 1
             if counted:
                 self._count_lost(topic, sequence)
-            if on_true_state:
+            if on_true_state and stamp is not None:
                 self.last_stamp_ns = stamp
                 if self.first_stamp_ns is None:
                     self.first_stamp_ns = stamp
                 self._since_report += 1
 
+        return record
+
+    def _subscribe(self, topic: str, msg_type: type) -> Subscription:
+        record = self._channel(topic, msg_type)
+        stamped = msg_type is JointState
+
+        def callback(data: bytes, info: dict) -> None:
+            record(data, header_stamp_ns(data) if stamped else None,
+                   info.get('received_timestamp'), info.get('source_timestamp') or None,
+                   info.get('publication_sequence_number') or 0)
+
         sub = self._reader.create_subscription(msg_type, topic, lambda *_: None, RECORD_QOS,
                                                raw=True)
         self._takers.append((sub, callback))
+        self._sources[topic] = sub
         return sub
 
+    def fed_topics(self, topics: list[tuple[str, type]]) -> list[tuple[str, type]]:
+        """Those of ``topics`` whose every publisher (at least one) is a node that also
+        publishes ``record_feed``: the lab's nodes, which offer their sample topics there."""
+        def nodes(topic: str) -> set[tuple[str, str]]:
+            return {(i.node_namespace, i.node_name) for i in
+                    self.get_publishers_info_by_topic(self.resolve_topic_name(topic))}
+
+        feeders = nodes(RECORD_FEED_TOPIC)
+        return [(t, m) for t, m in topics if (found := nodes(t)) and found <= feeders]
+
+    def _subscribe_feed(self, topics: list[tuple[str, type]]) -> None:
+        """Take ``topics`` from the nodes' ``record_feed`` (one subscription for all)."""
+        records = {t: self._channel(t, m) for t, m in topics}
+        if self._feed is None:
+            self._feed = self._reader.create_subscription(
+                UInt8MultiArray, RECORD_FEED_TOPIC, lambda *_: None, RECORD_QOS, raw=True)
+            self._takers.append((self._feed, self._on_feed))
+        self._fed.update(records)
+        for topic in records:
+            self._sources[topic] = self._feed
+            self.newest_stamp_ns[topic] = None  # each fed topic's messages carry their step
+        self._feeders = max(self._feeders, len({
+            (i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(
+                self.resolve_topic_name(RECORD_FEED_TOPIC))}))
+
+    def _on_feed(self, data: bytes, info: dict) -> None:
+        """A node's batch: record the messages of the topics taken from feeds."""
+        received = info.get('received_timestamp')
+        try:
+            for topic, message, sequence, publish_ns, stamp_ns in decode_feed(data):
+                record = self._fed.get(topic)
+                if record is not None:
+                    record(message, stamp_ns if stamp_ns >= 0 else None, received, publish_ns,
+                           sequence)
+        except MessageError:
+            self.feed_errors += 1
+
     def _next_stage(self) -> None:
-        self._subs += [self._subscribe(t, m) for t, m in self._stages[self._stage]]
+        topics = self._stages[self._stage]
+        if self._use_feeds and self._stage == 1:  # the graph is discovered: who feeds what
+            waiting = [tm for stage in self._stages[1:] for tm in stage]
+            fed = self.fed_topics(waiting)
+            if fed:
+                self._subscribe_feed(fed)
+            self._stages[2] = [tm for tm in self._stages[2] if tm not in fed]
+            topics = [tm for tm in topics if tm not in fed]
+        self._subs += [self._subscribe(t, m) for t, m in topics]
         self._stage += 1
         self._ready_since = None
 
@@ -233,8 +312,9 @@ class Recorder(Node):
         loop = [self.resolve_topic_name(t) for t in self.LOOP_TOPICS]
         if self._stage == 1:
             return all(self.count_subscribers(n) and self.count_publishers(n) for n in loop)
-        return all(s.get_publisher_count() for s in self._subs
-                   if s.topic_name.rsplit('/', 1)[-1] in SAMPLE_TOPICS)
+        fed = self._feed is None or self._feed.get_publisher_count() >= self._feeders
+        return fed and all(s.get_publisher_count() for s in self._subs
+                           if s.topic_name.rsplit('/', 1)[-1] in SAMPLE_TOPICS)
 
     def _open_gate(self) -> None:
         now = time.monotonic()
@@ -265,10 +345,8 @@ class Recorder(Node):
         """The newest sample time [ns] up to which every JointState topic's message has been
         taken (None until each one that has a publisher has one). `drain` takes every topic
         each time, so the other topics keep up with these."""
-        published = {s.topic_name.rsplit('/', 1)[-1] for s in self._subs
-                     if s.get_publisher_count()}
-        stamps = [v for t, v in self.newest_stamp_ns.items()
-                  if v is not None or t.rsplit('/', 1)[-1] in published]
+        published = {t for t, s in self._sources.items() if s.get_publisher_count()}
+        stamps = [v for t, v in self.newest_stamp_ns.items() if v is not None or t in published]
         known = [v for v in stamps if v is not None]
         return min(known) if known and len(known) == len(stamps) else None
 
