@@ -61,6 +61,7 @@ def test_a_killed_nodes_segments_are_gone_after_the_starter_is_done(bystander: s
         lines = read_until(starter, r'^stopped', 60)
         assert starter.wait(30) == 1, lines
         assert any('node(s) died' in line for line in lines), lines
+        assert f'removed {len(left)} shared-memory segment(s) of killed nodes' in lines[-1]
         assert left and not left & segment_names(), f'left by pid {pid}: {left}'
         assert Path(SHM / bystander).exists()
     finally:
@@ -76,7 +77,8 @@ def test_a_restarted_nodes_old_segments_are_gone_while_the_rig_runs_on(bystander
         wait_until(lambda: False, 1.5)
         os.kill(pid, signal.SIGKILL)
         lines = read_until(starter, r'restarted it', 60)
-        assert any('pendubot_sim died' in line for line in lines), lines
+        assert any('pendubot_sim died' in line and 'shared-memory segment(s) it left' in line
+                   for line in lines), lines
         # its participant's segment is gone; a port segment may be the new sim's now (it
         # listens on the same port), held, and so not left behind
         remaining = left & segment_names()

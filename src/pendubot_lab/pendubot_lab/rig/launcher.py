@@ -276,6 +276,8 @@ class GraphProcesses:
         #: the Fast DDS segments each node holds, noted while it runs (`dead` looks every
         #: second), removed once it died by a signal (dds_segments.py)
         self.segments = SegmentNotes()
+        #: node -> how many segments its last killed process left and were removed
+        self.segments_removed: dict[str, int] = {}
 
     def start(self, delay: float = 0.0) -> None:
         """Start every node, in ``order``, ``delay`` seconds apart."""
@@ -307,7 +309,7 @@ class GraphProcesses:
         """Remove the segments the last process of ``node`` left if a signal killed it."""
         proc = self.procs.get(node)
         if proc is not None and proc.returncode is not None and proc.returncode < 0:
-            self.segments.remove(node)
+            self.segments_removed[node] = len(self.segments.remove(node))
 
     def restart_dead(self) -> dict[str, int]:
         """Start again every node that has exited; return their old exit codes."""

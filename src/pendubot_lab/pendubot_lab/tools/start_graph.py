@@ -313,8 +313,11 @@ def main(argv: list[str] | None = None) -> int:
                 print('\n' + monitor.warnings.pop(0), file=sys.stderr, flush=True)
             if args.restart:  # a node that dies after this look is restarted at the next
                 for node, code in graph.restart_dead().items():
+                    left = graph.segments_removed.pop(node, 0)
+                    removed = f'; removed the {left} shared-memory segment(s) it left' \
+                        if left else ''
                     print(f'\n{node} died (exit code {code}); restarted it '
-                          f'(pid {graph.pids()[node]}, restart {graph.restarts[node]})',
+                          f'(pid {graph.pids()[node]}, restart {graph.restarts[node]}){removed}',
                           file=sys.stderr, flush=True)
             elif dead := graph.dead():
                 print(f'\nnode(s) died: {dead}', file=sys.stderr, flush=True)
@@ -345,8 +348,10 @@ def main(argv: list[str] | None = None) -> int:
             record_log.close()
         monitor.destroy_node()
         rclpy.try_shutdown()
+    left = sum(graph.segments_removed.values())
+    removed = f'; removed {left} shared-memory segment(s) of killed nodes' if left else ''
     print(f"\nstopped ({stopping.why or 'a node died'}): "
-          f'exit codes {codes}', flush=True)
+          f'exit codes {codes}{removed}', flush=True)
     return exit_code
 
 
