@@ -8,7 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from pendubot_lab.bench.completeness import check_recording, stamp_gaps
+from pendubot_lab.bench.completeness import (
+    END_SLACK,
+    check_recording,
+    sequence_gaps,
+    stamp_gaps,
+)
 from pendubot_lab.bench.realtime import beside_ring
 from pendubot_lab.recording.bag_writer import McapRecordWriter
 from pendubot_msgs_py.wire import (
@@ -50,14 +55,17 @@ def write_recording(path: Path, steps: range, skip: set[tuple[str, int]] = froze
             stamp = k * PERIOD
             for topic in ('encoders', 'true_state', 'joint_states', 'motor_voltage',
                           'controller_state'):
-                if (topic, k) not in skip:
-                    writer.write(channels[topic], message(topic, stamp), stamp, stamp)
+                if (topic, k) not in skip:  # the publisher numbers every message it sends
+                    writer.write(channels[topic], message(topic, stamp), stamp, stamp, k + 1)
 
 
 def test_stamp_gaps_count_the_steps_missing() -> None:
     assert stamp_gaps([0, 2, 4, 6], 2) == 0
     assert stamp_gaps([0, 2, 8], 2) == 2
     assert stamp_gaps([0, 2, 2, 4], 2) == 1  # a repeat is a gap too
+    assert sequence_gaps([1, 2, 3, 6, 7]) == 2
+    assert sequence_gaps([4, 5, 1, 2]) == 0  # a new publisher starts again at 1
+    assert sequence_gaps([0, 0, 0]) == 0     # none known
 
 
 def test_a_recording_from_its_join_to_its_stop_is_complete(tmp_path: Path) -> None:
@@ -74,14 +82,27 @@ def test_a_step_missing_on_one_topic_is_found(tmp_path: Path) -> None:
     write_recording(tmp_path / 'run.mcap', range(0, 40), {('joint_states', 17)})
     check = check_recording(tmp_path / 'run.mcap', PERIOD)
     assert not check['complete']
-    assert check['problems'] == ['joint_states: 1 steps missing']
+    assert check['problems'] == ['joint_states: 1 steps missing',
+                                 'joint_states: 1 messages missing (sequence numbers)']
 
 
 def test_commands_missing_in_the_middle_are_found(tmp_path: Path) -> None:
     write_recording(tmp_path / 'run.mcap', range(0, 40),
                     {('motor_voltage', k) for k in range(10, 14)})
     check = check_recording(tmp_path / 'run.mcap', PERIOD)
-    assert check['problems'] == ['motor_voltage: 36 messages for 40 steps']
+    assert check['problems'] == ['motor_voltage: 4 messages missing (sequence numbers)']
+
+
+def test_a_ragged_end_of_a_batch_or_less_is_complete_and_more_is_not(tmp_path: Path) -> None:
+    # stopped while the observer's and the controller's last batches were on their way
+    late = {'joint_states', 'motor_voltage', 'controller_state'}
+    write_recording(tmp_path / 'a.mcap', range(0, 60), {(t, k) for t in late
+                                                         for k in range(60 - END_SLACK, 60)})
+    assert check_recording(tmp_path / 'a.mcap', PERIOD)['complete']
+    write_recording(tmp_path / 'b.mcap', range(0, 60), {(t, k) for t in late
+                                                         for k in range(59 - END_SLACK, 60)})
+    check = check_recording(tmp_path / 'b.mcap', PERIOD)
+    assert f'joint_states: {59 - END_SLACK} messages for 60 steps' in check['problems']
 
 
 def test_topics_that_begin_at_different_steps_are_found(tmp_path: Path) -> None:
