@@ -7,7 +7,11 @@ eqs. 2.8-2.9, written out, at the student's own target on the identified model.
 e_c: the error e [rad, rad/s] with the lab observer's reading of a still arm taken off its
 velocities (`observer_velocity_bias`); h, k: the lab's gains for the target when the
 identified model is the nominal one (so the law is the lab's built-in one there), else h
-designed from the identified model (y = 2 B^T P e, the thesis's recipe, `design_gains`).
+designed from the identified model (y = 2 B^T P e, the thesis's recipe, `design_gains`);
+k the parameter ``k`` when it is given (> 0), else the gains' (the thesis's 3 V). Away from
+75 deg the arm needs more voltage to be held (u_e), and with the -1.6 V the law's bound k
+must leave room beside it: make_key.py gives k and mu grown alike (k / mu, the gain inside
+the boundary layer, stays the thesis's).
 """
 
 from __future__ import annotations
@@ -27,15 +31,17 @@ class OwnConditionalIntegrator(BalanceLaw):
     parameters = (
         ParamSpec('mu', 0.25, 'boundary layer width', float_range=(1e-4, 100.0)),
         ParamSpec('gamma', 1.0, 'integrator rate [1/s]', float_range=(1e-3, 1e3)),
+        ParamSpec('k', 0.0, "the bound of u [V] (0: the gains' k, the thesis's 3 V)",
+                  float_range=(0.0, 10.0)),
         ParamSpec('q1_weight', 0.0, "added to h's entry on q1's error, relative to it",
                   float_range=(-1.0, 10.0)),
         *(ParamSpec(name, getattr(NOMINAL, name), f'identified {name}',
                     float_range=(1e-4, 10.0)) for name in TH),
     )
 
-    def __init__(self, context: LawContext, mu: float, gamma: float, q1_weight: float,
-                 **th: float) -> None:
-        super().__init__(context, mu=mu, gamma=gamma, q1_weight=q1_weight, **th)
+    def __init__(self, context: LawContext, mu: float, gamma: float, k: float,
+                 q1_weight: float, **th: float) -> None:
+        super().__init__(context, mu=mu, gamma=gamma, k=k, q1_weight=q1_weight, **th)
         model = NOMINAL.with_changes(**th)
         q1_ref, q2_ref = context.target
         if model == context.model:
@@ -48,7 +54,7 @@ class OwnConditionalIntegrator(BalanceLaw):
             self.bias = (scale * a1, scale * a2)
         self.h = [float(v) for v in gains.h]
         self.h[0] *= 1.0 + q1_weight
-        self.k = float(gains.k)
+        self.k = float(k) if k > 0.0 else float(gains.k)
         self.mu, self.gamma, self.sigma = float(mu), float(gamma), 0.0
 
     def _phi(self, e: Error) -> float:

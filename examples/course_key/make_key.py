@@ -19,7 +19,10 @@ import sys
 
 import yaml
 
+from pendubot_controller.gains import CONDITIONAL_K
 from pendubot_lab.course.student_rig import course_secret, student_rig
+from pendubot_lab.studies.thesis import THESIS_DISTURBANCE
+from pendubot_model.model import NOMINAL, upright_equilibrium
 
 HERE = Path(__file__).resolve().parent
 #: exercise -> (key law, wrong law, the law's other parameters)
@@ -30,14 +33,25 @@ LAWS = {
                  'wrong_integral_law.py:WeakIntegralAction', {}),
     'conditional': ('conditional_law.py:OwnConditionalIntegrator',
                     'wrong_conditional_law.py:BuiltInConditional',
-                    {'mu': 0.25, 'gamma': 1.0, 'q1_weight': 0.03}),
+                    {'mu': 0.25, 'gamma': 1.0, 'k': 0.0, 'q1_weight': 0.03}),
 }
+
+
+def conditional_bound(th: dict[str, float], target_q1: float) -> dict[str, float]:
+    """k and mu of the key's conditional integrator for part 2 (the student's rig, -1.6 V):
+    k = 2 |u_e - d| [V], the holding voltage at the target on the identified model against
+    the disturbance, twice over, at least the thesis's 3 V; mu grown alike (mu / k stays
+    0.25 / 3: the same gain inside the boundary layer)."""
+    u_e = float(upright_equilibrium(target_q1, NOMINAL.with_changes(**th)).voltage)
+    k = max(CONDITIONAL_K, 2.0 * abs(u_e - THESIS_DISTURBANCE))
+    return {'k': round(k, 4), 'mu': round(0.25 * k / CONDITIONAL_K, 4)}
 
 
 def key_submissions(student: str, secret: str, output: Path) -> dict[str, Path]:
     """Write the key's and the wrong submissions of ``student`` into ``output``; name ->
     path ('balance', 'wrong_balance', ...)."""
-    params = student_rig(student, secret).params()
+    rig = student_rig(student, secret)
+    params = rig.params()
     th = {f'th{i}': float(getattr(params, f'th{i}')) for i in range(1, 6)}
     output.mkdir(parents=True, exist_ok=True)
     written = {}
@@ -45,7 +59,8 @@ def key_submissions(student: str, secret: str, output: Path) -> dict[str, Path]:
         for name, law in ((exercise, key), (f'wrong_{exercise}', wrong)):
             path = output / f'{name}.yaml'
             file, _, cls = law.partition(':')
-            given = th | extra if name == exercise else {
+            own = conditional_bound(th, rig.target_q1) if exercise == 'conditional' else {}
+            given = th | extra | own if name == exercise else {
                 k: v for k, v in extra.items() if k in ('mu', 'gamma')}
             declared = {'law': f'{HERE / file}:{cls}', 'parameters': given}
             path.write_text(yaml.safe_dump(declared, sort_keys=False))
