@@ -6,6 +6,8 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    # The shipped policy files (the law sac_balance runs policies/sac_balance.npz).
+    package_data={package_name: ['policies/*.npz']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -31,6 +33,7 @@ setup(
             'integral = pendubot_controller.laws:IntegralLaw',
             'conditional = pendubot_controller.laws:ConditionalLaw',
             'policy = pendubot_controller.policy_law:PolicyLaw',
+            'sac_balance = pendubot_controller.policy_law:SacBalanceLaw',
         ],
         # The swing-ups, found by name (docs/swing-up.md#your-own-swing-up).
         'pendubot_controller.swing_ups': [
