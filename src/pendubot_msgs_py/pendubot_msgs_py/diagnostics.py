@@ -18,6 +18,7 @@ from rclpy.node import Node
 from .names import DIAGNOSTIC_TASKS, DIAGNOSTICS_TOPIC
 from .qos import DIAGNOSTICS_QOS
 from .quick_log import QuickLog
+from .wire import encode_diagnostics
 
 
 class RejectCounter:
@@ -128,7 +129,9 @@ class Diagnostics:
     Its name is ``'<node name>: <task>'`` as diagnostic_updater names a task's status, its
     ``hardware_id`` `rig_hardware_id` of the node's namespace. The level comes from `assess`
     over the period since the previous report, and the message says why when it is not OK.
-    ``last`` is the status published last.
+    The message goes as serialized bytes (`wire.encode_diagnostics`): building the
+    ``DiagnosticArray`` object took a real-time node's callback up to a few milliseconds once
+    a second. ``last`` is the status published last (built when asked for).
     """
 
     def __init__(self, node: Node, task: str | None = None) -> None:
@@ -139,7 +142,17 @@ class Diagnostics:
         self.hardware_id = rig_hardware_id(node.get_namespace())
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self._previous: dict[str, Any] = {}
-        self.last: DiagnosticStatus | None = None
+        self._last: tuple[bytes, str, list[tuple[str, str]]] | None = None
+
+    @property
+    def last(self) -> DiagnosticStatus | None:
+        """The status published last (None before the first)."""
+        if self._last is None:
+            return None
+        level, message, items = self._last
+        return DiagnosticStatus(level=level, name=self.name, hardware_id=self.hardware_id,
+                                message=message,
+                                values=[KeyValue(key=k, value=v) for k, v in items])
 
     def publish(self, message: str, values: Mapping[str, Any],
                 errors: Mapping[str, bool] | None = None,
@@ -148,11 +161,9 @@ class Diagnostics:
         (name -> holds)."""
         level, reasons = assess(self._previous, values, errors, warnings)
         self._previous = dict(values)
-        status = DiagnosticStatus(
-            level=level, name=self.name, hardware_id=self.hardware_id,
-            message=f"{message}: {', '.join(reasons)}" if reasons else message,
-            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self._node.get_clock().now().to_msg()
-        self._pub.publish(array)
-        self.last = status
+        text = f"{message}: {', '.join(reasons)}" if reasons else message
+        items = [(str(k), str(v)) for k, v in values.items()]
+        stamp_ns = self._node.get_clock().now().nanoseconds
+        self._pub.publish(encode_diagnostics(stamp_ns, level, self.name, text,
+                                             self.hardware_id, items))
+        self._last = (level, text, items)

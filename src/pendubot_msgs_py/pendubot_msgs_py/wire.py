@@ -24,7 +24,7 @@ V; plain floats, not arrays.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 import math
 import operator
 import struct
@@ -42,7 +42,7 @@ from .validation import MessageError, check_stamp_ns
 __all__ = [
     'encode_encoders', 'decode_encoders', 'encode_joint_states', 'decode_joint_states',
     'encode_voltage', 'decode_voltage', 'encode_clock', 'encode_header',
-    'encode_controller_state',
+    'encode_controller_state', 'encode_diagnostics',
 ]
 
 #: Encapsulation header: CDR, little endian, no options.
@@ -234,4 +234,24 @@ def encode_controller_state(stamp_ns: int, phase: str, mode: str, u_law: float,
         parts += (_cached(str(key)), _PREFIXES[n], text, _PADDINGS[n])
     data = b''.join(parts)
     padding = len(parts[-1]) - 1  # after the last string: cut off (its NUL stays)
+    return data[:len(data) - padding] if padding else data
+
+
+def encode_diagnostics(stamp_ns: int, level: bytes, name: str, message: str,
+                       hardware_id: str, items: Sequence[tuple[str, str]]) -> bytes:
+    """Serialized ``/diagnostics`` message (``diagnostic_msgs/DiagnosticArray``): the header
+    stamp ``stamp_ns`` [ns, integer >= 0] with an empty ``frame_id``, and one status of
+    ``level`` (one byte), ``name``, ``message``, ``hardware_id`` and the ``(key, value)``
+    texts ``items`` in order. The bytes rclpy serializes for that message (the padding
+    zeros); a text is kept up to its first NUL, as rclpy keeps it.
+    """
+    sec, nanosec = split_stamp_ns(stamp_ns)
+    parts = [CDR_LE, _TIME.pack(sec, nanosec), _string(''), _U32.pack(1), level, b'\x00' * 3,
+             _string(name), _string(message), _string(hardware_id), _U32.pack(len(items))]
+    for key, value in items:
+        parts += (_string(key), _string(value))
+    data = b''.join(parts)
+    if not items:
+        return data
+    padding = len(parts[-1]) - 4 - _U32.unpack_from(parts[-1])[0]  # after the last NUL
     return data[:len(data) - padding] if padding else data
