@@ -10,12 +10,14 @@ import numpy as np
 import pytest
 
 from pendubot_controller.gains import design_gains
-from pendubot_controller.law_api import build_law, make_context
+from pendubot_controller.law_api import build_law, law_parameters, make_context
 from pendubot_controller.law_registry import LawSpecError
 from pendubot_controller.policy_law import Policy, save_policy
 from pendubot_controller.supervisor import PHASES, SupervisorSettings
 from pendubot_lab.learning.env import PendubotLabEnv
 from pendubot_lab.loop.closed_loop import LoopConfig, simulate
+from pendubot_lab.studies.experiment import law_case
+from pendubot_lab.tools import experiment as experiment_tool
 from pendubot_model.model import NOMINAL
 
 pytestmark = pytest.mark.unit
@@ -138,3 +140,45 @@ def test_a_bad_policy_file_is_refused_with_its_reason(tmp_path: Path, case: str)
 def test_the_file_keeps_its_seed_and_command(tmp_path: Path) -> None:
     policy = Policy(linear_policy(tmp_path / 'linear.npz'))
     assert policy.metadata == {'seed': 0, 'command': 'by hand: the linear law'}
+
+
+def test_a_policy_law_of_ones_own_names_its_file_and_runs_by_spec(tmp_path: Path) -> None:
+    """A file with a PolicyLaw subclass that names its policy file is a law without
+    parameters, run by its spec as any law (the tools that take a law by name take it)."""
+    linear_policy(tmp_path / 'my_policy.npz')
+    law_file = tmp_path / 'my_law.py'
+    law_file.write_text(
+        'from pathlib import Path\n'
+        'from pendubot_controller.policy_law import PolicyLaw\n\n\n'
+        'class MyPolicy(PolicyLaw):\n'
+        "    file = Path(__file__).with_name('my_policy.npz')\n"
+        '    parameters = ()\n')
+    spec = f'{law_file}:MyPolicy'
+    assert law_parameters(spec) == ()
+    mine = simulate(LoopConfig(duration=3.0, supervisor=SupervisorSettings(
+        integrator_mode=spec, disturbance_voltage=-1.6)))
+    by_parameter = simulate(LoopConfig(duration=3.0, supervisor=policy_settings(
+        tmp_path / 'my_policy.npz', disturbance_voltage=-1.6)))
+    assert np.array_equal(mine.x, by_parameter.x)
+    (tmp_path / 'my_policy.npz').unlink()
+    with pytest.raises(LawSpecError, match='does not exist'):
+        build_law(spec, make_context(design_gains(), NOMINAL, 0.002), {})
+
+
+def test_the_experiment_takes_the_law_policy_with_its_file_from_controller_settings(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``experiment.py --law policy --controller law.policy_file=FILE``: the file reaches
+    the law from the start (a missing one is refused before anything runs)."""
+    path = linear_policy(tmp_path / 'linear.npz')
+    args = experiment_tool.parse_args(['--law', 'policy', '--controller',
+                                       f'law.policy_file={path}', '--output',
+                                       str(tmp_path / 'out')])
+    case = law_case(args.law)
+    case = replace(case, overrides=args.overrides)
+    assert dict(case.settings().law_params) == {'policy_file': str(path)}
+    assert simulate(case.loop_config(3.0)).catch_time() is not None
+    with pytest.raises(SystemExit) as refused:
+        experiment_tool.parse_args(['--law', 'policy', '--controller',
+                                    f'law.policy_file={tmp_path / "missing.npz"}'])
+    assert refused.value.code == 2
+    assert 'does not exist' in capsys.readouterr().err

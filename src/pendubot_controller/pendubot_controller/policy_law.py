@@ -31,7 +31,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 import zipfile
 
 import numpy as np
@@ -166,15 +166,24 @@ class PolicyLaw(BalanceLaw):
     parameters: tuple[ParamSpec, ...] = (
         ParamSpec('policy_file', '', 'policy file (.npz, format pendubot-mlp-1) the law runs'),)
 
-    @staticmethod
-    def check_parameters(values: Mapping[str, ParamValue]) -> None:
-        """PolicyFileError (a ValueError) if ``values['policy_file']`` is not a policy file
-        the law runs: at once, when the file is named."""
-        Policy(str(values.get('policy_file', '')))
+    #: The file a subclass runs, as a law without parameters (``parameters = ()``), e.g.
+    #: ``file = Path(__file__).with_name('my_policy.npz')``; None: ``law.policy_file``.
+    file: ClassVar[Path | None] = None
+
+    @classmethod
+    def policy_path(cls, values: Mapping[str, ParamValue]) -> str:
+        """The file the law runs: the class's ``file``, or the parameter ``policy_file``."""
+        return str(cls.file) if cls.file is not None else str(values.get('policy_file', ''))
+
+    @classmethod
+    def check_parameters(cls, values: Mapping[str, ParamValue]) -> None:
+        """PolicyFileError (a ValueError) if the file the law would run is not a policy
+        file: at once, when the file is named."""
+        Policy(cls.policy_path(values))
 
     def __init__(self, context: LawContext, **params: ParamValue) -> None:
         super().__init__(context, **params)
-        self.policy = Policy(str(params.get('policy_file', '')))
+        self.policy = Policy(self.policy_path(params))
         self._previous = context.u_e
         self._hold = True
         #: Samples the current output is still held for.
@@ -214,14 +223,8 @@ class SacBalanceLaw(PolicyLaw):
     """The law ``sac_balance``: `PolicyLaw` on the shipped `SAC_BALANCE_FILE`, with no
     parameters of its own (docs/learning.md gives its scorecard)."""
 
+    file = SAC_BALANCE_FILE
     parameters: tuple[ParamSpec, ...] = ()
-
-    @staticmethod
-    def check_parameters(values: Mapping[str, ParamValue]) -> None:
-        """Nothing to check: the law has no parameters."""
-
-    def __init__(self, context: LawContext, **params: ParamValue) -> None:
-        super().__init__(context, **params, policy_file=str(SAC_BALANCE_FILE))
 
 
 def save_policy(path: str | Path, layers: list[tuple[np.ndarray, np.ndarray]],

@@ -112,6 +112,12 @@ class Overrides:
         ov.loop_config(LoopConfig()).true_rig()
         return ov
 
+    def law_values(self) -> dict[str, ParamValue]:
+        """The law parameters these settings give (``law.<name>``, without the prefix)."""
+        names = ((LAW_ALIASES.get(name, name), value) for name, value in self.controller)
+        return {name.removeprefix(LAW_PREFIX): value for name, value in names
+                if name.startswith(LAW_PREFIX)}
+
     def settings(self, base: SupervisorSettings) -> SupervisorSettings:
         """``base`` with the controller settings; its law gets the law parameters it
         declares, ``base``'s and these (those of another law are left out, e.g. after a

@@ -65,11 +65,14 @@ class Case:
     gamma: float = DEFAULT_GAMMA
 
     def settings(self) -> SupervisorSettings:
-        """The supervisor's settings: the case's, then its overrides; gamma goes to the
-        law that runs if it declares gamma (ValueError if gamma is set and it does not)."""
+        """The supervisor's settings: the case's, then its overrides (the law's parameters
+        among them from the start: a law may need one to be built, as ``policy`` its
+        file); gamma goes to the law that runs if it declares gamma (ValueError if gamma
+        is set and it does not)."""
+        given = {'mu': self.mu, **self.overrides.law_values()}
         settings = self.overrides.settings(SupervisorSettings(
             integrator_mode=self.mode, disturbance_voltage=self.disturbance,
-            law_params=law_params_of(self.mode, {'mu': self.mu})))
+            law_params=law_params_of(self.mode, given)))
         declared = {p.name for p in law_parameters(settings.integrator_mode)}
         if 'gamma' not in declared:
             if self.gamma != DEFAULT_GAMMA:

@@ -168,7 +168,6 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         check_own_controller_options(parser, args)
     check_range(parser, '--duration', args.duration, 0.0, unit='s', above=True)
     check_range(parser, '--runs', args.runs, 1)
-    check_law(parser, '--law', args.law)
     if args.law is not None and args.sweep:
         refuse(parser, '--law', args.law, 'not with --sweep (a sweep varies --base)')
     keys = [c.key for c in (THESIS_CASES if args.command is None else COMMAND_CASES)]
@@ -196,6 +195,10 @@ def check_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
             settings[node][name] = value
         if items:
             check_node_values(parser, f"{option} {' '.join(items)}", node, settings[node])
+    prefix = 'law.'  # the --controller law.<name>=VALUE settings reach the --law law
+    check_law(parser, '--law', args.law, {name[len(prefix):]: value for name, value
+                                          in settings[CONTROLLER_NODE].items()
+                                          if name.startswith(prefix)})
     try:
         args.overrides = Overrides.parse(args.plant, args.controller)
     except ValueError as err:
