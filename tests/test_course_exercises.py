@@ -24,7 +24,8 @@ from pendubot_lab.course.law_submission import held_window, load_law
 from pendubot_lab.course.report import write_report
 from pendubot_lab.course.student_rig import DEMO_SECRET, student_rig
 
-pytestmark = pytest.mark.unit
+# Unit tests, but for those marked graph (their ensembles on worker processes): a mark on
+# the module would select those too with -m unit.
 
 KEY = Path(__file__).resolve().parents[1] / 'examples' / 'course_key'
 LAW = KEY / 'balance_law.py'
@@ -107,6 +108,7 @@ def test_the_report_gives_each_criterion_measured_beside_its_threshold(tmp_path:
 WRONG_FAILS = {'balance': 'e_ss', 'integral': 'balanced', 'conditional': 'own integrator'}
 
 
+@pytest.mark.graph  # its ensembles on a pool of 2 worker processes
 @pytest.mark.slow
 @pytest.mark.parametrize('student', ['ada', 'cy', 'bob'])
 @pytest.mark.parametrize('name', sorted(WRONG_FAILS))
@@ -114,7 +116,7 @@ def test_the_key_passes_and_the_wrong_answer_fails_with_its_criterion(
         tmp_path: Path, name: str, student: str) -> None:
     submissions = make_key(student, tmp_path)
     rig = student_rig(student, DEMO_SECRET)
-    options = CheckOptions(runs=8)  # as lab check runs it
+    options = CheckOptions(runs=8, workers=2)  # as lab check runs it (the same bits)
     key = exercise(name).check(submissions[name], rig, options)
     assert key.passed, [c.text() for c in key.criteria]
     wrong = exercise(name).check(submissions[f'wrong_{name}'], rig, options)

@@ -21,13 +21,16 @@ from pendubot_lab.course.swing_up_exercise import (
     held_catch,
 )
 
-pytestmark = pytest.mark.unit
+# Unit tests, but for those marked graph (their ensembles on worker processes): a mark on
+# the module would select those too with -m unit.
 
 KEY = Path(__file__).resolve().parents[1] / 'examples' / 'course_key'
 STUDENTS = ('ada', 'grace', 'emmy')
-OPTIONS = CheckOptions(runs=4)
+#: The key checks' ensembles, on a pool of 2 worker processes (the same bits as in one).
+OPTIONS = CheckOptions(runs=4, workers=2)
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize('student', STUDENTS)
 def test_the_key_swing_up_passes_for_three_students(student: str) -> None:
     result = check(KEY / 'swing_up_reference.py', student_rig(student, DEMO_SECRET), OPTIONS)
@@ -37,6 +40,7 @@ def test_the_key_swing_up_passes_for_three_students(student: str) -> None:
     assert first.measured.runs == OPTIONS.runs and first.measured.p95 < CATCH_WITHIN
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize('student', STUDENTS)
 def test_the_wrong_swing_up_fails_on_the_catch(student: str) -> None:
     result = check(KEY / 'swing_up_wrong.py', student_rig(student, DEMO_SECRET), OPTIONS)
