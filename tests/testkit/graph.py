@@ -256,3 +256,8 @@ def wait_balanced(run: GraphRun, since_ns: int, seconds: float, timeout: float) 
     """
     run.spin_until(lambda: balanced_for(run, since_ns) >= seconds, timeout,
                    f'{seconds} s of balance')
+    # The balance is judged from controller_state; the sim's true_state reaches the probe on
+    # its own match, which on a loaded machine may come seconds later (the sim builds it
+    # only once it sees a subscriber): the callers read run.states next.
+    run.spin_until(lambda: bool(run.states) and run.states[-1][0] >= since_ns, timeout,
+                   'true_state samples at the probe')
