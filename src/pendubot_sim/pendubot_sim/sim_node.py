@@ -382,7 +382,9 @@ class PendubotSim(Node):
              **self.rejects.as_values()})
 
     def destroy_node(self) -> None:
-        self.record_feed.close()  # the last batch, to the recorders
+        feed = getattr(self, 'record_feed', None)  # None: refused before it was made
+        if feed is not None:
+            feed.close()  # the last batch, to the recorders
         super().destroy_node()
 
 
