@@ -59,7 +59,12 @@ def test_realtime_status_line_shows_the_rig_from_its_first_sample() -> None:
     phases = [(float(re.search(r't=\s*([\d.]+) s', line).group(1)),
                re.search(r'phase=(\S+)', line).group(1)) for line in status]
     caught = next(t for t, phase in phases if phase == 'balance')
-    assert caught >= 0.55, f'balancing at t = {caught} s: the line began after the catch'
+    # The line's t is the newest true_state's and its phase the newest controller_state's,
+    # which in real time may be a few samples apart: the line began before the catch if its
+    # first lines show the swing-up, at a t well before the catch.
+    first_t, first_phase = phases[0]
+    assert first_phase in ('?', 'swing_up') and first_t < 0.5, \
+        f'the first line at t = {first_t} s reads {first_phase}: it began after the catch'
     assert {phase for t, phase in phases if t < caught} <= {'?', 'swing_up'}, out
 
 
