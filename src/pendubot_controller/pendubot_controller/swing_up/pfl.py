@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import math
 
 from pendubot_controller.settings import SupervisorSettings
-from pendubot_controller.swing_up.capture import PflCapture
 from pendubot_controller.swing_up.shared import (
     LinkOneDisturbance,
     State,
@@ -41,7 +40,7 @@ from pendubot_controller.swing_up.shared import (
     settle_brake,
 )
 from pendubot_controller.swing_up_api import SwingUp
-from pendubot_model.model import NOMINAL, PendubotParams, upright_error, wrap_angle
+from pendubot_model.model import NOMINAL, PendubotParams, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -68,8 +67,6 @@ def pfl_voltage(x: State | list[float], q1_ref: float, gains: SwingUpGains,
     return d11bar * v + h1bar + phi1bar
 
 
-#: [rad] how close to hanging both links must be for a throw (the supervisor judges rest).
-HANGING_WINDOW = 0.1
 #: The first change of kp after a missed throw, as a fraction of it; the smallest; the most.
 TRIM_STEP, TRIM_STEP_MIN, TRIM_STEP_MAX = 0.05, 0.01, 0.1
 #: (low, high): kp stays within these multiples of swing_up_kp.
@@ -137,19 +134,6 @@ class PflStrategy(SwingUp):
         self._last_way = way
         self.trim = min(max(self.trim * (1.0 + way * self._step), TRIM_LIMITS[0]),
                         TRIM_LIMITS[1])
-
-    def ready_to_swing(self, x: State) -> bool:
-        """Both links within `HANGING_WINDOW` of hanging (the supervisor judges rest)."""
-        return (abs(wrap_angle(x[0] + math.pi / 2)) < HANGING_WINDOW
-                and abs(wrap_angle(x[2])) < HANGING_WINDOW)
-
-    def in_catch_window(self, x: State) -> bool:
-        w = self.settings.catch_window
-        return abs(wrap_angle(x[0] - self.q1_ref)) < w and upright_error(x[0], x[2]) < w
-
-    def capture(self, t: float) -> tuple[PflCapture, float] | None:
-        """What holds the arm after a catch at t, and until when: nothing."""
-        return None
 
     def voltage(self, x: State, dt: float) -> float:
         v = pfl_voltage(x, self.q1_ref, self.gains(), self.params)
