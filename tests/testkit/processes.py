@@ -51,17 +51,23 @@ _killed_segments = SegmentNotes(interval=0.0)
 _segments_before: set[str] = set()
 
 
-def group_pids(pgid: int) -> list[int]:
-    """The pids of the running processes in process group ``pgid``."""
+def _running_with(field: int, value: int) -> list[int]:
+    """The pids of the running processes whose /proc stat field ``field`` (after the name:
+    0 state, 1 ppid, 2 pgrp) is ``value``."""
     found = []
     for stat in Path('/proc').glob('[0-9]*/stat'):
         try:
             fields = stat.read_text().rpartition(')')[2].split()
         except (FileNotFoundError, ProcessLookupError):
             continue
-        if int(fields[2]) == pgid and fields[0] not in ('Z', 'X'):
+        if int(fields[field]) == value and fields[0] not in ('Z', 'X'):
             found.append(int(stat.parent.name))
     return found
+
+
+def group_pids(pgid: int) -> list[int]:
+    """The pids of the running processes in process group ``pgid``."""
+    return _running_with(2, pgid)
 
 
 def note_segments(pids: list[int]) -> None:
@@ -182,15 +188,7 @@ def stop_spawned(since: int = 0) -> None:
 
 def children_of(pid: int) -> list[int]:
     """The pids of the running children of process ``pid``."""
-    found = []
-    for stat in Path('/proc').glob('[0-9]*/stat'):
-        try:
-            fields = stat.read_text().rpartition(')')[2].split()
-        except (FileNotFoundError, ProcessLookupError):
-            continue
-        if int(fields[1]) == pid and fields[0] not in ('Z', 'X'):
-            found.append(int(stat.parent.name))
-    return sorted(found)
+    return sorted(_running_with(1, pid))
 
 
 def is_project_command(argv: list[str]) -> bool:
